@@ -1,0 +1,106 @@
+"""What ``qlwr bench`` measures: steps per second of the hot paths on this machine.
+
+Each benchmark warms its kernels up first (compilation is not timed) and then times
+a fixed amount of work with ``time.perf_counter``. Further benchmarks register
+themselves in :data:`BENCHMARKS` from the modules that own the hot path.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from qlwr.sim.simulator import BatchSimulator, Simulator
+from qlwr.sim.world import World
+
+BENCHMARKS: dict[str, Callable[[World, float], float]] = {}
+"""Name -> function(world, scale) returning a rate per second; ``scale`` shrinks work."""
+
+
+def benchmark(name: str):
+    """Register a benchmark under ``name`` (its key in ``qlwr bench --json``)."""
+
+    def deco(func):
+        BENCHMARKS[name] = func
+        return func
+
+    return deco
+
+
+def _timed(func: Callable[[], object]) -> float:
+    start = time.perf_counter()
+    func()
+    return time.perf_counter() - start
+
+
+@benchmark("kernel_steps_per_s")
+def bench_kernel(world: World, scale: float = 1.0) -> float:
+    """One robot, random actions, full IR and collision, inside one kernel call."""
+    sim = Simulator(world, seed=0)
+    sim.run_random(1000)
+    n = max(1000, int(3_000_000 * scale))
+    return n / _timed(lambda: sim.run_random(n))
+
+
+@benchmark("env_steps_per_s")
+def bench_env(world: World, scale: float = 1.0) -> float:
+    """One robot through ``gymnasium.make`` (with its default wrappers) and ``step``."""
+    import gymnasium as gym
+
+    env = gym.make("qlwr/TJPro-v0", arena=world.arena, robot=world.robot, sensors=world.sensors)
+    env.reset(seed=0)
+    n = max(1000, int(200_000 * scale))
+    actions = np.random.default_rng(0).integers(0, 4, n).tolist()
+    for a in actions[:1000]:
+        env.step(a)
+
+    def run():
+        step = env.step
+        for a in actions:
+            step(a)
+
+    return n / _timed(run)
+
+
+@benchmark("batched_steps_per_s")
+def bench_batched(world: World, scale: float = 1.0) -> float:
+    """Many robots stepped in parallel on all cores, random actions inside the kernel."""
+    n_robots = 64 * (os.cpu_count() or 1)
+    batch = BatchSimulator(world, n_robots=n_robots, seed=0)
+    batch.run_random(100)
+    n = max(100, int(40_000 * scale))
+    return n_robots * n / _timed(lambda: batch.run_random(n))
+
+
+def run_benchmarks(
+    arena: str = "arena1", names: list[str] | None = None, scale: float = 1.0
+) -> dict[str, float]:
+    """Run the named benchmarks (all by default) on ``arena``; return the results."""
+    _load_optional_benchmarks()
+    world = World(arena)
+    results: dict[str, float] = {
+        "rays_per_step": float(world.sensors.n_rays),
+        "segments": float(world.arena.n_segments),
+    }
+    for name in names or list(BENCHMARKS):
+        if name not in BENCHMARKS:
+            raise ValueError(
+                f"benchmark: unknown name {name!r}; expected one of {sorted(BENCHMARKS)}"
+            )
+        results[name] = float(BENCHMARKS[name](world, scale))
+    return results
+
+
+def _load_optional_benchmarks() -> None:
+    """Import the modules that register benchmarks of their own hot paths."""
+    import importlib
+
+    for module in ("qlwr.learn.bench", "qlwr.control_bench"):
+        try:
+            importlib.import_module(module)
+        except ModuleNotFoundError as exc:
+            if exc.name != module:
+                raise

@@ -1,0 +1,56 @@
+"""``qlwr arenas``: list the shipped arenas, describe one, draw it to PNG."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("arenas", help="list the shipped arenas or draw one to PNG")
+    p.add_argument("arena", nargs="?", help="arena name or path to describe (default: list all)")
+    p.add_argument("--png", type=Path, help="write a picture of the arena (with a robot) here")
+    p.add_argument("--rays", action="store_true", help="draw a robot and its IR rays")
+    p.add_argument("--seed", type=int, default=0, help="seed of the robot's random pose")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from qlwr.sim.arena import list_arenas, load_arena
+
+    if args.arena is None:
+        for name in list_arenas():
+            a = load_arena(name)
+            first = a.description.strip().splitlines()[0] if a.description.strip() else ""
+            print(f"{name:10s} {a.n_segments:3d} segments  {len(a.obstacles)} obstacles  {first}")
+        if args.png:
+            print("give an arena name to draw it")
+        return 0
+    arena = load_arena(args.arena)
+    angles = arena.corner_angles()
+    print(f"{arena.name}: {arena.source}")
+    print(
+        f"  {arena.n_segments} segments, {len(arena.obstacles)} obstacles, "
+        f"rotated {arena.rotate_deg} deg"
+    )
+    print(f"  free area for the robot: {arena.free_area(0.085):.2f} m^2")
+    if len(angles):
+        print(
+            f"  sharpest corners (deg): {', '.join(f'{a:.0f}' for a in sorted(angles[:, 2])[:5])}"
+        )
+    if args.png:
+        draw_png(arena, args.png, rays=args.rays, seed=args.seed)
+        print(f"  wrote {args.png}")
+    return 0
+
+
+def draw_png(arena, path: Path, rays: bool = True, seed: int = 0) -> None:
+    """Draw ``arena`` with a robot at a random free pose (and its rays) to ``path``."""
+    from qlwr.sim.draw import Renderer
+    from qlwr.sim.simulator import Simulator
+
+    sim = Simulator(arena, seed=seed)
+    renderer = Renderer(sim.world)
+    renderer.draw(sim.pose_array, sim.rays() if rays else None, sim.obs_array)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    renderer.save_png(path)

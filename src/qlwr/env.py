@@ -1,0 +1,202 @@
+"""The Gymnasium environment ``qlwr/TJPro-v0``.
+
+One TJ Pro robot in an arena. The observation is the four IR readings (0..255
+ADC counts) followed by the four bump microswitches (0 or 1), as float32. The
+actions are forward, turn left, turn right and back up. Rewards are the thesis'
+(4.1): -20 for a collision, otherwise +5 forward, +2 for a turn, +1 backing up.
+
+As in the thesis the robot lives one long life: a collision is not terminal. Wrap
+the env in ``gymnasium.wrappers.TimeLimit`` (or pass ``max_episode_steps`` to
+``gymnasium.make``) for episodes of fixed length.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from qlwr.sim import kernels as K
+from qlwr.sim.arena import Arena
+from qlwr.sim.rng import make_state
+from qlwr.sim.robot import N_ACTIONS, RobotConfig
+from qlwr.sim.sensors import SensorConfig
+from qlwr.sim.world import World
+
+DEFAULT_REWARDS: dict[str, float] = {
+    "collision": -20.0,
+    "forward": 5.0,
+    "turn": 2.0,
+    "backup": 1.0,
+}
+"""The thesis' reinforcement schedule (4.1)."""
+
+
+def reward_vector(rewards: dict[str, float] | None = None) -> np.ndarray:
+    """Rewards as a float64 array: forward, left, right, back up, collision."""
+    r = dict(DEFAULT_REWARDS)
+    if rewards:
+        unknown = set(rewards) - set(DEFAULT_REWARDS)
+        if unknown:
+            raise ValueError(
+                f"rewards: unknown keys {sorted(unknown)}; "
+                f"expected some of {sorted(DEFAULT_REWARDS)}"
+            )
+        r.update({k: float(v) for k, v in rewards.items()})
+    return np.array([r["forward"], r["turn"], r["turn"], r["backup"], r["collision"]])
+
+
+class TJProEnv(gym.Env):
+    """A TJ Pro robot avoiding collisions in an arena of line-segment walls.
+
+    Parameters
+    ----------
+    arena
+        Shipped arena name, path to an arena TOML file, or an Arena.
+    robot, sensors
+        Robot and sensor configuration; defaults model the thesis' robot.
+    rewards
+        Overrides of :data:`DEFAULT_REWARDS` by key.
+    render_mode
+        ``"rgb_array"`` (no display needed) or ``"human"`` (a pygame window).
+
+    Examples
+    --------
+    >>> import gymnasium as gym, qlwr
+    >>> env = gym.make("qlwr/TJPro-v0", arena="arena2")
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape
+    (8,)
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
+
+    def __init__(
+        self,
+        arena: str | Arena = "arena1",
+        robot: RobotConfig | None = None,
+        sensors: SensorConfig | None = None,
+        rewards: dict[str, float] | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode: expected one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
+        self.world = World(arena, robot or RobotConfig(), sensors or SensorConfig())
+        self._args = self.world.kernel_args()
+        self._rewards = reward_vector(rewards)
+        sensors = self.world.sensors
+        high = np.concatenate(
+            [np.full(sensors.n_ir, sensors.ir_max), np.ones(sensors.n_bump)]
+        ).astype(np.float32)
+        self.observation_space = spaces.Box(0.0, high, dtype=np.float32)
+        self.action_space = spaces.Discrete(N_ACTIONS)
+        self.render_mode = render_mode
+        self._pose = np.zeros(3)
+        self._obs = np.zeros(self.world.n_obs)
+        self._ray_t = np.full(sensors.n_rays, np.inf)
+        self._ray_refl = np.zeros(sensors.n_rays)
+        self._kernel_rng = make_state(0)
+        self._renderer = None
+        self._trail: list[tuple[float, float]] = []
+        self.collided = False
+
+    @property
+    def arena(self) -> Arena:
+        """The arena."""
+        return self.world.arena
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """The robot's pose ``(x_m, y_m, theta_rad)``."""
+        return float(self._pose[0]), float(self._pose[1]), float(self._pose[2])
+
+    def _info(self) -> dict[str, Any]:
+        return {"pose": self.pose, "collided": self.collided}
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start at a random free pose, or at ``options["pose"] = (x, y, theta)``."""
+        super().reset(seed=seed)
+        # Noise inside the kernels comes from a generator seeded from np_random.
+        self._kernel_rng = make_state(int(self.np_random.integers(2**63)))
+        pose = (options or {}).get("pose")
+        r = self.world.robot.radius_m
+        seg = self.arena.segments
+        if pose is None:
+            poses = self.arena.sample_free_poses(self.np_random, 1, r)
+            self._pose[:] = poses[0]
+        else:
+            x, y, theta = (float(v) for v in pose)
+            if not (np.isfinite([x, y, theta]).all() and K._is_free(x, y, r, seg)):
+                raise ValueError(
+                    f"options['pose']: ({x}, {y}, {theta}) is not a free pose in arena "
+                    f"{self.arena.name}; the body (radius {r} m) must be inside the wall and "
+                    "clear of obstacles"
+                )
+            self._pose[:] = x, y, K._wrap_angle(theta)
+        self._obs[:] = 0.0
+        a = self._args
+        K._ir_scan(
+            self._pose[0], self._pose[1], self._pose[2], a[0], a[1], a[2], a[6], a[7], a[8],
+            a[9], a[10], a[12], self._kernel_rng, self._obs, self._ray_t, self._ray_refl,
+        )  # fmt: skip
+        self.collided = False
+        self._trail = [(self._pose[0], self._pose[1])]
+        if self.render_mode == "human":
+            self.render()
+        return self._obs.astype(np.float32), self._info()
+
+    def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Apply one action; the episode never terminates by itself."""
+        a = int(action)
+        if not 0 <= a < N_ACTIONS:
+            raise ValueError(f"action: expected an integer in 0..{N_ACTIONS - 1}, got {action!r}")
+        c = K._step(self._pose, a, *self._args, self._kernel_rng, self._obs, self._ray_t,
+                    self._ray_refl)  # fmt: skip
+        self.collided = c == 1
+        reward = float(self._rewards[4] if c else self._rewards[a])
+        if self.render_mode is not None:
+            self._trail.append((self._pose[0], self._pose[1]))
+            if self.render_mode == "human":
+                self.render()
+        return self._obs.astype(np.float32), reward, False, False, self._info()
+
+    def ray_segments(self) -> np.ndarray:
+        """The latest scan's IR rays as ``(R, 4)`` segments, for drawing."""
+        from qlwr.sim.draw import ray_segments
+
+        return ray_segments(self.world, self._pose, self._ray_t)
+
+    def render(self):
+        """Draw the arena, robot, rays and trail (see :mod:`qlwr.sim.draw`)."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode")
+            return None
+        from qlwr.sim.draw import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer(self.world, window=self.render_mode == "human")
+        frame = self._renderer.draw(
+            self._pose, self.ray_segments(), self._obs, trail=self._trail[-2000:]
+        )
+        if self.render_mode == "human":
+            self._renderer.present(self.metadata["render_fps"])
+            return None
+        return frame
+
+    def close(self) -> None:
+        """Close the window, if any."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def register() -> None:
+    """Register ``qlwr/TJPro-v0`` with Gymnasium (idempotent)."""
+    if "qlwr/TJPro-v0" not in gym.registry:
+        gym.register(id="qlwr/TJPro-v0", entry_point="qlwr.env:TJProEnv")

@@ -1,0 +1,181 @@
+"""Drawing of the arena, the robot, its IR rays and its trail, with pygame.
+
+One module serves the Gymnasium env's ``rgb_array`` and ``human`` modes, the
+``qlwr arenas --png`` command and the interactive viewer. Drawing goes to an
+off-screen ``pygame.Surface``, so no display is needed unless a window is asked for.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+
+import numpy as np
+
+from qlwr.sim.world import World
+
+BACKGROUND = (250, 250, 246)
+WALL = (40, 40, 40)
+OBSTACLE_FILL = (170, 170, 178)
+ROBOT = (30, 90, 200)
+ROBOT_BUMPED = (220, 40, 40)
+HEADING = (255, 255, 255)
+RAY = (240, 150, 30)
+TRAIL = (120, 170, 230)
+
+
+def ray_segments(world: World, pose: np.ndarray, ray_t: np.ndarray) -> np.ndarray:
+    """IR rays as ``(R, 4)`` segments from each sensor to its hit (or full length)."""
+    sa = world.sensor_arrays
+    x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
+    c, s = math.cos(th), math.sin(th)
+    sensor_of_ray = np.repeat(np.arange(sa.origin.shape[0]), np.diff(sa.ray_start))
+    o = sa.origin[sensor_of_ray]
+    ox = x + c * o[:, 0] - s * o[:, 1]
+    oy = y + s * o[:, 0] + c * o[:, 1]
+    base = np.arctan2(sa.direction[:, 1], sa.direction[:, 0])[sensor_of_ray]
+    ang = th + base + np.arctan2(sa.ray_dir[:, 1], sa.ray_dir[:, 0])
+    t = np.where(np.isfinite(ray_t), ray_t, world.sensors.ray_length_m)
+    return np.column_stack([ox, oy, ox + t * np.cos(ang), oy + t * np.sin(ang)])
+
+
+def _pygame():
+    os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+    import pygame
+
+    return pygame
+
+
+class Renderer:
+    """Draws a :class:`~qlwr.sim.world.World` onto a pygame surface.
+
+    Parameters
+    ----------
+    world
+        What to draw.
+    size_px
+        Width and height of the arena view in pixels.
+    window
+        Open a display window (``human`` mode) instead of drawing off-screen.
+    """
+
+    def __init__(self, world: World, size_px: int = 600, window: bool = False) -> None:
+        pg = _pygame()
+        self.pg = pg
+        self.world = world
+        xmin, ymin, xmax, ymax = world.arena.bounds
+        margin = 0.1
+        self._x0, self._y0 = xmin - margin, ymin - margin
+        span = max(xmax - xmin, ymax - ymin) + 2 * margin
+        self.scale = size_px / span  # pixels per metre
+        self.size = (size_px, size_px)
+        self.window = None
+        if window:
+            pg.display.init()
+            self.window = pg.display.set_mode(self.size)
+            pg.display.set_caption(f"qlwr - {world.arena.name}")
+            self.clock = pg.time.Clock()
+        self.surface = pg.Surface(self.size)
+        self._background = self._draw_arena()
+
+    def to_px(self, x: float, y: float) -> tuple[int, int]:
+        """Arena metres to pixel coordinates (y grows downwards on screen)."""
+        return (
+            round((x - self._x0) * self.scale),
+            round(self.size[1] - (y - self._y0) * self.scale),
+        )
+
+    def to_m(self, px: float, py: float) -> tuple[float, float]:
+        """Pixel coordinates to arena metres."""
+        return px / self.scale + self._x0, (self.size[1] - py) / self.scale + self._y0
+
+    def _draw_arena(self):
+        pg = self.pg
+        surf = pg.Surface(self.size)
+        surf.fill(BACKGROUND)
+        arena = self.world.arena
+        wall = [self.to_px(*v) for v in arena.wall]
+        outside = pg.Surface(self.size)
+        outside.fill(OBSTACLE_FILL)
+        pg.draw.polygon(outside, BACKGROUND, wall)
+        surf.blit(outside, (0, 0))
+        for poly in arena.obstacles:
+            pg.draw.polygon(surf, OBSTACLE_FILL, [self.to_px(*v) for v in poly])
+        for x1, y1, x2, y2 in arena.segments:
+            pg.draw.line(surf, WALL, self.to_px(x1, y1), self.to_px(x2, y2), 2)
+        return surf
+
+    def draw(
+        self,
+        pose: Sequence[float],
+        rays: np.ndarray | None = None,
+        obs: np.ndarray | None = None,
+        trail: Sequence[tuple[float, float]] | None = None,
+        heat: np.ndarray | None = None,
+        markers: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Draw one frame and return it as an ``(H, W, 3)`` uint8 array.
+
+        Parameters
+        ----------
+        pose
+            Robot pose ``(x, y, theta)``.
+        rays
+            ``(R, 4)`` ray segments to draw, or ``None`` to hide them.
+        obs
+            Observation; a pressed switch (bump entries > 0) flashes the robot red.
+        trail
+            Past robot positions to draw as a line.
+        heat
+            Optional ``(H, W, 3)`` uint8 overlay (e.g. coverage) blended over the arena.
+        markers
+            Optional ``(M, 2)`` positions to mark (e.g. collision points).
+        """
+        pg = self.pg
+        surf = self.surface
+        surf.blit(self._background, (0, 0))
+        if heat is not None:
+            overlay = pg.surfarray.make_surface(np.ascontiguousarray(heat.swapaxes(0, 1)))
+            overlay.set_alpha(140)
+            surf.blit(overlay, (0, 0))
+        if trail is not None and len(trail) > 1:
+            pg.draw.lines(surf, TRAIL, False, [self.to_px(x, y) for x, y in trail], 1)
+        if markers is not None:
+            for x, y in markers:
+                pg.draw.circle(surf, ROBOT_BUMPED, self.to_px(x, y), 3)
+        if rays is not None:
+            for x1, y1, x2, y2 in rays:
+                pg.draw.line(surf, RAY, self.to_px(x1, y1), self.to_px(x2, y2), 1)
+        x, y, th = (float(v) for v in pose[:3])
+        n_ir = self.world.sensors.n_ir
+        bumped = obs is not None and bool(np.any(np.asarray(obs)[n_ir:] > 0))
+        r_px = max(2, round(self.world.robot.radius_m * self.scale))
+        centre = self.to_px(x, y)
+        pg.draw.circle(surf, ROBOT_BUMPED if bumped else ROBOT, centre, r_px)
+        r = self.world.robot.radius_m
+        pg.draw.line(
+            surf, HEADING, centre, self.to_px(x + r * math.cos(th), y + r * math.sin(th)), 2
+        )
+        if self.window is not None:
+            self.window.blit(surf, (0, 0))
+        return np.ascontiguousarray(pg.surfarray.array3d(surf).swapaxes(0, 1))
+
+    def present(self, fps: float | None = None) -> None:
+        """Show the latest frame in the window and keep it responsive."""
+        if self.window is None:
+            return
+        self.pg.event.pump()
+        self.pg.display.flip()
+        if fps:
+            self.clock.tick(fps)
+
+    def save_png(self, path: str | os.PathLike) -> None:
+        """Save the latest frame as a PNG file."""
+        self.pg.image.save(self.surface, os.fspath(path))
+
+    def close(self) -> None:
+        """Close the window, if one was opened."""
+        if self.window is not None:
+            self.pg.display.quit()
+            self.window = None

@@ -1,0 +1,667 @@
+"""numba kernels of the simulator: ray casting, collision, extraction, one step.
+
+Every kernel takes arrays and scalars only; :mod:`qlwr.sim.simulator` wraps them.
+Their plain-NumPy twins live in ``tests/reference/sim.py`` and the tests compare
+the two on random and degenerate cases.
+
+Geometry conventions: a segment row is ``x1, y1, x2, y2`` in metres; a pose is
+``x, y, theta`` (metres, radians, theta counter-clockwise from +x). Nothing here
+assumes axis-aligned or non-vertical segments: all tests are cross and dot
+products, so the thesis' 5 degree rotation against infinite slopes is not needed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import prange
+
+from qlwr._numba import jit, jit_parallel
+from qlwr.sim.rng import _normal, _randint, _uniform
+from qlwr.sim.robot import (
+    P_ARC_CURVATURE,
+    P_BACKUP,
+    P_CONTACT_TOL,
+    P_FORWARD,
+    P_IR_GAIN,
+    P_IR_INTEGER,
+    P_IR_MAX,
+    P_IR_NOISE,
+    P_MOTION_NOISE,
+    P_RADIUS,
+    P_RAY_LENGTH,
+    P_TURN,
+    P_TURN_NOISE,
+)
+
+# Layout of the grid parameter vector (see simulator.build_grid).
+G_X0 = 0
+G_Y0 = 1
+G_CELL = 2
+G_NX = 3
+G_NY = 4
+G_MAX_STEP = 5
+
+_MIN_RAY_T = 1e-6  # metres; a hit closer than this saturates the sensor anyway
+
+
+# --------------------------------------------------------------------------- geometry
+@jit
+def _point_segment_dist2(px, py, x1, y1, x2, y2):
+    """Squared distance from point ``p`` to segment ``(x1, y1)-(x2, y2)``."""
+    ex = x2 - x1
+    ey = y2 - y1
+    wx = px - x1
+    wy = py - y1
+    ee = ex * ex + ey * ey
+    t = 0.0
+    if ee > 0.0:
+        t = (wx * ex + wy * ey) / ee
+        if t < 0.0:
+            t = 0.0
+        elif t > 1.0:
+            t = 1.0
+    dx = wx - t * ex
+    dy = wy - t * ey
+    return dx * dx + dy * dy
+
+
+@jit
+def _closest_point(px, py, x1, y1, x2, y2):
+    """Closest point to ``p`` on the segment, as ``(cx, cy)``."""
+    ex = x2 - x1
+    ey = y2 - y1
+    ee = ex * ex + ey * ey
+    t = 0.0
+    if ee > 0.0:
+        t = ((px - x1) * ex + (py - y1) * ey) / ee
+        t = min(max(t, 0.0), 1.0)
+    return x1 + t * ex, y1 + t * ey
+
+
+@jit
+def _segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
+    """True when segments ab and cd cross at a single interior point."""
+    d1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+    d2 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
+    d3 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
+    d4 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
+    return ((d1 > 0.0 and d2 < 0.0) or (d1 < 0.0 and d2 > 0.0)) and (
+        (d3 > 0.0 and d4 < 0.0) or (d3 < 0.0 and d4 > 0.0)
+    )
+
+
+@jit
+def _segment_segment_dist2(ax, ay, bx, by, cx, cy, dx, dy):
+    """Squared distance between segments ab and cd (0 when they touch or cross)."""
+    if _segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
+        return 0.0
+    d = _point_segment_dist2(ax, ay, cx, cy, dx, dy)
+    d = min(d, _point_segment_dist2(bx, by, cx, cy, dx, dy))
+    d = min(d, _point_segment_dist2(cx, cy, ax, ay, bx, by))
+    return min(d, _point_segment_dist2(dx, dy, ax, ay, bx, by))
+
+
+@jit
+def _ray_segment_t(ox, oy, ux, uy, x1, y1, x2, y2):
+    """Distance along the unit ray ``o + t u`` to the segment, or ``inf``."""
+    px = x1 - ox
+    py = y1 - oy
+    ex = x2 - x1
+    ey = y2 - y1
+    det = ex * uy - ey * ux
+    if det == 0.0:  # parallel (collinear rays graze the segment's end: no return)
+        return np.inf
+    t = (ex * py - ey * px) / det
+    u = (ux * py - uy * px) / det
+    if t > 0.0 and 0.0 <= u <= 1.0:
+        return t
+    return np.inf
+
+
+@jit
+def _cast_ray(ox, oy, ux, uy, seg, max_len):
+    """Closest hit of a ray over all segments: ``(t, index)``; ``(inf, -1)`` if none."""
+    best = np.inf
+    idx = -1
+    for i in range(seg.shape[0]):
+        t = _ray_segment_t(ox, oy, ux, uy, seg[i, 0], seg[i, 1], seg[i, 2], seg[i, 3])
+        if t < best and t <= max_len:
+            best = t
+            idx = i
+    return best, idx
+
+
+@jit
+def _contact_time(px, py, dx, dy, r, x1, y1, x2, y2):
+    """First ``t`` in ``[0, 1]`` at which a circle of radius ``r`` moving from ``p`` by
+    ``d`` touches the segment; 0 if it already touches, 2.0 if it never does."""
+    if _point_segment_dist2(px, py, x1, y1, x2, y2) <= r * r:
+        return 0.0
+    best = 2.0
+    ex = x2 - x1
+    ey = y2 - y1
+    length = math.sqrt(ex * ex + ey * ey)
+    if length > 0.0:
+        nx = -ey / length
+        ny = ex / length
+        s0 = nx * (px - x1) + ny * (py - y1)
+        if s0 < 0.0:
+            nx = -nx
+            ny = -ny
+            s0 = -s0
+        rate = nx * dx + ny * dy
+        if rate < 0.0:
+            t = (r - s0) / rate
+            if 0.0 <= t <= 1.0:
+                cx = px + t * dx
+                cy = py + t * dy
+                u = ((cx - x1) * ex + (cy - y1) * ey) / (length * length)
+                if 0.0 <= u <= 1.0:
+                    best = t
+    a = dx * dx + dy * dy
+    if a > 0.0:
+        for k in range(2):
+            qx = x1 if k == 0 else x2
+            qy = y1 if k == 0 else y2
+            wx = px - qx
+            wy = py - qy
+            b = 2.0 * (dx * wx + dy * wy)
+            c = wx * wx + wy * wy - r * r
+            disc = b * b - 4.0 * a * c
+            if disc >= 0.0 and b < 0.0:
+                t = (-b - math.sqrt(disc)) / (2.0 * a)
+                if 0.0 <= t < best:
+                    best = t
+    return best
+
+
+@jit
+def _wrap_angle(theta):
+    """Wrap an angle to ``[-pi, pi)``."""
+    return (theta + np.pi) % (2.0 * np.pi) - np.pi
+
+
+# --------------------------------------------------------------------------- motion
+@jit
+def _press_switch(cx, cy, x, y, theta, bump_dir, bumps):
+    """Press the switch whose centre angle is nearest the contact at ``(cx, cy)``."""
+    vx = cx - x
+    vy = cy - y
+    c = math.cos(theta)
+    s = math.sin(theta)
+    lx = c * vx + s * vy  # contact direction in the robot frame
+    ly = -s * vx + c * vy
+    best = -np.inf
+    k_best = 0
+    for k in range(bump_dir.shape[0]):
+        dot = lx * bump_dir[k, 0] + ly * bump_dir[k, 1]
+        if dot > best:
+            best = dot
+            k_best = k
+    bumps[k_best] = 1.0
+
+
+@jit
+def _move(pose, dist, dtheta, seg, grid, grid_start, grid_items, params, bump_dir, bumps):
+    """Translate the robot by ``dist`` metres along its heading (an arc when the wheel
+    bias is on) with collision detection and extraction. Returns 1 on a collision.
+
+    A segment is hit when the swept path of the centre comes within ``r - tol`` of it.
+    One hit: the robot retreats along its motion to where it first touched (the
+    thesis' extraction, 3.4.5). More than one: it returns to its old pose. Either
+    way the switches facing the contacts are pressed.
+    """
+    x = pose[0]
+    y = pose[1]
+    theta = pose[2]
+    r = params[P_RADIUS]
+    tol = params[P_CONTACT_TOL]
+    kappa = params[P_ARC_CURVATURE]
+    turn = dtheta
+    heading = theta + dtheta
+    chord = dist
+    if kappa != 0.0:
+        arc = kappa * dist
+        turn += arc
+        chord = 2.0 * math.sin(arc / 2.0) / kappa
+        heading += arc / 2.0
+    dx = chord * math.cos(heading)
+    dy = chord * math.sin(heading)
+    step = abs(chord)
+    mx = x + 0.5 * dx
+    my = y + 0.5 * dy
+    reach = r + 0.5 * step
+    reach2 = reach * reach
+    inner = r - tol
+    inner2 = inner * inner
+
+    # Candidate segments: the grid cell's list, or all of them for an unusually long step.
+    use_grid = step <= grid[G_MAX_STEP]
+    if use_grid:
+        nx = int(grid[G_NX])
+        ny = int(grid[G_NY])
+        ix = int((x - grid[G_X0]) / grid[G_CELL])
+        iy = int((y - grid[G_Y0]) / grid[G_CELL])
+        ix = min(max(ix, 0), nx - 1)
+        iy = min(max(iy, 0), ny - 1)
+        cell = iy * nx + ix
+        lo = grid_start[cell]
+        hi = grid_start[cell + 1]
+    else:
+        lo = 0
+        hi = seg.shape[0]
+
+    n_hit = 0
+    t_min = 2.0
+    for q in range(lo, hi):
+        i = grid_items[q] if use_grid else q
+        x1 = seg[i, 0]
+        y1 = seg[i, 1]
+        x2 = seg[i, 2]
+        y2 = seg[i, 3]
+        if _point_segment_dist2(mx, my, x1, y1, x2, y2) >= reach2:
+            continue
+        if _segment_segment_dist2(x, y, x + dx, y + dy, x1, y1, x2, y2) >= inner2:
+            continue
+        n_hit += 1
+        t = _contact_time(x, y, dx, dy, r, x1, y1, x2, y2)
+        if t > 1.0:  # hit within the tolerance band only: treat as touching now
+            t = 0.0
+        if t < t_min:
+            t_min = t
+        cx, cy = _closest_point(x + t * dx, y + t * dy, x1, y1, x2, y2)
+        _press_switch(cx, cy, x + t * dx, y + t * dy, theta, bump_dir, bumps)
+
+    if n_hit == 0:
+        pose[0] = x + dx
+        pose[1] = y + dy
+        pose[2] = _wrap_angle(theta + turn)
+        return 0
+    if n_hit == 1:
+        pose[0] = x + t_min * dx
+        pose[1] = y + t_min * dy
+        pose[2] = _wrap_angle(theta + t_min * turn)
+    return 1
+
+
+# --------------------------------------------------------------------------- sensing
+@jit
+def _ir_scan(
+    x,
+    y,
+    theta,
+    seg,
+    refl,
+    seg_aux,
+    s_origin,
+    s_dir,
+    s_cone,
+    ray_start,
+    ray_dir,
+    params,
+    rng,
+    out,
+    ray_t,
+    ray_refl,
+):
+    """Fill ``out[:S]`` with the IR readings at pose ``(x, y, theta)``.
+
+    ``seg_aux`` holds each segment's midpoint and half-length (its bounding circle).
+    ``ray_t`` receives each ray's hit distance (``inf`` for none within range) and
+    ``ray_refl`` the reflectivity of what it hit. A segment is tested against a
+    fan's rays only when it reaches into the fan's cone.
+    """
+    c = math.cos(theta)
+    s = math.sin(theta)
+    length = params[P_RAY_LENGTH]
+    gain = params[P_IR_GAIN]
+    vmax = params[P_IR_MAX]
+    noise = params[P_IR_NOISE]
+    integer = params[P_IR_INTEGER] != 0.0
+    n_seg = seg.shape[0]
+    for k in range(s_origin.shape[0]):
+        ox = x + c * s_origin[k, 0] - s * s_origin[k, 1]
+        oy = y + s * s_origin[k, 0] + c * s_origin[k, 1]
+        ux = c * s_dir[k, 0] - s * s_dir[k, 1]
+        uy = s * s_dir[k, 0] + c * s_dir[k, 1]
+        ch = s_cone[k, 0]
+        sh = s_cone[k, 1]
+        r0 = ray_start[k]
+        r1 = ray_start[k + 1]
+        for j in range(r0, r1):
+            ray_t[j] = np.inf
+            ray_refl[j] = 0.0
+        for i in range(n_seg):
+            # Cheap cull on the segment's bounding circle: skip it when the circle
+            # lies wholly behind the sensor or wholly outside either edge of the fan.
+            mx = seg_aux[i, 0] - ox
+            my = seg_aux[i, 1] - oy
+            half = seg_aux[i, 2]
+            fx = mx * ux + my * uy
+            if fx < -half:
+                continue
+            fy = my * ux - mx * uy
+            if ch * fy - sh * fx > half or ch * fy + sh * fx < -half:
+                continue
+            ax = seg[i, 0] - ox
+            ay = seg[i, 1] - oy
+            bx = seg[i, 2] - ox
+            by = seg[i, 3] - oy
+            pax = ax * ux + ay * uy
+            pbx = bx * ux + by * uy
+            if pax <= 0.0 and pbx <= 0.0:
+                continue  # behind the sensor
+            pay = ay * ux - ax * uy
+            pby = by * ux - bx * uy
+            if ch * pay - sh * pax > 0.0 and ch * pby - sh * pbx > 0.0:
+                continue  # left of the fan
+            if ch * pay + sh * pax < 0.0 and ch * pby + sh * pbx < 0.0:
+                continue  # right of the fan
+            ex = pbx - pax
+            ey = pby - pay
+            for j in range(r0, r1):
+                cx = ray_dir[j, 0]
+                cy = ray_dir[j, 1]
+                det = ex * cy - ey * cx
+                if det == 0.0:
+                    continue
+                t = (ex * pay - ey * pax) / det
+                if t <= 0.0 or t >= ray_t[j] or t > length:
+                    continue
+                u = (cx * pay - cy * pax) / det
+                if 0.0 <= u <= 1.0:
+                    ray_t[j] = t
+                    ray_refl[j] = refl[i]
+        acc = 0.0
+        for j in range(r0, r1):
+            if ray_t[j] <= length:
+                d = max(ray_t[j], _MIN_RAY_T)
+                acc += ray_refl[j] / (d * d)
+        v = gain * acc / (r1 - r0)
+        if noise > 0.0:
+            v += noise * _normal(rng)
+        v = min(max(v, 0.0), vmax)
+        if integer:
+            v = np.rint(v)
+        out[k] = v
+
+
+@jit
+def _step(
+    pose,
+    action,
+    seg,
+    refl,
+    seg_aux,
+    grid,
+    grid_start,
+    grid_items,
+    s_origin,
+    s_dir,
+    s_cone,
+    ray_start,
+    ray_dir,
+    bump_dir,
+    params,
+    rng,
+    obs,
+    ray_t,
+    ray_refl,
+):
+    """Apply ``action`` (0 forward, 1 left, 2 right, 3 back up) to ``pose`` in place,
+    then sense. ``obs`` receives the IR readings followed by the switch states.
+    Returns 1 if the robot collided during the step, else 0."""
+    n_ir = s_origin.shape[0]
+    bumps = obs[n_ir:]
+    bumps[:] = 0.0
+    collided = 0
+    turn_noise = params[P_TURN_NOISE]
+    motion_noise = params[P_MOTION_NOISE]
+    dtheta = 0.0
+    if turn_noise > 0.0:
+        dtheta = turn_noise * _normal(rng)
+    if action == 0 or action == 3:
+        dist = params[P_FORWARD] if action == 0 else -params[P_BACKUP]
+        if motion_noise > 0.0:
+            dist *= 1.0 + motion_noise * _normal(rng)
+        collided = _move(
+            pose, dist, dtheta, seg, grid, grid_start, grid_items, params, bump_dir, bumps
+        )
+    else:
+        turn = params[P_TURN] if action == 1 else -params[P_TURN]
+        pose[2] = _wrap_angle(pose[2] + turn + dtheta)
+    _ir_scan(
+        pose[0],
+        pose[1],
+        pose[2],
+        seg,
+        refl,
+        seg_aux,
+        s_origin,
+        s_dir,
+        s_cone,
+        ray_start,
+        ray_dir,
+        params,
+        rng,
+        obs,
+        ray_t,
+        ray_refl,
+    )
+    return collided
+
+
+# --------------------------------------------------------------------------- placement
+@jit
+def _is_free(x, y, r, seg):
+    """True when a robot of radius ``r`` centred at ``(x, y)`` lies in free space.
+
+    Free space is inside the wall and outside every obstacle; since all polygons are
+    closed, that is an odd number of crossings of a ray towards +x (even-odd rule).
+    """
+    crossings = 0
+    r2 = r * r
+    for i in range(seg.shape[0]):
+        x1 = seg[i, 0]
+        y1 = seg[i, 1]
+        x2 = seg[i, 2]
+        y2 = seg[i, 3]
+        if _point_segment_dist2(x, y, x1, y1, x2, y2) < r2:
+            return False
+        if (y1 > y) != (y2 > y):
+            xc = x1 + (y - y1) * (x2 - x1) / (y2 - y1)
+            if xc > x:
+                crossings += 1
+    return crossings % 2 == 1
+
+
+@jit
+def _sample_free_pose(rng, bounds, r, seg, pose):
+    """Draw a uniformly random collision-free pose into ``pose``; False on failure."""
+    for _ in range(100000):
+        x = bounds[0] + (bounds[2] - bounds[0]) * _uniform(rng)
+        y = bounds[1] + (bounds[3] - bounds[1]) * _uniform(rng)
+        if _is_free(x, y, r, seg):
+            pose[0] = x
+            pose[1] = y
+            pose[2] = -np.pi + 2.0 * np.pi * _uniform(rng)
+            return True
+    return False
+
+
+# --------------------------------------------------------------------------- loops
+@jit
+def _run_random(
+    pose,
+    n_steps,
+    seg,
+    refl,
+    seg_aux,
+    grid,
+    grid_start,
+    grid_items,
+    s_origin,
+    s_dir,
+    s_cone,
+    ray_start,
+    ray_dir,
+    bump_dir,
+    params,
+    rng,
+):
+    """Drive one robot with uniformly random actions for ``n_steps``; returns the
+    number of collisions. The raw-kernel benchmark and the soak tests use it."""
+    n_ir = s_origin.shape[0]
+    obs = np.zeros(n_ir + bump_dir.shape[0])
+    n_rays = ray_dir.shape[0]
+    ray_t = np.empty(n_rays)
+    ray_refl = np.empty(n_rays)
+    collisions = 0
+    for _ in range(n_steps):
+        a = _randint(rng, 4)
+        collisions += _step(
+            pose,
+            a,
+            seg,
+            refl,
+            seg_aux,
+            grid,
+            grid_start,
+            grid_items,
+            s_origin,
+            s_dir,
+            s_cone,
+            ray_start,
+            ray_dir,
+            bump_dir,
+            params,
+            rng,
+            obs,
+            ray_t,
+            ray_refl,
+        )
+    return collisions
+
+
+@jit_parallel
+def _step_batch(
+    poses,
+    actions,
+    seg,
+    refl,
+    seg_aux,
+    grid,
+    grid_start,
+    grid_items,
+    s_origin,
+    s_dir,
+    s_cone,
+    ray_start,
+    ray_dir,
+    bump_dir,
+    params,
+    rngs,
+    obs,
+    collided,
+):
+    """Step every robot ``m`` by ``actions[m]``, in parallel over robots."""
+    n_rays = ray_dir.shape[0]
+    for m in prange(poses.shape[0]):
+        ray_t = np.empty(n_rays)
+        ray_refl = np.empty(n_rays)
+        collided[m] = _step(
+            poses[m],
+            actions[m],
+            seg,
+            refl,
+            seg_aux,
+            grid,
+            grid_start,
+            grid_items,
+            s_origin,
+            s_dir,
+            s_cone,
+            ray_start,
+            ray_dir,
+            bump_dir,
+            params,
+            rngs[m],
+            obs[m],
+            ray_t,
+            ray_refl,
+        )
+
+
+@jit_parallel
+def _run_random_batch(
+    poses,
+    n_steps,
+    seg,
+    refl,
+    seg_aux,
+    grid,
+    grid_start,
+    grid_items,
+    s_origin,
+    s_dir,
+    s_cone,
+    ray_start,
+    ray_dir,
+    bump_dir,
+    params,
+    rngs,
+    collisions,
+):
+    """Drive every robot with random actions for ``n_steps``, in parallel."""
+    for m in prange(poses.shape[0]):
+        collisions[m] = _run_random(
+            poses[m],
+            n_steps,
+            seg,
+            refl,
+            seg_aux,
+            grid,
+            grid_start,
+            grid_items,
+            s_origin,
+            s_dir,
+            s_cone,
+            ray_start,
+            ray_dir,
+            bump_dir,
+            params,
+            rngs[m],
+        )
+
+
+@jit_parallel
+def _sense_batch(
+    poses, seg, refl, seg_aux, s_origin, s_dir, s_cone, ray_start, ray_dir, params, rngs, obs
+):
+    """Read every robot's IR sensors without moving; switches read released."""
+    n_rays = ray_dir.shape[0]
+    n_ir = s_origin.shape[0]
+    for m in prange(poses.shape[0]):
+        ray_t = np.empty(n_rays)
+        ray_refl = np.empty(n_rays)
+        obs[m, n_ir:] = 0.0
+        _ir_scan(
+            poses[m, 0],
+            poses[m, 1],
+            poses[m, 2],
+            seg,
+            refl,
+            seg_aux,
+            s_origin,
+            s_dir,
+            s_cone,
+            ray_start,
+            ray_dir,
+            params,
+            rngs[m],
+            obs[m],
+            ray_t,
+            ray_refl,
+        )

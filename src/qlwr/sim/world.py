@@ -1,0 +1,140 @@
+"""Everything the kernels need, laid out once as contiguous arrays.
+
+A :class:`World` joins an arena, a robot and its sensors. Its :meth:`World.kernel_args`
+is the fixed argument list that every step kernel takes after the pose and action,
+so that the simulator, the batched simulator, the trainer and the evaluation
+kernels all pass the same thing in the same order.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from qlwr.sim.arena import Arena, load_arena
+from qlwr.sim.robot import RobotConfig, pack_params
+from qlwr.sim.sensors import SensorArrays, SensorConfig, sensor_arrays
+
+GRID_CELL_M = 0.25  # collision-grid cell size in metres
+
+
+def build_grid(
+    segments: np.ndarray, bounds: tuple[float, float, float, float], reach_m: float, cell_m: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bucket segments into a uniform grid for the collision test.
+
+    Cell ``c`` lists every segment that comes within ``reach_m`` of some point of the
+    cell (tested conservatively from the cell centre plus half its diagonal), so a
+    robot whose centre is in the cell and which moves at most ``max_step`` can only
+    touch listed segments when ``reach_m >= radius + max_step``.
+
+    Returns
+    -------
+    grid : ndarray of float64, shape (6,)
+        ``x0, y0, cell, nx, ny, max_step`` (``max_step`` is filled in by the caller).
+    start : ndarray of int64, shape (nx * ny + 1,)
+        CSR offsets into ``items``.
+    items : ndarray of int64
+        Segment indices per cell.
+    """
+    xmin, ymin, xmax, ymax = bounds
+    margin = cell_m
+    x0, y0 = xmin - margin, ymin - margin
+    nx = math.ceil((xmax + margin - x0) / cell_m)
+    ny = math.ceil((ymax + margin - y0) / cell_m)
+    cx = x0 + (np.arange(nx) + 0.5) * cell_m
+    cy = y0 + (np.arange(ny) + 0.5) * cell_m
+    px, py = np.meshgrid(cx, cy)  # (ny, nx): row-major cell index iy * nx + ix
+    px = px.ravel()[:, None]
+    py = py.ravel()[:, None]
+    x1, y1, x2, y2 = (segments[:, k][None, :] for k in range(4))
+    ex, ey = x2 - x1, y2 - y1
+    ee = np.maximum(ex * ex + ey * ey, 1e-300)
+    t = np.clip(((px - x1) * ex + (py - y1) * ey) / ee, 0.0, 1.0)
+    d = np.hypot(px - (x1 + t * ex), py - (y1 + t * ey))
+    near = d <= reach_m + cell_m * math.sqrt(0.5)
+    counts = near.sum(axis=1)
+    start = np.zeros(nx * ny + 1, dtype=np.int64)
+    np.cumsum(counts, out=start[1:])
+    items = np.nonzero(near)[1].astype(np.int64)
+    grid = np.array([x0, y0, cell_m, nx, ny, 0.0])
+    return grid, start, np.ascontiguousarray(items)
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """An arena, a robot and its sensors, as the arrays the kernels read.
+
+    Parameters
+    ----------
+    arena
+        The arena (or its name or path).
+    robot
+        Robot body and kinematics.
+    sensors
+        IR and bump sensor configuration.
+    """
+
+    arena: Arena
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.arena, Arena):
+            object.__setattr__(self, "arena", load_arena(self.arena))
+        params = pack_params(self.robot, self.sensors)
+        max_step = max(self.robot.forward_step_m, self.robot.backup_step_m)
+        # Room for translation noise: steps up to twice nominal use the grid.
+        max_step *= 2.0
+        reach = self.robot.radius_m + max_step + 1e-6
+        grid, start, items = build_grid(self.arena.segments, self.arena.bounds, reach, GRID_CELL_M)
+        grid[5] = max_step
+        object.__setattr__(self, "params", params)
+        object.__setattr__(self, "grid", grid)
+        object.__setattr__(self, "grid_start", start)
+        object.__setattr__(self, "grid_items", items)
+        object.__setattr__(self, "sensor_arrays", sensor_arrays(self.sensors, self.robot.radius_m))
+        object.__setattr__(self, "bounds_array", np.asarray(self.arena.bounds, dtype=np.float64))
+        seg = self.arena.segments
+        aux = np.column_stack(
+            [
+                0.5 * (seg[:, 0] + seg[:, 2]),
+                0.5 * (seg[:, 1] + seg[:, 3]),
+                0.5 * np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1]) * (1 + 1e-9) + 1e-12,
+            ]
+        )
+        object.__setattr__(self, "segment_aux", np.ascontiguousarray(aux))
+
+    params: np.ndarray = field(init=False, repr=False)
+    grid: np.ndarray = field(init=False, repr=False)
+    grid_start: np.ndarray = field(init=False, repr=False)
+    grid_items: np.ndarray = field(init=False, repr=False)
+    sensor_arrays: SensorArrays = field(init=False, repr=False)
+    bounds_array: np.ndarray = field(init=False, repr=False)
+    segment_aux: np.ndarray = field(init=False, repr=False)
+
+    @property
+    def n_obs(self) -> int:
+        """Length of the observation vector: IR readings then bump switches."""
+        return self.sensors.n_ir + self.sensors.n_bump
+
+    def kernel_args(self) -> tuple:
+        """The arguments every step kernel takes after ``pose, action``."""
+        sa = self.sensor_arrays
+        return (
+            self.arena.segments,
+            self.arena.reflectivity,
+            self.segment_aux,
+            self.grid,
+            self.grid_start,
+            self.grid_items,
+            sa.origin,
+            sa.direction,
+            sa.cone,
+            sa.ray_start,
+            sa.ray_dir,
+            sa.bump_dir,
+            self.params,
+        )

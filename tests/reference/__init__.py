@@ -1,0 +1,1 @@
+"""Slow, obvious NumPy twins of every numba kernel, for the tests to compare against."""
