@@ -12,6 +12,7 @@ from qlwr.sim.arena import arena_from_dict, load_arena
 from qlwr.sim.robot import RobotConfig
 from qlwr.sim.sensors import SensorConfig
 from qlwr.sim.world import World
+
 from reference import sim as ref
 
 ARENAS = ["arena1", "arena2", "arena3"]
@@ -197,13 +198,11 @@ def test_move_random_against_reference(name):
 
 
 def _scan(world, pose):
-    a = world.kernel_args()
     out = np.zeros(world.n_obs)
-    ray_t = np.empty(world.sensors.n_rays)
-    refl = np.empty(world.sensors.n_rays)
+    scratch = world.new_scratch()
     rng = np.zeros(4, dtype=np.uint64)
-    K._ir_scan(*pose, a[0], a[1], a[2], a[6], a[7], a[8], a[9], a[10], a[12], rng, out, ray_t, refl)
-    return out[: world.sensors.n_ir], ray_t
+    K._ir_scan(*pose, *world.scan_args(), rng, out, scratch)
+    return out[: world.sensors.n_ir], scratch[: world.sensors.n_rays].copy()
 
 
 @pytest.mark.parametrize("name", ARENAS)
@@ -269,15 +268,14 @@ def test_step_against_reference(name):
     a = world.kernel_args()
     poses = world.arena.sample_free_poses(rng, 30, r)
     kstate = np.zeros(4, dtype=np.uint64)
+    scratch = world.new_scratch()
     for pose in poses:
         p = pose.copy()
         want_pose = tuple(pose)
         for _ in range(25):
             action = int(rng.integers(4))
             obs = np.zeros(world.n_obs)
-            rt = np.empty(world.sensors.n_rays)
-            rr = np.empty(world.sensors.n_rays)
-            c = K._step(p, action, *a, kstate, obs, rt, rr)
+            c = K._step(p, action, *a, kstate, obs, scratch)
             want_pose, want_obs, want_c = ref.step(
                 want_pose, action, world.arena.segments, world.arena.reflectivity,
                 world.params, world.sensors,
@@ -299,3 +297,25 @@ def test_is_free_against_reference(name):
     np.testing.assert_array_equal(got, want)
     np.testing.assert_array_equal(got, arena.is_free(pts, 0.085))
     assert got.any() and not got.all()
+
+
+@pytest.mark.parametrize("name", ARENAS)
+def test_cached_candidate_lists_never_change_readings(name):
+    """Scans reusing the candidate lists along a random walk equal fresh full scans."""
+    world = World(load_arena(name), RobotConfig(forward_m=0.01, turn_rad=0.05))
+    a = world.kernel_args()
+    rng = np.random.default_rng(8)
+    kstate = np.zeros(4, dtype=np.uint64)
+    scratch = world.new_scratch()
+    pose = world.arena.sample_free_poses(rng, 1, world.robot.radius_m)[0]
+    obs = np.zeros(world.n_obs)
+    rebuilt = 0
+    for _ in range(3000):
+        before = scratch[2 * world.sensors.n_rays : 2 * world.sensors.n_rays + 3].copy()
+        K._step(pose, int(rng.integers(4)), *a, kstate, obs, scratch)
+        after = scratch[2 * world.sensors.n_rays : 2 * world.sensors.n_rays + 3]
+        rebuilt += not np.array_equal(before, after)
+        fresh, fresh_t = _scan(world, pose)
+        np.testing.assert_array_equal(obs[: world.sensors.n_ir], fresh)
+        np.testing.assert_array_equal(scratch[: world.sensors.n_rays], fresh_t)
+    assert 50 < rebuilt < 2000  # the lists were both reused and refreshed

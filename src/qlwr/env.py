@@ -97,8 +97,8 @@ class TJProEnv(gym.Env):
         self.render_mode = render_mode
         self._pose = np.zeros(3)
         self._obs = np.zeros(self.world.n_obs)
-        self._ray_t = np.full(sensors.n_rays, np.inf)
-        self._ray_refl = np.zeros(sensors.n_rays)
+        self._scan_args = self.world.scan_args()
+        self._scratch = self.world.new_scratch()
         self._kernel_rng = make_state(0)
         self._renderer = None
         self._trail: list[tuple[float, float]] = []
@@ -140,10 +140,9 @@ class TJProEnv(gym.Env):
                 )
             self._pose[:] = x, y, K._wrap_angle(theta)
         self._obs[:] = 0.0
-        a = self._args
         K._ir_scan(
-            self._pose[0], self._pose[1], self._pose[2], a[0], a[1], a[2], a[6], a[7], a[8],
-            a[9], a[10], a[12], self._kernel_rng, self._obs, self._ray_t, self._ray_refl,
+            self._pose[0], self._pose[1], self._pose[2], *self._scan_args, self._kernel_rng,
+            self._obs, self._scratch,
         )  # fmt: skip
         self.collided = False
         self._trail = [(self._pose[0], self._pose[1])]
@@ -156,8 +155,7 @@ class TJProEnv(gym.Env):
         a = int(action)
         if not 0 <= a < N_ACTIONS:
             raise ValueError(f"action: expected an integer in 0..{N_ACTIONS - 1}, got {action!r}")
-        c = K._step(self._pose, a, *self._args, self._kernel_rng, self._obs, self._ray_t,
-                    self._ray_refl)  # fmt: skip
+        c = K._step(self._pose, a, *self._args, self._kernel_rng, self._obs, self._scratch)
         self.collided = c == 1
         reward = float(self._rewards[4] if c else self._rewards[a])
         if self.render_mode is not None:
@@ -170,7 +168,7 @@ class TJProEnv(gym.Env):
         """The latest scan's IR rays as ``(R, 4)`` segments, for drawing."""
         from qlwr.sim.draw import ray_segments
 
-        return ray_segments(self.world, self._pose, self._ray_t)
+        return ray_segments(self.world, self._pose, self._scratch[: self.world.sensors.n_rays])
 
     def render(self):
         """Draw the arena, robot, rays and trail (see :mod:`qlwr.sim.draw`)."""

@@ -23,6 +23,8 @@ ROBOT_BUMPED = (220, 40, 40)
 HEADING = (255, 255, 255)
 RAY = (240, 150, 30)
 TRAIL = (120, 170, 230)
+HEAT_LOW = (255, 230, 90)  # colour of rarely visited coverage cells
+HEAT_HIGH = (200, 30, 30)  # colour of the most visited coverage cells
 
 
 def ray_segments(world: World, pose: np.ndarray, ray_t: np.ndarray) -> np.ndarray:
@@ -38,6 +40,42 @@ def ray_segments(world: World, pose: np.ndarray, ray_t: np.ndarray) -> np.ndarra
     ang = th + base + np.arctan2(sa.ray_dir[:, 1], sa.ray_dir[:, 0])
     t = np.where(np.isfinite(ray_t), ray_t, world.sensors.ray_length_m)
     return np.column_stack([ox, oy, ox + t * np.cos(ang), oy + t * np.sin(ang)])
+
+
+def coverage_overlay(counts: np.ndarray, size: tuple[int, int], max_alpha: int = 170) -> np.ndarray:
+    """Colour a grid of visit counts as an RGBA overlay for :meth:`Renderer.draw`.
+
+    Parameters
+    ----------
+    counts
+        ``(rows, cols)`` visit counts on a grid laid over the picture (row 0 at the top).
+    size
+        ``(width, height)`` of the picture in pixels; each cell is stretched to cover
+        its share of it.
+    max_alpha
+        Opacity of the most visited cell (0..255); unvisited cells stay transparent.
+
+    Returns
+    -------
+    ndarray of uint8, shape (height, width, 4)
+        Log-scaled from :data:`HEAT_LOW` to :data:`HEAT_HIGH`.
+    """
+    counts = np.asarray(counts, dtype=np.float64)
+    if counts.ndim != 2:
+        raise ValueError(f"counts: expected a 2-d grid, got shape {counts.shape}")
+    w, h = size
+    rows = (np.arange(h) * counts.shape[0]) // h
+    cols = (np.arange(w) * counts.shape[1]) // w
+    c = counts[rows][:, cols]
+    top = float(c.max()) if c.size else 0.0
+    level = np.log1p(c) / math.log1p(top) if top > 0 else np.zeros_like(c)
+    lo = np.asarray(HEAT_LOW, dtype=np.float64)
+    hi = np.asarray(HEAT_HIGH, dtype=np.float64)
+    out = np.empty((h, w, 4), dtype=np.uint8)
+    out[..., :3] = np.rint(lo + level[..., None] * (hi - lo))
+    alpha = np.where(c > 0, 60 + level * (max_alpha - 60), 0.0)
+    out[..., 3] = np.rint(np.clip(alpha, 0, 255))
+    return out
 
 
 def _pygame():
@@ -90,6 +128,14 @@ class Renderer:
         """Pixel coordinates to arena metres."""
         return px / self.scale + self._x0, (self.size[1] - py) / self.scale + self._y0
 
+    def to_px_array(self, points: np.ndarray) -> np.ndarray:
+        """Arena metres ``(N, 2)`` to unrounded pixel coordinates ``(N, 2)``."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        out = np.empty_like(pts)
+        out[:, 0] = (pts[:, 0] - self._x0) * self.scale
+        out[:, 1] = self.size[1] - (pts[:, 1] - self._y0) * self.scale
+        return out
+
     def _draw_arena(self):
         pg = self.pg
         surf = pg.Surface(self.size)
@@ -114,6 +160,7 @@ class Renderer:
         trail: Sequence[tuple[float, float]] | None = None,
         heat: np.ndarray | None = None,
         markers: np.ndarray | None = None,
+        bumped: bool | None = None,
     ) -> np.ndarray:
         """Draw one frame and return it as an ``(H, W, 3)`` uint8 array.
 
@@ -128,17 +175,19 @@ class Renderer:
         trail
             Past robot positions to draw as a line.
         heat
-            Optional ``(H, W, 3)`` uint8 overlay (e.g. coverage) blended over the arena.
+            Optional ``(H, W, 3)`` uint8 overlay (e.g. coverage) blended over the arena,
+            or ``(H, W, 4)`` with a per-pixel alpha (see :func:`coverage_overlay`).
         markers
             Optional ``(M, 2)`` positions to mark (e.g. collision points).
+        bumped
+            Draw the robot in the bump colour (``True``) or not (``False``);
+            ``None`` decides from the switches in ``obs``.
         """
         pg = self.pg
         surf = self.surface
         surf.blit(self._background, (0, 0))
         if heat is not None:
-            overlay = pg.surfarray.make_surface(np.ascontiguousarray(heat.swapaxes(0, 1)))
-            overlay.set_alpha(140)
-            surf.blit(overlay, (0, 0))
+            surf.blit(self._heat_surface(heat), (0, 0))
         if trail is not None and len(trail) > 1:
             pg.draw.lines(surf, TRAIL, False, [self.to_px(x, y) for x, y in trail], 1)
         if markers is not None:
@@ -149,7 +198,8 @@ class Renderer:
                 pg.draw.line(surf, RAY, self.to_px(x1, y1), self.to_px(x2, y2), 1)
         x, y, th = (float(v) for v in pose[:3])
         n_ir = self.world.sensors.n_ir
-        bumped = obs is not None and bool(np.any(np.asarray(obs)[n_ir:] > 0))
+        if bumped is None:
+            bumped = obs is not None and bool(np.any(np.asarray(obs)[n_ir:] > 0))
         r_px = max(2, round(self.world.robot.radius_m * self.scale))
         centre = self.to_px(x, y)
         pg.draw.circle(surf, ROBOT_BUMPED if bumped else ROBOT, centre, r_px)
@@ -160,6 +210,16 @@ class Renderer:
         if self.window is not None:
             self.window.blit(surf, (0, 0))
         return np.ascontiguousarray(pg.surfarray.array3d(surf).swapaxes(0, 1))
+
+    def _heat_surface(self, heat: np.ndarray):
+        pg = self.pg
+        heat = np.asarray(heat, dtype=np.uint8)
+        if heat.ndim == 3 and heat.shape[2] == 4:
+            h, w = heat.shape[:2]
+            return pg.image.frombuffer(np.ascontiguousarray(heat).tobytes(), (w, h), "RGBA")
+        overlay = pg.surfarray.make_surface(np.ascontiguousarray(heat.swapaxes(0, 1)))
+        overlay.set_alpha(140)
+        return overlay
 
     def present(self, fps: float | None = None) -> None:
         """Show the latest frame in the window and keep it responsive."""

@@ -31,6 +31,8 @@ from qlwr.sim.robot import (
     P_MOTION_NOISE,
     P_RADIUS,
     P_RAY_LENGTH,
+    P_SCAN_CACHE_M,
+    P_SCAN_CACHE_RAD,
     P_TURN,
     P_TURN_NOISE,
 )
@@ -288,6 +290,54 @@ def _move(pose, dist, dtheta, seg, grid, grid_start, grid_items, params, bump_di
 
 # --------------------------------------------------------------------------- sensing
 @jit
+def _scan_candidates(x, y, theta, seg, seg_aux, s_origin, s_dir, s_cone, params, n_rays, scratch):
+    """Refresh the per-sensor candidate lists kept in ``scratch`` (see ``_ir_scan``).
+
+    A segment is listed for sensor ``k`` unless its bounding circle, grown by
+    ``P_SCAN_CACHE_M``, lies wholly behind the sensor or outside the fan widened by
+    ``P_SCAN_CACHE_RAD`` on both sides. The lists then stay valid (a superset of
+    what any ray can hit) while the sensor apex moves by less than ``P_SCAN_CACHE_M``
+    and the heading turns by less than ``P_SCAN_CACHE_RAD``.
+    """
+    n_ir = s_origin.shape[0]
+    n_seg = seg.shape[0]
+    base = 2 * n_rays + 4
+    grow = params[P_SCAN_CACHE_M]
+    alpha = params[P_SCAN_CACHE_RAD]
+    ca = math.cos(alpha)
+    sa = math.sin(alpha)
+    c = math.cos(theta)
+    s = math.sin(theta)
+    for k in range(n_ir):
+        ox = x + c * s_origin[k, 0] - s * s_origin[k, 1]
+        oy = y + s * s_origin[k, 0] + c * s_origin[k, 1]
+        ux = c * s_dir[k, 0] - s * s_dir[k, 1]
+        uy = s * s_dir[k, 0] + c * s_dir[k, 1]
+        ch = s_cone[k, 0] * ca - s_cone[k, 1] * sa
+        sh = s_cone[k, 1] * ca + s_cone[k, 0] * sa
+        row = base + k * (n_seg + 1)
+        n = 0
+        for i in range(n_seg):
+            mx = seg_aux[i, 0] - ox
+            my = seg_aux[i, 1] - oy
+            half = seg_aux[i, 2] + grow
+            fx = mx * ux + my * uy
+            if fx < -half:
+                continue
+            fy = my * ux - mx * uy
+            if ch * fy - sh * fx > half or ch * fy + sh * fx < -half:
+                continue
+            n += 1
+            scratch[row + n] = i
+        scratch[row] = n
+    cache = 2 * n_rays
+    scratch[cache] = x
+    scratch[cache + 1] = y
+    scratch[cache + 2] = theta
+    scratch[cache + 3] = 1.0
+
+
+@jit
 def _ir_scan(
     x,
     y,
@@ -303,16 +353,33 @@ def _ir_scan(
     params,
     rng,
     out,
-    ray_t,
-    ray_refl,
+    scratch,
 ):
     """Fill ``out[:S]`` with the IR readings at pose ``(x, y, theta)``.
 
-    ``seg_aux`` holds each segment's midpoint and half-length (its bounding circle).
-    ``ray_t`` receives each ray's hit distance (``inf`` for none within range) and
-    ``ray_refl`` the reflectivity of what it hit. A segment is tested against a
-    fan's rays only when it reaches into the fan's cone.
+    ``scratch`` is the robot's own work array (``World.new_scratch``): its first
+    ``R`` entries receive each ray's hit distance (``inf`` when nothing is within
+    range), the next ``R`` the reflectivity of what it hit, then four entries cache
+    the pose at which the per-sensor candidate segment lists that follow were
+    built. ``seg_aux`` holds each segment's midpoint and half-length (its bounding
+    circle). The candidate lists only skip segments that no ray can reach, so the
+    readings are exactly those of testing every segment against every ray.
     """
+    n_ir = s_origin.shape[0]
+    n_seg = seg.shape[0]
+    n_rays = ray_dir.shape[0]
+    cache = 2 * n_rays
+    dth = abs(_wrap_angle(theta - scratch[cache + 2]))
+    moved = math.hypot(x - scratch[cache], y - scratch[cache + 1]) + params[P_RADIUS] * dth
+    if (
+        scratch[cache + 3] == 0.0
+        or dth > params[P_SCAN_CACHE_RAD]
+        or moved > params[P_SCAN_CACHE_M]
+    ):
+        _scan_candidates(
+            x, y, theta, seg, seg_aux, s_origin, s_dir, s_cone, params, n_rays, scratch
+        )
+    base = cache + 4
     c = math.cos(theta)
     s = math.sin(theta)
     length = params[P_RAY_LENGTH]
@@ -320,8 +387,7 @@ def _ir_scan(
     vmax = params[P_IR_MAX]
     noise = params[P_IR_NOISE]
     integer = params[P_IR_INTEGER] != 0.0
-    n_seg = seg.shape[0]
-    for k in range(s_origin.shape[0]):
+    for k in range(n_ir):
         ox = x + c * s_origin[k, 0] - s * s_origin[k, 1]
         oy = y + s * s_origin[k, 0] + c * s_origin[k, 1]
         ux = c * s_dir[k, 0] - s * s_dir[k, 1]
@@ -331,20 +397,11 @@ def _ir_scan(
         r0 = ray_start[k]
         r1 = ray_start[k + 1]
         for j in range(r0, r1):
-            ray_t[j] = np.inf
-            ray_refl[j] = 0.0
-        for i in range(n_seg):
-            # Cheap cull on the segment's bounding circle: skip it when the circle
-            # lies wholly behind the sensor or wholly outside either edge of the fan.
-            mx = seg_aux[i, 0] - ox
-            my = seg_aux[i, 1] - oy
-            half = seg_aux[i, 2]
-            fx = mx * ux + my * uy
-            if fx < -half:
-                continue
-            fy = my * ux - mx * uy
-            if ch * fy - sh * fx > half or ch * fy + sh * fx < -half:
-                continue
+            scratch[j] = np.inf
+            scratch[n_rays + j] = 0.0
+        row = base + k * (n_seg + 1)
+        for q in range(int(scratch[row])):
+            i = int(scratch[row + 1 + q])
             ax = seg[i, 0] - ox
             ay = seg[i, 1] - oy
             bx = seg[i, 2] - ox
@@ -368,17 +425,17 @@ def _ir_scan(
                 if det == 0.0:
                     continue
                 t = (ex * pay - ey * pax) / det
-                if t <= 0.0 or t >= ray_t[j] or t > length:
+                if t <= 0.0 or t >= scratch[j] or t > length:
                     continue
                 u = (cx * pay - cy * pax) / det
                 if 0.0 <= u <= 1.0:
-                    ray_t[j] = t
-                    ray_refl[j] = refl[i]
+                    scratch[j] = t
+                    scratch[n_rays + j] = refl[i]
         acc = 0.0
         for j in range(r0, r1):
-            if ray_t[j] <= length:
-                d = max(ray_t[j], _MIN_RAY_T)
-                acc += ray_refl[j] / (d * d)
+            if scratch[j] <= length:
+                d = max(scratch[j], _MIN_RAY_T)
+                acc += scratch[n_rays + j] / (d * d)
         v = gain * acc / (r1 - r0)
         if noise > 0.0:
             v += noise * _normal(rng)
@@ -407,8 +464,7 @@ def _step(
     params,
     rng,
     obs,
-    ray_t,
-    ray_refl,
+    scratch,
 ):
     """Apply ``action`` (0 forward, 1 left, 2 right, 3 back up) to ``pose`` in place,
     then sense. ``obs`` receives the IR readings followed by the switch states.
@@ -447,8 +503,7 @@ def _step(
         params,
         rng,
         obs,
-        ray_t,
-        ray_refl,
+        scratch,
     )
     return collided
 
@@ -510,38 +565,18 @@ def _run_random(
     bump_dir,
     params,
     rng,
+    obs,
+    scratch,
 ):
     """Drive one robot with uniformly random actions for ``n_steps``; returns the
     number of collisions. The raw-kernel benchmark and the soak tests use it."""
-    n_ir = s_origin.shape[0]
-    obs = np.zeros(n_ir + bump_dir.shape[0])
-    n_rays = ray_dir.shape[0]
-    ray_t = np.empty(n_rays)
-    ray_refl = np.empty(n_rays)
     collisions = 0
     for _ in range(n_steps):
         a = _randint(rng, 4)
         collisions += _step(
-            pose,
-            a,
-            seg,
-            refl,
-            seg_aux,
-            grid,
-            grid_start,
-            grid_items,
-            s_origin,
-            s_dir,
-            s_cone,
-            ray_start,
-            ray_dir,
-            bump_dir,
-            params,
-            rng,
-            obs,
-            ray_t,
-            ray_refl,
-        )
+            pose, a, seg, refl, seg_aux, grid, grid_start, grid_items, s_origin, s_dir,
+            s_cone, ray_start, ray_dir, bump_dir, params, rng, obs, scratch,
+        )  # fmt: skip
     return collisions
 
 
@@ -564,34 +599,15 @@ def _step_batch(
     params,
     rngs,
     obs,
+    scratch,
     collided,
 ):
     """Step every robot ``m`` by ``actions[m]``, in parallel over robots."""
-    n_rays = ray_dir.shape[0]
     for m in prange(poses.shape[0]):
-        ray_t = np.empty(n_rays)
-        ray_refl = np.empty(n_rays)
         collided[m] = _step(
-            poses[m],
-            actions[m],
-            seg,
-            refl,
-            seg_aux,
-            grid,
-            grid_start,
-            grid_items,
-            s_origin,
-            s_dir,
-            s_cone,
-            ray_start,
-            ray_dir,
-            bump_dir,
-            params,
-            rngs[m],
-            obs[m],
-            ray_t,
-            ray_refl,
-        )
+            poses[m], actions[m], seg, refl, seg_aux, grid, grid_start, grid_items, s_origin,
+            s_dir, s_cone, ray_start, ray_dir, bump_dir, params, rngs[m], obs[m], scratch[m],
+        )  # fmt: skip
 
 
 @jit_parallel
@@ -612,56 +628,28 @@ def _run_random_batch(
     bump_dir,
     params,
     rngs,
+    obs,
+    scratch,
     collisions,
 ):
     """Drive every robot with random actions for ``n_steps``, in parallel."""
     for m in prange(poses.shape[0]):
         collisions[m] = _run_random(
-            poses[m],
-            n_steps,
-            seg,
-            refl,
-            seg_aux,
-            grid,
-            grid_start,
-            grid_items,
-            s_origin,
-            s_dir,
-            s_cone,
-            ray_start,
-            ray_dir,
-            bump_dir,
-            params,
-            rngs[m],
-        )
+            poses[m], n_steps, seg, refl, seg_aux, grid, grid_start, grid_items, s_origin,
+            s_dir, s_cone, ray_start, ray_dir, bump_dir, params, rngs[m], obs[m], scratch[m],
+        )  # fmt: skip
 
 
 @jit_parallel
 def _sense_batch(
-    poses, seg, refl, seg_aux, s_origin, s_dir, s_cone, ray_start, ray_dir, params, rngs, obs
-):
+    poses, seg, refl, seg_aux, s_origin, s_dir, s_cone, ray_start, ray_dir, params, rngs, obs,
+    scratch,
+):  # fmt: skip
     """Read every robot's IR sensors without moving; switches read released."""
-    n_rays = ray_dir.shape[0]
     n_ir = s_origin.shape[0]
     for m in prange(poses.shape[0]):
-        ray_t = np.empty(n_rays)
-        ray_refl = np.empty(n_rays)
         obs[m, n_ir:] = 0.0
         _ir_scan(
-            poses[m, 0],
-            poses[m, 1],
-            poses[m, 2],
-            seg,
-            refl,
-            seg_aux,
-            s_origin,
-            s_dir,
-            s_cone,
-            ray_start,
-            ray_dir,
-            params,
-            rngs[m],
-            obs[m],
-            ray_t,
-            ray_refl,
-        )
+            poses[m, 0], poses[m, 1], poses[m, 2], seg, refl, seg_aux, s_origin, s_dir,
+            s_cone, ray_start, ray_dir, params, rngs[m], obs[m], scratch[m],
+        )  # fmt: skip

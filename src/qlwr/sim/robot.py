@@ -31,7 +31,9 @@ P_IR_MAX = 9
 P_IR_INTEGER = 10
 P_RAY_LENGTH = 11
 P_CONTACT_TOL = 12
-N_PARAMS = 13
+P_SCAN_CACHE_M = 13
+P_SCAN_CACHE_RAD = 14
+N_PARAMS = 15
 
 
 class Action(IntEnum):
@@ -152,4 +154,8 @@ def pack_params(robot: RobotConfig, sensors) -> np.ndarray:
     p[P_IR_INTEGER] = 1.0 if sensors.ir_integer else 0.0
     p[P_RAY_LENGTH] = sensors.ray_length_m
     p[P_CONTACT_TOL] = 1e-9
+    # The IR scan keeps per-sensor candidate segment lists valid while the sensor moves
+    # less than 2 cm and turns less than 8 degrees (see kernels._scan_candidates).
+    p[P_SCAN_CACHE_M] = 0.02
+    p[P_SCAN_CACHE_RAD] = math.radians(8.0)
     return p

@@ -54,9 +54,8 @@ class Simulator:
         self.rng_state = make_state(seed)
         self.pose_array = np.zeros(3)
         self.obs_array = np.zeros(self.world.n_obs)
-        n_rays = self.world.sensors.n_rays
-        self.ray_t = np.full(n_rays, np.inf)
-        self.ray_refl = np.zeros(n_rays)
+        self._scan_args = self.world.scan_args()
+        self.scratch = self.world.new_scratch()
         self.collided = False
         self.reset()
 
@@ -116,24 +115,14 @@ class Simulator:
 
     def sense(self) -> np.ndarray:
         """Read the IR sensors at the current pose without moving."""
-        s = self._args
         K._ir_scan(
             self.pose_array[0],
             self.pose_array[1],
             self.pose_array[2],
-            s[0],
-            s[1],
-            s[2],
-            s[6],
-            s[7],
-            s[8],
-            s[9],
-            s[10],
-            s[12],
+            *self._scan_args,
             self.rng_state,
             self.obs_array,
-            self.ray_t,
-            self.ray_refl,
+            self.scratch,
         )
         return self.observation
 
@@ -156,11 +145,15 @@ class Simulator:
             *self._args,
             self.rng_state,
             self.obs_array,
-            self.ray_t,
-            self.ray_refl,
+            self.scratch,
         )
         self.collided = bool(c)
         return self.observation, self.collided
+
+    @property
+    def ray_t(self) -> np.ndarray:
+        """Each ray's hit distance in the latest scan (``inf``: nothing in range)."""
+        return self.scratch[: self.world.sensors.n_rays]
 
     def rays(self) -> np.ndarray:
         """The IR rays of the latest scan as ``(R, 4)`` segments ``x1, y1, x2, y2``.
@@ -174,7 +167,12 @@ class Simulator:
 
     def run_random(self, n_steps: int) -> int:
         """Drive with uniformly random actions for ``n_steps``; return the collisions."""
-        return int(K._run_random(self.pose_array, int(n_steps), *self._args, self.rng_state))
+        n = int(n_steps)
+        return int(
+            K._run_random(
+                self.pose_array, n, *self._args, self.rng_state, self.obs_array, self.scratch
+            )
+        )
 
 
 class BatchSimulator:
@@ -209,6 +207,7 @@ class BatchSimulator:
         self.poses = np.zeros((self.n_robots, 3))
         self.obs = np.zeros((self.n_robots, self.world.n_obs))
         self.collided = np.zeros(self.n_robots, dtype=np.int64)
+        self.scratch = self.world.new_scratch(self.n_robots)
         self.reset()
 
     def reset(self, poses: np.ndarray | None = None) -> np.ndarray:
@@ -229,21 +228,7 @@ class BatchSimulator:
                 if not K._is_free(x, y, r, seg):
                     raise ValueError(f"poses[{m}]: ({x:.3f}, {y:.3f}) is not free")
             self.poses[:] = poses
-        a = self._args
-        K._sense_batch(
-            self.poses,
-            a[0],
-            a[1],
-            a[2],
-            a[6],
-            a[7],
-            a[8],
-            a[9],
-            a[10],
-            a[12],
-            self.rng_states,
-            self.obs,
-        )
+        K._sense_batch(self.poses, *self.world.scan_args(), self.rng_states, self.obs, self.scratch)
         self.collided[:] = 0
         return self.obs.copy()
 
@@ -254,11 +239,16 @@ class BatchSimulator:
             raise ValueError(f"actions: expected shape ({self.n_robots},), got {actions.shape}")
         if actions.size and (actions.min() < 0 or actions.max() >= N_ACTIONS):
             raise ValueError(f"actions: expected integers in 0..{N_ACTIONS - 1}")
-        K._step_batch(self.poses, actions, *self._args, self.rng_states, self.obs, self.collided)
+        K._step_batch(
+            self.poses, actions, *self._args, self.rng_states, self.obs, self.scratch,
+            self.collided,
+        )  # fmt: skip
         return self.obs, self.collided
 
     def run_random(self, n_steps: int) -> np.ndarray:
         """Drive every robot with random actions for ``n_steps``; collisions per robot."""
         out = np.zeros(self.n_robots, dtype=np.int64)
-        K._run_random_batch(self.poses, int(n_steps), *self._args, self.rng_states, out)
+        K._run_random_batch(
+            self.poses, int(n_steps), *self._args, self.rng_states, self.obs, self.scratch, out
+        )
         return out

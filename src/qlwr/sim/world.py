@@ -120,6 +120,22 @@ class World:
         """Length of the observation vector: IR readings then bump switches."""
         return self.sensors.n_ir + self.sensors.n_bump
 
+    @property
+    def scratch_size(self) -> int:
+        """Length of one robot's scratch array (see ``kernels._ir_scan``)."""
+        n_seg = self.arena.n_segments
+        return 2 * self.sensors.n_rays + 4 + self.sensors.n_ir * (n_seg + 1)
+
+    def new_scratch(self, n_robots: int | None = None) -> np.ndarray:
+        """A fresh scratch array for one robot, or ``(n_robots, size)`` for a batch."""
+        shape = self.scratch_size if n_robots is None else (n_robots, self.scratch_size)
+        return np.zeros(shape)
+
+    def scan_args(self) -> tuple:
+        """The arguments ``kernels._ir_scan`` takes after ``x, y, theta``."""
+        a = self.kernel_args()
+        return (a[0], a[1], a[2], a[6], a[7], a[8], a[9], a[10], a[12])
+
     def kernel_args(self) -> tuple:
         """The arguments every step kernel takes after ``pose, action``."""
         sa = self.sensor_arrays

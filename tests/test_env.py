@@ -1,0 +1,110 @@
+"""The Gymnasium environment qlwr/TJPro-v0."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import qlwr  # noqa: F401  (registers the env)
+from qlwr.env import DEFAULT_REWARDS, TJProEnv
+from qlwr.sim.robot import RobotConfig
+from qlwr.sim.sensors import SensorConfig
+
+
+def test_registered_and_makes_every_arena():
+    for name in ("arena1", "arena2", "arena3"):
+        env = gym.make("qlwr/TJPro-v0", arena=name)
+        assert env.unwrapped.arena.name == name
+        obs, info = env.reset(seed=0)
+        assert obs.shape == (8,) and obs.dtype == np.float32
+        assert env.observation_space.contains(obs)
+        assert set(info) >= {"pose", "collided"}
+
+
+@pytest.mark.parametrize("render_mode", [None, "rgb_array"])
+def test_check_env_passes(render_mode):
+    check_env(TJProEnv("arena1", render_mode=render_mode), skip_render_check=render_mode is None)
+
+
+def _rollout(seed: int, n: int = 400):
+    env = gym.make("qlwr/TJPro-v0", arena="arena1", robot=RobotConfig(motion_noise=0.05),
+                   sensors=SensorConfig(ir_noise=2.0))  # fmt: skip
+    obs, info = env.reset(seed=seed)
+    rng = np.random.default_rng(123)
+    out = [obs]
+    poses = [info["pose"]]
+    for a in rng.integers(0, 4, n):
+        obs, _, term, trunc, info = env.step(int(a))
+        out.append(obs)
+        poses.append(info["pose"])
+        assert not term and not trunc
+    return np.array(out), np.array(poses)
+
+
+def test_same_seed_same_rollout_with_noise():
+    a_obs, a_pose = _rollout(7)
+    b_obs, b_pose = _rollout(7)
+    np.testing.assert_array_equal(a_obs, b_obs)
+    np.testing.assert_array_equal(a_pose, b_pose)
+    c_obs, _ = _rollout(8)
+    assert not np.array_equal(a_obs, c_obs)
+
+
+def test_reset_with_pose_places_robot_and_rejects_bad_pose():
+    env = gym.make("qlwr/TJPro-v0")
+    arena = env.unwrapped.arena
+    free = arena.sample_free_poses(np.random.default_rng(0), 1, 0.085)[0]
+    _, info = env.reset(seed=0, options={"pose": tuple(free)})
+    np.testing.assert_allclose(info["pose"][:2], free[:2])
+    with pytest.raises(ValueError, match="not a free pose"):
+        env.reset(options={"pose": (-10.0, -10.0, 0.0)})
+
+
+def test_rewards_follow_the_thesis_schedule():
+    env = TJProEnv("arena1")
+    arena = env.arena
+    free = arena.sample_free_poses(np.random.default_rng(1), 50, 0.085)
+    clear = arena.clearance(free[:, :2])
+    x, y, _ = free[np.argmax(clear)]
+    env.reset(seed=0, options={"pose": (x, y, 0.0)})
+    rewards = [env.step(a)[1] for a in (0, 1, 2, 3)]
+    assert rewards == [DEFAULT_REWARDS["forward"], 2.0, 2.0, 1.0]
+    # Drive into a wall: the collision step earns -20 and reports it.
+    collided = False
+    for _ in range(5000):
+        _, r, _, _, info = env.step(0)
+        if info["collided"]:
+            collided = True
+            assert r == DEFAULT_REWARDS["collision"]
+            break
+    assert collided
+
+
+def test_custom_rewards_and_bad_keys():
+    env = TJProEnv("arena1", rewards={"forward": 1.0})
+    env.reset(seed=0)
+    assert env._rewards[0] == 1.0
+    with pytest.raises(ValueError, match="unknown keys"):
+        TJProEnv("arena1", rewards={"fwd": 1.0})
+
+
+def test_rgb_array_render_shows_robot_and_rays():
+    env = TJProEnv("arena2", render_mode="rgb_array")
+    env.reset(seed=3)
+    frame = env.render()
+    assert frame.shape == (600, 600, 3) and frame.dtype == np.uint8
+    from qlwr.sim.draw import RAY, ROBOT
+
+    assert np.all(frame == ROBOT, axis=-1).sum() > 50
+    assert np.all(frame == RAY, axis=-1).sum() > 20
+
+
+def test_bad_action_and_render_mode():
+    env = TJProEnv("arena1")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(7)
+    with pytest.raises(ValueError, match="render_mode"):
+        TJProEnv("arena1", render_mode="video")
