@@ -42,7 +42,9 @@ def ray_segments(world: World, pose: np.ndarray, ray_t: np.ndarray) -> np.ndarra
     return np.column_stack([ox, oy, ox + t * np.cos(ang), oy + t * np.sin(ang)])
 
 
-def coverage_overlay(counts: np.ndarray, size: tuple[int, int], max_alpha: int = 170) -> np.ndarray:
+def coverage_overlay(
+    counts: np.ndarray, size: tuple[int, int] | None = None, max_alpha: int = 170
+) -> np.ndarray:
     """Colour a grid of visit counts as an RGBA overlay for :meth:`Renderer.draw`.
 
     Parameters
@@ -51,31 +53,42 @@ def coverage_overlay(counts: np.ndarray, size: tuple[int, int], max_alpha: int =
         ``(rows, cols)`` visit counts on a grid laid over the picture (row 0 at the top).
     size
         ``(width, height)`` of the picture in pixels; each cell is stretched to cover
-        its share of it.
+        its share of it. ``None`` keeps one pixel per cell (:meth:`Renderer.draw`
+        stretches an overlay to the view).
     max_alpha
         Opacity of the most visited cell (0..255); unvisited cells stay transparent.
 
     Returns
     -------
     ndarray of uint8, shape (height, width, 4)
-        Log-scaled from :data:`HEAT_LOW` to :data:`HEAT_HIGH`.
+        Log-scaled from :data:`HEAT_LOW` to :data:`HEAT_HIGH`; ``(rows, cols, 4)``
+        when ``size`` is ``None``.
     """
     counts = np.asarray(counts, dtype=np.float64)
     if counts.ndim != 2:
         raise ValueError(f"counts: expected a 2-d grid, got shape {counts.shape}")
+    top = float(counts.max()) if counts.size else 0.0
+    level = np.log1p(counts) / math.log1p(top) if top > 0 else np.zeros_like(counts)
+    lo = np.asarray(HEAT_LOW, dtype=np.float64)
+    hi = np.asarray(HEAT_HIGH, dtype=np.float64)
+    cells = np.empty((*counts.shape, 4), dtype=np.uint8)
+    cells[..., :3] = np.rint(lo + level[..., None] * (hi - lo))
+    alpha = np.where(counts > 0, 60 + level * (max_alpha - 60), 0.0)
+    cells[..., 3] = np.rint(np.clip(alpha, 0, 255))
+    if size is None:
+        return cells
     w, h = size
     rows = (np.arange(h) * counts.shape[0]) // h
     cols = (np.arange(w) * counts.shape[1]) // w
-    c = counts[rows][:, cols]
-    top = float(c.max()) if c.size else 0.0
-    level = np.log1p(c) / math.log1p(top) if top > 0 else np.zeros_like(c)
-    lo = np.asarray(HEAT_LOW, dtype=np.float64)
-    hi = np.asarray(HEAT_HIGH, dtype=np.float64)
-    out = np.empty((h, w, 4), dtype=np.uint8)
-    out[..., :3] = np.rint(lo + level[..., None] * (hi - lo))
-    alpha = np.where(c > 0, 60 + level * (max_alpha - 60), 0.0)
-    out[..., 3] = np.rint(np.clip(alpha, 0, 255))
-    return out
+    return cells[rows][:, cols]
+
+
+def surface_array(surface) -> np.ndarray:
+    """A pygame surface's pixels as a new ``(H, W, 3)`` uint8 array."""
+    pg = _pygame()
+    w, h = surface.get_size()
+    data = bytearray(pg.image.tobytes(surface, "RGB"))
+    return np.frombuffer(data, dtype=np.uint8).reshape(h, w, 3)
 
 
 def _pygame():
@@ -164,6 +177,23 @@ class Renderer:
     ) -> np.ndarray:
         """Draw one frame and return it as an ``(H, W, 3)`` uint8 array.
 
+        Takes the arguments of :meth:`draw_surface`.
+        """
+        surf = self.draw_surface(pose, rays, obs, trail, heat, markers, bumped)
+        return surface_array(surf)
+
+    def draw_surface(
+        self,
+        pose: Sequence[float],
+        rays: np.ndarray | None = None,
+        obs: np.ndarray | None = None,
+        trail: Sequence[tuple[float, float]] | None = None,
+        heat: np.ndarray | None = None,
+        markers: np.ndarray | None = None,
+        bumped: bool | None = None,
+    ):
+        """Draw one frame onto :attr:`surface` and return that pygame surface.
+
         Parameters
         ----------
         pose
@@ -176,7 +206,8 @@ class Renderer:
             Past robot positions to draw as a line.
         heat
             Optional ``(H, W, 3)`` uint8 overlay (e.g. coverage) blended over the arena,
-            or ``(H, W, 4)`` with a per-pixel alpha (see :func:`coverage_overlay`).
+            or ``(H, W, 4)`` with a per-pixel alpha (see :func:`coverage_overlay`);
+            an overlay of another size than the view is stretched to cover it.
         markers
             Optional ``(M, 2)`` positions to mark (e.g. collision points).
         bumped
@@ -189,7 +220,8 @@ class Renderer:
         if heat is not None:
             surf.blit(self._heat_surface(heat), (0, 0))
         if trail is not None and len(trail) > 1:
-            pg.draw.lines(surf, TRAIL, False, [self.to_px(x, y) for x, y in trail], 1)
+            points = np.rint(self.to_px_array(np.asarray(trail))).astype(np.int64).tolist()
+            pg.draw.lines(surf, TRAIL, False, points, 1)
         if markers is not None:
             for x, y in markers:
                 pg.draw.circle(surf, ROBOT_BUMPED, self.to_px(x, y), 3)
@@ -209,16 +241,19 @@ class Renderer:
         )
         if self.window is not None:
             self.window.blit(surf, (0, 0))
-        return np.ascontiguousarray(pg.surfarray.array3d(surf).swapaxes(0, 1))
+        return surf
 
     def _heat_surface(self, heat: np.ndarray):
         pg = self.pg
         heat = np.asarray(heat, dtype=np.uint8)
+        h, w = heat.shape[:2]
         if heat.ndim == 3 and heat.shape[2] == 4:
-            h, w = heat.shape[:2]
-            return pg.image.frombuffer(np.ascontiguousarray(heat).tobytes(), (w, h), "RGBA")
-        overlay = pg.surfarray.make_surface(np.ascontiguousarray(heat.swapaxes(0, 1)))
-        overlay.set_alpha(140)
+            overlay = pg.image.frombuffer(np.ascontiguousarray(heat).tobytes(), (w, h), "RGBA")
+        else:
+            overlay = pg.surfarray.make_surface(np.ascontiguousarray(heat.swapaxes(0, 1)))
+            overlay.set_alpha(140)
+        if (w, h) != self.size:
+            overlay = pg.transform.scale(overlay, self.size)
         return overlay
 
     def present(self, fps: float | None = None) -> None:
