@@ -1,0 +1,554 @@
+"""numba kernels of the sample-point regressors: neighbours, weights, local fits.
+
+Every kernel takes arrays and scalars only, allocates at most small scratch arrays
+(``O(n + k + d^2)`` floats per query) and can be called from other numba code (the
+controllers call the one-query kernels directly). :mod:`qlwr.approx.lwr`,
+:mod:`qlwr.approx.knn` and :mod:`qlwr.approx.kernel_regression` wrap and validate
+them. Their plain-NumPy twins live in ``tests/reference/approx.py``; the tests
+compare the two bit for bit, except the degree-1 solve (hand-written Cholesky here,
+``np.linalg`` there), which agrees to rounding.
+
+Speed (n = 500, d = 5, k = 10): the squared distances are computed feature-outer
+into a scratch buffer (vectorisable across rows of a C-ordered ``X``), then a
+partial insertion sort keeps the k nearest; one degree-0 query takes a few
+microseconds, about half of it neighbour selection.
+
+Conventions shared by every kernel:
+
+* ``X`` is a ``(n, d)`` float64 array of sample points (already standardised, see
+  :func:`_standardise`), ``Y`` a ``(n, n_outputs)`` float64 array of their targets,
+  ``query`` a ``(d,)`` float64 point, ``out`` a ``(n_outputs,)`` float64 array the
+  prediction is written into. ``Q`` and batch ``out`` are ``(n_queries, d)`` and
+  ``(n_queries, n_outputs)``. Callers guarantee ``n >= 1`` and ``k >= 1``; ``k`` is
+  clipped to ``n``.
+* Distances are Euclidean; the squared distance is summed feature by feature in
+  order. Neighbours are sorted by distance, ties broken by the lower row index.
+* A query closer than :data:`ZERO_DISTANCE` to a sample point returns that point's
+  target exactly (the mean if several coincide); no weight is evaluated then.
+* Weights are computed relative to the nearest neighbour, which always gets weight
+  one for the inverse-distance and Gaussian kernels, so they cannot overflow or all
+  underflow. Only the tricube kernel (or a user callable) can give all-zero weights;
+  the prediction is then the mean of the neighbours tied at the nearest distance.
+* Kernel ids: :data:`KERNEL_INVERSE_DISTANCE` (``param`` is the power ``n`` of
+  ``w = 1/d^n``), :data:`KERNEL_GAUSSIAN` (``param`` is the bandwidth ``h`` of
+  ``w = exp(-(d/h)^2/2)``), :data:`KERNEL_TRICUBE` (``param`` is the bandwidth, or
+  a value ``<= 0`` to use ``1.0001`` times the distance to the k-th neighbour).
+
+Grouped sample points (the bump flag with infinite feature weighting) are stored
+sorted by group: group ``j`` owns rows ``offsets[j]:offsets[j + 1]`` of ``X`` and
+``Y``, ``groups[j]`` is its value in column ``group_col``. A query whose group value
+matches no group uses ``X_fallback`` (``X`` with column ``group_col`` zeroed) and
+its own group value zeroed, i.e. all points with that column ignored.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qlwr._numba import jit
+
+ZERO_DISTANCE = 1e-12
+"""A query nearer than this to a sample point reproduces the point's value exactly."""
+
+KERNEL_INVERSE_DISTANCE = 0
+KERNEL_GAUSSIAN = 1
+KERNEL_TRICUBE = 2
+
+TRICUBE_STRETCH = 1.0001
+"""Automatic tricube bandwidth, as a multiple of the distance to the k-th neighbour."""
+
+SINGULAR_PIVOT = 1e-14
+"""A Cholesky pivot below this fraction of its diagonal entry counts as singular."""
+
+
+# --------------------------------------------------------------------------- neighbours
+@jit
+def _sq_dist(X, i, query):
+    """Squared Euclidean distance between row ``i`` of ``X`` and ``query``."""
+    s = 0.0
+    for j in range(X.shape[1]):
+        diff = X[i, j] - query[j]
+        s += diff * diff
+    return s
+
+
+@jit
+def _sq_dists(X, query, out):
+    """Squared distances of every row of ``X`` to ``query`` into ``out`` (``(n,)``).
+
+    Feature-outer loop: the same per-row summation order as :func:`_sq_dist`, but
+    vectorisable across rows (about twice as fast for ``d = 5``).
+    """
+    n = X.shape[0]
+    for i in range(n):
+        out[i] = 0.0
+    for j in range(X.shape[1]):
+        qj = query[j]
+        for i in range(n):
+            diff = X[i, j] - qj
+            out[i] += diff * diff
+
+
+@jit
+def _sorted_insert(d2, i, pos, out_idx, out_dist):
+    """Insert ``(d2, i)`` at slot ``pos`` or lower of the sorted ``out_dist``, ``out_idx``.
+
+    Entries from ``pos`` on shift up by one; the entry at ``pos`` is overwritten.
+    Equal distances stay behind the earlier entries (stable).
+    """
+    while pos > 0 and d2 < out_dist[pos - 1]:
+        out_dist[pos] = out_dist[pos - 1]
+        out_idx[pos] = out_idx[pos - 1]
+        pos -= 1
+    out_dist[pos] = d2
+    out_idx[pos] = i
+
+
+@jit
+def _knn_indices(X, query, k, out_idx, out_dist):
+    """Write the ``min(k, n)`` nearest rows of ``X`` into ``out_idx`` and ``out_dist``.
+
+    Brute force (all squared distances, then a partial insertion sort): sorted by
+    distance, ties broken by the lower index. ``out_idx`` (int64) and ``out_dist``
+    (float64) need at least ``min(k, n)`` entries; ``out_dist`` receives Euclidean
+    distances. Returns the number of neighbours written.
+    """
+    n = X.shape[0]
+    m = min(k, n)
+    if m <= 0:
+        return 0
+    d2s = np.empty(n)
+    _sq_dists(X, query, d2s)
+    for i in range(m):
+        _sorted_insert(d2s[i], i, i, out_idx, out_dist)
+    worst = out_dist[m - 1]
+    for i in range(m, n):
+        d2 = d2s[i]
+        if d2 < worst:
+            _sorted_insert(d2, i, m - 1, out_idx, out_dist)
+            worst = out_dist[m - 1]
+    for j in range(m):
+        out_dist[j] = np.sqrt(out_dist[j])
+    return m
+
+
+@jit
+def _knn_indices_batch(X, Q, k, out_idx, out_dist):
+    """:func:`_knn_indices` for every row of ``Q``; outputs are ``(n_queries, k)``."""
+    m = 0
+    for q in range(Q.shape[0]):
+        m = _knn_indices(X, Q[q], k, out_idx[q], out_dist[q])
+    return m
+
+
+# --------------------------------------------------------------------------- weights
+@jit
+def _weight(d, kernel_id, param, d0):
+    """Weight of a neighbour at distance ``d``, relative to the nearest one at ``d0``.
+
+    ``d0 > 0`` for the inverse-distance kernel; for the tricube kernel ``param`` is
+    the resolved bandwidth (``> 0``).
+    """
+    if kernel_id == KERNEL_INVERSE_DISTANCE:
+        r = d0 / d
+        if param == 2.0:  # the thesis' n = 2: ten times cheaper than pow, exactly rounded
+            return r * r
+        if param == 1.0:
+            return r
+        return r**param
+    if kernel_id == KERNEL_GAUSSIAN:
+        if d == d0:
+            return 1.0
+        return np.exp(-0.5 * (((d - d0) / param) * ((d + d0) / param)))
+    u = d / param
+    if u >= 1.0:
+        return 0.0
+    t = 1.0 - u * u * u
+    return t * t * t
+
+
+@jit
+def _lwr_weights(dist, m, kernel_id, param, out_w):
+    """Weights of ``m`` sorted neighbour distances (``dist[0] > 0``) into ``out_w``."""
+    h = param
+    if kernel_id == KERNEL_TRICUBE and not param > 0.0:
+        h = TRICUBE_STRETCH * dist[m - 1]
+    d0 = dist[0]
+    for j in range(m):
+        out_w[j] = _weight(dist[j], kernel_id, h, d0)
+
+
+# --------------------------------------------------------------------------- combining
+@jit
+def _coincident_mean(X, Y, query, idx, dist, m, out):
+    """Mean target of the sample points coinciding with ``query``; returns their count.
+
+    Looks at the ``m`` sorted neighbours; if all of them coincide and ``X`` has more
+    rows, every row is scanned so that all coinciding points are averaged. ``out`` is
+    left untouched when the count is zero.
+    """
+    c = 0
+    while c < m and dist[c] < ZERO_DISTANCE:
+        c += 1
+    if c == 0:
+        return 0
+    n_out = Y.shape[1]
+    for o in range(n_out):
+        out[o] = 0.0
+    if c == m and m < X.shape[0]:
+        c = 0
+        for i in range(X.shape[0]):
+            if np.sqrt(_sq_dist(X, i, query)) < ZERO_DISTANCE:
+                c += 1
+                for o in range(n_out):
+                    out[o] += Y[i, o]
+    else:
+        for j in range(c):
+            for o in range(n_out):
+                out[o] += Y[idx[j], o]
+    for o in range(n_out):
+        out[o] /= c
+    return c
+
+
+@jit
+def _nearest_mean(Y, idx, dist, m, out):
+    """Mean target of the neighbours tied at the nearest distance ``dist[0]``."""
+    n_out = Y.shape[1]
+    for o in range(n_out):
+        out[o] = 0.0
+    c = 0
+    for j in range(m):
+        if dist[j] != dist[0]:
+            break
+        c += 1
+        for o in range(n_out):
+            out[o] += Y[idx[j], o]
+    for o in range(n_out):
+        out[o] /= c
+
+
+@jit
+def _weighted_mean(Y, idx, w, m, out):
+    """Weighted mean of the neighbours' targets into ``out``; returns the weight sum.
+
+    ``out`` is all zeros when the weight sum is zero.
+    """
+    n_out = Y.shape[1]
+    for o in range(n_out):
+        out[o] = 0.0
+    sw = 0.0
+    for j in range(m):
+        wj = w[j]
+        sw += wj
+        for o in range(n_out):
+            out[o] += wj * Y[idx[j], o]
+    if sw > 0.0:
+        for o in range(n_out):
+            out[o] /= sw
+    return sw
+
+
+@jit
+def _local_linear(X, Y, query, idx, w, m, ridge, out):
+    """Local linear (degree 1) weighted least-squares value at ``query`` into ``out``.
+
+    Fits ``y ~ a + b . (x - query)`` to the ``m`` neighbours with weights ``w``
+    (positive sum). Solved in centred form: ``b`` from the weighted covariance ``C``
+    of the neighbours plus a ridge ``ridge * (C_jj + trace(C) / d)`` on each diagonal
+    entry (a small hand-written Cholesky), ``a = ybar + (query - xbar) . b``.
+    Coordinates are taken relative to the nearest neighbour so that identical points
+    give exactly zero spread. If all neighbours sit at one point, or the system is
+    singular (``ridge = 0``) or the result is not finite, ``out`` is the weighted mean.
+    Returns True when the linear fit was used.
+    """
+    d = X.shape[1]
+    n_out = Y.shape[1]
+    ref = idx[0]
+    sw = 0.0
+    for j in range(m):
+        sw += w[j]
+    ubar = np.zeros(d)
+    for o in range(n_out):
+        out[o] = 0.0
+    for j in range(m):
+        wj = w[j]
+        i = idx[j]
+        for a in range(d):
+            ubar[a] += wj * (X[i, a] - X[ref, a])
+        for o in range(n_out):
+            out[o] += wj * Y[i, o]
+    for a in range(d):
+        ubar[a] /= sw
+    for o in range(n_out):
+        out[o] /= sw
+    # weighted covariance C (lower triangle) and cross-covariance B
+    C = np.zeros((d, d))
+    B = np.zeros((d, n_out))
+    dev = np.empty(d)
+    for j in range(m):
+        wj = w[j]
+        i = idx[j]
+        for a in range(d):
+            dev[a] = (X[i, a] - X[ref, a]) - ubar[a]
+        for a in range(d):
+            wa = wj * dev[a]
+            for b in range(a + 1):
+                C[a, b] += wa * dev[b]
+            for o in range(n_out):
+                B[a, o] += wa * (Y[i, o] - out[o])
+    trace = 0.0
+    for a in range(d):
+        for b in range(a + 1):
+            C[a, b] /= sw
+        for o in range(n_out):
+            B[a, o] /= sw
+        trace += C[a, a]
+    if not trace > 0.0:
+        return False
+    shift = trace / d
+    for a in range(d):
+        C[a, a] += ridge * (C[a, a] + shift)
+    # in-place Cholesky C = L L^T (lower triangle)
+    for a in range(d):
+        for b in range(a + 1):
+            s = C[a, b]
+            for c in range(b):
+                s -= C[a, c] * C[b, c]
+            if a == b:
+                if not s > SINGULAR_PIVOT * C[a, a]:
+                    return False
+                C[a, a] = np.sqrt(s)
+            else:
+                C[a, b] = s / C[b, b]
+    # B <- C^{-1} B by forward and back substitution
+    for o in range(n_out):
+        for a in range(d):
+            s = B[a, o]
+            for c in range(a):
+                s -= C[a, c] * B[c, o]
+            B[a, o] = s / C[a, a]
+        for a in range(d - 1, -1, -1):
+            s = B[a, o]
+            for c in range(a + 1, d):
+                s -= C[c, a] * B[c, o]
+            B[a, o] = s / C[a, a]
+    for a in range(d):
+        dev[a] = (query[a] - X[ref, a]) - ubar[a]
+    ok = True
+    for o in range(n_out):
+        v = out[o]
+        for a in range(d):
+            v += dev[a] * B[a, o]
+        if not np.isfinite(v):
+            ok = False
+        B[0, o] = v  # park; B is no longer needed
+    if not ok:
+        return False
+    for o in range(n_out):
+        out[o] = B[0, o]
+    return True
+
+
+@jit
+def _lwr_combine(X, Y, query, idx, dist, w, m, degree, ridge, out):
+    """Combine ``m`` sorted neighbours with weights ``w`` into the prediction ``out``.
+
+    Applies, in order: the coinciding-point rule, the all-zero-weight rule (mean of
+    the nearest ties), then the weighted mean (``degree == 0``) or the local linear
+    fit (``degree == 1``).
+    """
+    if _coincident_mean(X, Y, query, idx, dist, m, out) > 0:
+        return
+    sw = 0.0
+    for j in range(m):
+        sw += w[j]
+    if not sw > 0.0:
+        _nearest_mean(Y, idx, dist, m, out)
+    elif degree == 0:
+        _weighted_mean(Y, idx, w, m, out)
+    else:
+        _local_linear(X, Y, query, idx, w, m, ridge, out)
+
+
+# --------------------------------------------------------------------------- LWR
+@jit
+def _lwr_neighbours_predict(X, Y, query, k, kernel_id, param, degree, ridge, idx, dist, w, out):
+    """One LWR query with caller-provided scratch ``idx``, ``dist``, ``w`` (``>= k``)."""
+    m = _knn_indices(X, query, k, idx, dist)
+    if _coincident_mean(X, Y, query, idx, dist, m, out) > 0:
+        return
+    _lwr_weights(dist, m, kernel_id, param, w)
+    _lwr_combine(X, Y, query, idx, dist, w, m, degree, ridge, out)
+
+
+@jit
+def _lwr_kernel_predict_one(X, Y, query, k, kernel_id, param, degree, ridge, out):
+    """LWR value at one ``query`` over its ``k`` nearest points, any built-in kernel."""
+    kk = max(min(k, X.shape[0]), 1)
+    idx = np.empty(kk, dtype=np.int64)
+    dist = np.empty(kk)
+    w = np.empty(kk)
+    _lwr_neighbours_predict(X, Y, query, kk, kernel_id, param, degree, ridge, idx, dist, w, out)
+
+
+@jit
+def _lwr_predict_one(X, Y, query, k, power, degree, ridge, out):
+    """LWR value at one ``query`` with inverse-distance weights ``1/d^power``.
+
+    ``k`` int, ``power`` float, ``degree`` 0 (weighted mean) or 1 (local linear),
+    ``ridge`` float (relative ridge of the local linear fit).
+    """
+    _lwr_kernel_predict_one(X, Y, query, k, KERNEL_INVERSE_DISTANCE, power, degree, ridge, out)
+
+
+@jit
+def _lwr_kernel_predict_batch(X, Y, Q, k, kernel_id, param, degree, ridge, out):
+    """:func:`_lwr_kernel_predict_one` for every row of ``Q`` into the rows of ``out``."""
+    kk = max(min(k, X.shape[0]), 1)
+    idx = np.empty(kk, dtype=np.int64)
+    dist = np.empty(kk)
+    w = np.empty(kk)
+    for q in range(Q.shape[0]):
+        _lwr_neighbours_predict(
+            X, Y, Q[q], kk, kernel_id, param, degree, ridge, idx, dist, w, out[q]
+        )
+
+
+@jit
+def _lwr_predict_batch(X, Y, Q, k, power, degree, ridge, out):
+    """:func:`_lwr_predict_one` for every row of ``Q`` into the rows of ``out``."""
+    _lwr_kernel_predict_batch(X, Y, Q, k, KERNEL_INVERSE_DISTANCE, power, degree, ridge, out)
+
+
+@jit
+def _lwr_combine_batch(X, Y, Q, idx, dist, w, degree, ridge, out):
+    """:func:`_lwr_combine` for precomputed ``(n_queries, k)`` neighbours and weights."""
+    m = idx.shape[1]
+    for q in range(Q.shape[0]):
+        _lwr_combine(X, Y, Q[q], idx[q], dist[q], w[q], m, degree, ridge, out[q])
+
+
+# --------------------------------------------------------------------------- groups
+@jit
+def _standardise(x, mean, scale, out):
+    """``out = (x - mean) / scale``: the input transform of every fitted regressor."""
+    for j in range(x.shape[0]):
+        out[j] = (x[j] - mean[j]) / scale[j]
+
+
+@jit
+def _group_slot(groups, value):
+    """Index ``j`` with ``groups[j] == value``, or -1 when no group has that value."""
+    for j in range(groups.shape[0]):
+        if groups[j] == value:
+            return j
+    return -1
+
+
+@jit
+def _lwr_kernel_predict_one_grouped(
+    X, Y, offsets, groups, group_col, X_fallback, query, k, kernel_id, param, degree, ridge, out
+):
+    """:func:`_lwr_kernel_predict_one` on the query's own group (see module docstring)."""
+    j = _group_slot(groups, query[group_col])
+    if j < 0:
+        q = query.copy()
+        q[group_col] = 0.0
+        _lwr_kernel_predict_one(X_fallback, Y, q, k, kernel_id, param, degree, ridge, out)
+        return
+    s = offsets[j]
+    e = offsets[j + 1]
+    _lwr_kernel_predict_one(X[s:e], Y[s:e], query, k, kernel_id, param, degree, ridge, out)
+
+
+@jit
+def _lwr_predict_one_grouped(
+    X, Y, offsets, groups, group_col, X_fallback, query, k, power, degree, ridge, out
+):
+    """:func:`_lwr_predict_one` on the query's own group (see module docstring)."""
+    _lwr_kernel_predict_one_grouped(
+        X,
+        Y,
+        offsets,
+        groups,
+        group_col,
+        X_fallback,
+        query,
+        k,
+        KERNEL_INVERSE_DISTANCE,
+        power,
+        degree,
+        ridge,
+        out,
+    )
+
+
+# --------------------------------------------------------------------------- k-NN mean
+@jit
+def _knn_mean_one(X, Y, query, k, out):
+    """Plain (uniform-weight) mean of the ``k`` nearest points' targets."""
+    kk = max(min(k, X.shape[0]), 1)
+    idx = np.empty(kk, dtype=np.int64)
+    dist = np.empty(kk)
+    m = _knn_indices(X, query, kk, idx, dist)
+    n_out = Y.shape[1]
+    for o in range(n_out):
+        out[o] = 0.0
+    for j in range(m):
+        for o in range(n_out):
+            out[o] += Y[idx[j], o]
+    for o in range(n_out):
+        out[o] /= m
+
+
+@jit
+def _knn_mean_batch(X, Y, Q, k, out):
+    """:func:`_knn_mean_one` for every row of ``Q`` into the rows of ``out``."""
+    for q in range(Q.shape[0]):
+        _knn_mean_one(X, Y, Q[q], k, out[q])
+
+
+# --------------------------------------------------------------------------- kernel regression
+@jit
+def _nw_predict_one(X, Y, query, kernel_id, param, out):
+    """Nadaraya-Watson value at ``query``: weighted mean over *all* sample points.
+
+    ``kernel_id`` is :data:`KERNEL_INVERSE_DISTANCE` (``param`` = power) or
+    :data:`KERNEL_GAUSSIAN` (``param`` = bandwidth). Two passes over ``X`` (nearest
+    distance, then weights) so that nothing is allocated.
+    """
+    n = X.shape[0]
+    n_out = Y.shape[1]
+    d0 = np.inf
+    for i in range(n):
+        d = np.sqrt(_sq_dist(X, i, query))
+        if d < d0:
+            d0 = d
+    for o in range(n_out):
+        out[o] = 0.0
+    if d0 < ZERO_DISTANCE:
+        c = 0
+        for i in range(n):
+            if np.sqrt(_sq_dist(X, i, query)) < ZERO_DISTANCE:
+                c += 1
+                for o in range(n_out):
+                    out[o] += Y[i, o]
+        for o in range(n_out):
+            out[o] /= c
+        return
+    sw = 0.0
+    for i in range(n):
+        wi = _weight(np.sqrt(_sq_dist(X, i, query)), kernel_id, param, d0)
+        sw += wi
+        for o in range(n_out):
+            out[o] += wi * Y[i, o]
+    for o in range(n_out):
+        out[o] /= sw
+
+
+@jit
+def _nw_predict_batch(X, Y, Q, kernel_id, param, out):
+    """:func:`_nw_predict_one` for every row of ``Q`` into the rows of ``out``."""
+    for q in range(Q.shape[0]):
+        _nw_predict_one(X, Y, Q[q], kernel_id, param, out[q])

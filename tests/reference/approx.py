@@ -1,0 +1,261 @@
+"""Plain NumPy twins of the numba kernels in ``qlwr.approx._kernels``.
+
+Slow and obvious on purpose: every twin of a kernel named ``_thing`` is named
+``thing``, takes the same inputs and *returns* what the kernel writes into ``out``
+(plus the kernel's return value where it has one). Nothing here imports the kernels.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+ZERO_DISTANCE = 1e-12
+TRICUBE_STRETCH = 1.0001
+SINGULAR_PIVOT = 1e-14
+KERNEL_INVERSE_DISTANCE = 0
+KERNEL_GAUSSIAN = 1
+KERNEL_TRICUBE = 2
+
+
+def seq_sum(rows, weights=None):
+    """Sum of ``weights[j] * rows[j]`` one row after the other (the kernels' order).
+
+    NumPy's own ``sum`` may use pairwise summation, which differs in the last bit.
+    """
+    total = np.zeros(rows.shape[1])
+    for j in range(rows.shape[0]):
+        total += rows[j] if weights is None else weights[j] * rows[j]
+    return total
+
+
+def seq_scalar_sum(values):
+    total = 0.0
+    for v in values:
+        total += v
+    return total
+
+
+# --------------------------------------------------------------------------- neighbours
+def sq_dist(X, i, query):
+    """Squared distance of row ``i``, summed feature by feature."""
+    s = 0.0
+    for j in range(X.shape[1]):
+        diff = X[i, j] - query[j]
+        s += diff * diff
+    return s
+
+
+def sq_dists(X, query):
+    """Squared distances of every row, summed feature by feature (same order)."""
+    s = np.zeros(X.shape[0])
+    for j in range(X.shape[1]):
+        diff = X[:, j] - query[j]
+        s += diff * diff
+    return s
+
+
+def sorted_insert(d2, i, pos, idx, dist):
+    """Copies of ``idx``, ``dist`` with ``(d2, i)`` inserted stably at slot ``pos`` or lower."""
+    idx, dist = np.array(idx), np.array(dist)
+    where = int(np.searchsorted(dist[:pos], d2, side="right"))
+    dist[where + 1 : pos + 1] = dist[where:pos].copy()
+    idx[where + 1 : pos + 1] = idx[where:pos].copy()
+    dist[where], idx[where] = d2, i
+    return idx, dist
+
+
+def knn_indices(X, query, k):
+    """``(indices, distances)`` of the ``min(k, n)`` nearest rows, stable in ties."""
+    d2 = sq_dists(X, query)
+    order = np.argsort(d2, kind="stable")[: min(k, X.shape[0])]
+    return order.astype(np.int64), np.sqrt(d2[order])
+
+
+def knn_indices_batch(X, Q, k):
+    pairs = [knn_indices(X, q, k) for q in Q]
+    return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+
+
+# --------------------------------------------------------------------------- weights
+def weight(d, kernel_id, param, d0):
+    """One weight; Python floats and ``math`` (libm, like numba), not NumPy's SIMD math."""
+    d, d0, param = float(d), float(d0), float(param)
+    if kernel_id == KERNEL_INVERSE_DISTANCE:
+        r = d0 / d
+        if param == 2.0:  # r * r is exactly rounded; libm pow is not always
+            return r * r
+        return r if param == 1.0 else math.pow(r, param)
+    if kernel_id == KERNEL_GAUSSIAN:
+        if d == d0:
+            return 1.0
+        return math.exp(-0.5 * (((d - d0) / param) * ((d + d0) / param)))
+    u = d / param
+    if u >= 1.0:
+        return 0.0
+    t = 1.0 - u * u * u
+    return t * t * t
+
+
+def lwr_weights(dist, kernel_id, param):
+    h = param
+    if kernel_id == KERNEL_TRICUBE and not param > 0.0:
+        h = TRICUBE_STRETCH * dist[-1]
+    return np.array([weight(d, kernel_id, h, dist[0]) for d in dist])
+
+
+# --------------------------------------------------------------------------- combining
+def coincident_mean(X, Y, query, idx, dist):
+    """``(count, mean)`` of the points coinciding with ``query`` (``mean`` None if 0)."""
+    close = dist < ZERO_DISTANCE
+    c = 0
+    while c < len(dist) and close[c]:
+        c += 1
+    if c == 0:
+        return 0, None
+    if c == len(dist) and len(dist) < X.shape[0]:
+        rows = np.flatnonzero(np.sqrt(sq_dists(X, query)) < ZERO_DISTANCE)
+    else:
+        rows = idx[:c]
+    return len(rows), seq_sum(Y[rows]) / len(rows)
+
+
+def nearest_mean(Y, idx, dist):
+    rows = idx[dist == dist[0]]
+    return seq_sum(Y[rows]) / len(rows)
+
+
+def weighted_mean(Y, idx, w):
+    """``(mean, weight_sum)``; the mean is zeros when the weight sum is zero."""
+    sw = seq_scalar_sum(w)
+    total = seq_sum(Y[idx], w)
+    return (total / sw if sw > 0 else total), sw
+
+
+def local_linear(X, Y, query, idx, w, ridge):
+    """``(value, used_linear)``: centred ridge WLS, weighted mean when degenerate."""
+    d = X.shape[1]
+    ref = X[idx[0]]
+    u = X[idx] - ref
+    sw = np.sum(w)
+    ubar = (w[:, None] * u).sum(axis=0) / sw
+    ybar = (w[:, None] * Y[idx]).sum(axis=0) / sw
+    dev = u - ubar
+    C = (w[:, None] * dev).T @ dev / sw
+    B = (w[:, None] * dev).T @ (Y[idx] - ybar) / sw
+    trace = np.trace(C)
+    if not trace > 0:
+        return ybar, False
+    M = C + np.diag(ridge * (np.diag(C) + trace / d))
+    try:
+        L = np.linalg.cholesky(M)
+    except np.linalg.LinAlgError:
+        return ybar, False
+    if np.any(~(np.diag(L) ** 2 > SINGULAR_PIVOT * np.diag(M))):
+        return ybar, False
+    beta = np.linalg.solve(M, B)
+    value = ybar + (query - ref - ubar) @ beta
+    if not np.all(np.isfinite(value)):
+        return ybar, False
+    return value, True
+
+
+def lwr_combine(X, Y, query, idx, dist, w, degree, ridge):
+    c, mean = coincident_mean(X, Y, query, idx, dist)
+    if c:
+        return mean
+    if not seq_scalar_sum(w) > 0:
+        return nearest_mean(Y, idx, dist)
+    if degree == 0:
+        return weighted_mean(Y, idx, w)[0]
+    return local_linear(X, Y, query, idx, w, ridge)[0]
+
+
+# --------------------------------------------------------------------------- LWR
+def lwr_kernel_predict_one(X, Y, query, k, kernel_id, param, degree, ridge):
+    idx, dist = knn_indices(X, query, k)
+    c, mean = coincident_mean(X, Y, query, idx, dist)
+    if c:
+        return mean
+    w = lwr_weights(dist, kernel_id, param)
+    return lwr_combine(X, Y, query, idx, dist, w, degree, ridge)
+
+
+def lwr_neighbours_predict(X, Y, query, k, kernel_id, param, degree, ridge):
+    return lwr_kernel_predict_one(X, Y, query, k, kernel_id, param, degree, ridge)
+
+
+def lwr_predict_one(X, Y, query, k, power, degree, ridge):
+    return lwr_kernel_predict_one(X, Y, query, k, KERNEL_INVERSE_DISTANCE, power, degree, ridge)
+
+
+def lwr_kernel_predict_batch(X, Y, Q, k, kernel_id, param, degree, ridge):
+    return np.array(
+        [lwr_kernel_predict_one(X, Y, q, k, kernel_id, param, degree, ridge) for q in Q]
+    )
+
+
+def lwr_predict_batch(X, Y, Q, k, power, degree, ridge):
+    return np.array([lwr_predict_one(X, Y, q, k, power, degree, ridge) for q in Q])
+
+
+def lwr_combine_batch(X, Y, Q, idx, dist, w, degree, ridge):
+    return np.array(
+        [lwr_combine(X, Y, Q[i], idx[i], dist[i], w[i], degree, ridge) for i in range(len(Q))]
+    )
+
+
+# --------------------------------------------------------------------------- groups
+def standardise(x, mean, scale):
+    return (np.asarray(x) - mean) / scale
+
+
+def group_slot(groups, value):
+    hits = np.flatnonzero(np.asarray(groups) == value)
+    return int(hits[0]) if hits.size else -1
+
+
+def lwr_kernel_predict_one_grouped(
+    X, Y, offsets, groups, group_col, X_fallback, query, k, kernel_id, param, degree, ridge
+):
+    j = group_slot(groups, query[group_col])
+    if j < 0:
+        q = np.array(query, dtype=np.float64)
+        q[group_col] = 0.0
+        return lwr_kernel_predict_one(X_fallback, Y, q, k, kernel_id, param, degree, ridge)
+    s, e = offsets[j], offsets[j + 1]
+    return lwr_kernel_predict_one(X[s:e], Y[s:e], query, k, kernel_id, param, degree, ridge)
+
+
+def lwr_predict_one_grouped(
+    X, Y, offsets, groups, group_col, X_fallback, query, k, power, degree, ridge
+):
+    return lwr_kernel_predict_one_grouped(
+        X, Y, offsets, groups, group_col, X_fallback, query, k, 0, power, degree, ridge
+    )
+
+
+# --------------------------------------------------------------------------- k-NN mean
+def knn_mean_one(X, Y, query, k):
+    idx, _ = knn_indices(X, query, k)
+    return seq_sum(Y[idx]) / len(idx)
+
+
+def knn_mean_batch(X, Y, Q, k):
+    return np.array([knn_mean_one(X, Y, q, k) for q in Q])
+
+
+# --------------------------------------------------------------------------- kernel regression
+def nw_predict_one(X, Y, query, kernel_id, param):
+    dist = np.sqrt(sq_dists(X, query))
+    d0 = dist.min()
+    if d0 < ZERO_DISTANCE:
+        rows = dist < ZERO_DISTANCE
+        return seq_sum(Y[rows]) / rows.sum()
+    w = np.array([weight(d, kernel_id, param, d0) for d in dist])
+    return seq_sum(Y, w) / seq_scalar_sum(w)
+
+
+def nw_predict_batch(X, Y, Q, kernel_id, param):
+    return np.array([nw_predict_one(X, Y, q, kernel_id, param) for q in Q])
