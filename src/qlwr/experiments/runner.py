@@ -1,0 +1,691 @@
+"""Chunked, resumable execution of a sweep on local processes or a Dask cluster.
+
+A sweep is a list of :class:`Chunk` s. A chunk is a block of consecutive runs of one
+condition plus a JSON-like ``payload`` that says everything needed to compute them
+(controller, arena, Q-table file, base seed, step cap...). A *work function*
+``work_fn(chunk) -> rows`` computes a chunk's runs from the chunk alone, so the
+results do not depend on which process, machine or executor ran it.
+
+:func:`run_sweep` skips the chunks the store already has, sends the rest to a
+:class:`concurrent.futures.Executor` and writes each finished chunk from the calling
+process (the store's only writer). Interrupting it (Ctrl-C) or losing a worker keeps
+every chunk written so far; running it again with ``resume=True`` continues.
+
+Work functions and chunks are pickled to reach the worker processes (they are code
+and parameters the caller wrote); files that qlwr reads are never unpickled.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import itertools
+import multiprocessing
+import os
+import signal
+import socket
+import sqlite3
+import subprocess
+import sys
+import threading
+import time
+import traceback
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures import (
+    FIRST_COMPLETED,
+    Executor,
+    Future,
+    ProcessPoolExecutor,
+    wait,
+)
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from qlwr.experiments.store import ResultsStore, StoreError, canonical_json
+
+MP_START_METHOD = "spawn"
+"""Start method of the local worker processes. Not ``fork``: a forked child inherits
+numba's threading layer and any running threads of the parent in an undefined state;
+``spawn`` starts each worker from a fresh interpreter on every platform."""
+
+
+CANCEL_TIMEOUT_S = 5.0  # seconds allowed for cancelling pending chunks on a stop
+
+
+@dataclasses.dataclass(frozen=True)
+class Chunk:
+    """A block of consecutive runs of one condition, and what is needed to compute it.
+
+    Parameters
+    ----------
+    chunk_id
+        Unique id within the store (see :func:`make_chunks`).
+    condition_id
+        The condition the runs belong to (from ``ResultsStore.add_condition``).
+    first_run
+        ``run_index`` of the first run; the chunk covers ``first_run ..
+        first_run + n_runs - 1``.
+    n_runs
+        Number of runs (0 for a chunk that only measures metrics).
+    payload
+        JSON-serialisable parameters of the work function: everything the runs
+        depend on (controller, arena, Q-table path, base seed, step cap...).
+    """
+
+    chunk_id: str
+    condition_id: str
+    first_run: int
+    n_runs: int
+    payload: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+
+    @property
+    def run_indices(self) -> range:
+        """The ``run_index`` values of the chunk."""
+        return range(self.first_run, self.first_run + self.n_runs)
+
+
+@dataclasses.dataclass
+class ChunkResult:
+    """What a work function may return instead of a plain list of rows.
+
+    Attributes
+    ----------
+    runs
+        One dict per run (see ``ResultsStore.write_chunk`` for the fields).
+    metrics
+        Named per-condition measurements to store with the chunk.
+    """
+
+    runs: list[dict[str, Any]] = dataclasses.field(default_factory=list)
+    metrics: dict[str, float] = dataclasses.field(default_factory=dict)
+
+
+WorkFn = Callable[[Chunk], "list[dict[str, Any]] | ChunkResult"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Progress:
+    """Progress of a sweep, passed to the ``progress`` callback of :func:`run_sweep`."""
+
+    sweep_id: str
+    done: int
+    """Chunks stored, including those skipped as already done."""
+    total: int
+    """Chunks in the sweep."""
+    skipped: int
+    """Chunks already done before this call (resumed)."""
+    runs_done: int
+    """Runs written by this call."""
+    elapsed_s: float
+    """Seconds since this call started."""
+    runs_per_s: float
+    """Runs written per second by this call."""
+    eta_s: float
+    """Estimated seconds to finish (``inf`` before the first chunk)."""
+
+    def __str__(self) -> str:
+        eta = "?" if not np.isfinite(self.eta_s) else _fmt_seconds(self.eta_s)
+        return (
+            f"{self.sweep_id}: {self.done}/{self.total} chunks "
+            f"({self.runs_done} runs, {self.runs_per_s:,.1f} runs/s, ETA {eta})"
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepSummary:
+    """What :func:`run_sweep` did."""
+
+    sweep_id: str
+    total: int
+    """Chunks in the sweep."""
+    skipped: int
+    """Chunks already done before the call."""
+    written: int
+    """Chunks computed and written by the call."""
+    runs_written: int
+    elapsed_s: float
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`run_sweep`; what was written is kept, resume continues."""
+
+
+class SweepAborted(RuntimeError):
+    """The executor failed (a worker died, the cluster was lost); resume continues."""
+
+
+class ChunkError(RuntimeError):
+    """The work function raised for a chunk; the message carries the worker's traceback."""
+
+    def __init__(self, chunk_id: str, message: str, worker_traceback: str) -> None:
+        super().__init__(chunk_id, message, worker_traceback)
+        self.chunk_id = chunk_id
+        self.message = message
+        self.worker_traceback = worker_traceback
+
+    def __str__(self) -> str:
+        return (
+            f"chunk {self.chunk_id}: {self.message}\n"
+            f"--- worker traceback ---\n{self.worker_traceback}"
+        )
+
+
+# --------------------------------------------------------------------------------------
+# building a sweep
+# --------------------------------------------------------------------------------------
+
+
+def make_chunks(
+    condition_id: str,
+    n_runs: int,
+    chunk_size: int,
+    payload: Mapping[str, Any] | None = None,
+    *,
+    first_run: int = 0,
+) -> list[Chunk]:
+    """Split runs ``first_run .. first_run + n_runs - 1`` of a condition into chunks.
+
+    Chunk ids are ``"{condition_id}/{first}-{last}"`` (inclusive run indices), so
+    they are stable across restarts; keep ``chunk_size`` in the sweep configuration,
+    since a resumed sweep with another chunk size would cut different chunks.
+
+    Parameters
+    ----------
+    condition_id
+        The condition.
+    n_runs
+        Total number of runs.
+    chunk_size
+        Runs per chunk (the last chunk may be smaller).
+    payload
+        Shared by all chunks; must be JSON-serialisable.
+    first_run
+        ``run_index`` of the first run.
+
+    Returns
+    -------
+    list of Chunk
+
+    Examples
+    --------
+    >>> [c.chunk_id for c in make_chunks("abc", 5, 2)]
+    ['abc/0-1', 'abc/2-3', 'abc/4-4']
+    """
+    if n_runs < 0 or chunk_size < 1 or first_run < 0:
+        raise ValueError(
+            f"make_chunks: expected n_runs >= 0, chunk_size >= 1, first_run >= 0; got "
+            f"{n_runs}, {chunk_size}, {first_run}"
+        )
+    payload = dict(payload or {})
+    canonical_json(payload)  # fail here, not in a worker, if it is not JSON-serialisable
+    out = []
+    for start in range(first_run, first_run + n_runs, chunk_size):
+        n = min(chunk_size, first_run + n_runs - start)
+        out.append(
+            Chunk(f"{condition_id}/{start}-{start + n - 1}", condition_id, start, n, payload)
+        )
+    return out
+
+
+def start_seed(base_seed: int, run_index: int) -> int:
+    """The seed of run ``run_index``'s start pose: a function of the two arguments only.
+
+    Use the same ``base_seed`` for every condition evaluated in one arena, so the
+    runs with the same ``run_index`` start from the same pose in every condition
+    and can be compared pairwise (``stats.paired_test``).
+
+    Returns
+    -------
+    int
+        A non-negative 63-bit integer (fits SQLite's INTEGER).
+
+    Examples
+    --------
+    >>> start_seed(0, 7) == start_seed(0, 7) != start_seed(0, 8)
+    True
+    """
+    ss = np.random.SeedSequence([int(base_seed), int(run_index)])
+    return int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
+
+
+def code_version() -> str:
+    """The qlwr version plus, inside a git checkout, ``git describe --dirty``.
+
+    Examples
+    --------
+    >>> code_version().startswith("0.")
+    True
+    """
+    from qlwr import __version__
+
+    here = Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(
+            ["git", "-C", str(here), "describe", "--always", "--dirty", "--abbrev=12"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return __version__
+    return f"{__version__}+g{out}" if out else __version__
+
+
+# --------------------------------------------------------------------------------------
+# executors
+# --------------------------------------------------------------------------------------
+
+
+def _ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C is handled by the driver, which stops the workers."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def make_process_pool(max_workers: int | None = None) -> ProcessPoolExecutor:
+    """A pool of ``max_workers`` (default: all cores) ``spawn``-ed worker processes.
+
+    The workers ignore SIGINT: on Ctrl-C the driver cancels the pending chunks and
+    stops the workers itself, instead of every worker printing a traceback.
+    """
+    n = max_workers or os.cpu_count() or 1
+    return ProcessPoolExecutor(
+        max_workers=n,
+        mp_context=multiprocessing.get_context(MP_START_METHOD),
+        initializer=_ignore_sigint,
+    )
+
+
+def stop_process_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel pending work and terminate the pool's workers without waiting for them."""
+    # ProcessPoolExecutor has no public way to stop running work before Python 3.14.
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        with contextlib.suppress(Exception):
+            proc.terminate()
+    for proc in processes:
+        with contextlib.suppress(Exception):
+            proc.join(timeout=5)
+
+
+class _QueueDepth:
+    """How many chunks to keep submitted: twice what the executor runs at once.
+
+    A Dask cluster grows and shrinks as workers join and leave, so its thread count
+    is asked again every ``refresh_s``.
+    """
+
+    refresh_s = 5.0
+
+    def __init__(self, executor: Executor, fixed: int | None) -> None:
+        self.executor = executor
+        self.fixed = fixed
+        self._value = 0
+        self._checked = -float("inf")
+
+    def __call__(self) -> int:
+        if self.fixed:
+            return self.fixed
+        now = time.monotonic()
+        if now - self._checked >= self.refresh_s:
+            self._checked = now
+            self._value = max(4, 2 * self._slots())
+        return self._value
+
+    def _slots(self) -> int:
+        workers = getattr(self.executor, "_max_workers", None)
+        if isinstance(workers, int) and workers > 0:
+            return workers
+        client = getattr(self.executor, "_client", None)  # a Dask ClientExecutor
+        if client is not None:
+            with contextlib.suppress(Exception):
+                return sum(client.nthreads().values())
+        return os.cpu_count() or 1
+
+
+def _worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def execute_chunk(work_fn: WorkFn, chunk: Chunk) -> tuple[list[dict[str, Any]], dict[str, float]]:
+    """Run ``work_fn`` on ``chunk`` in a worker; the function the executor is given.
+
+    Fills ``condition_id``, ``worker`` (``host:pid``) and ``elapsed_s`` (the chunk's
+    wall time shared equally by its runs) in the rows that lack them, and turns an
+    exception of the work function into a :class:`ChunkError` carrying its traceback.
+    """
+    t0 = time.perf_counter()
+    try:
+        out = work_fn(chunk)
+    except Exception as exc:
+        raise ChunkError(
+            chunk.chunk_id, f"{type(exc).__name__}: {exc}", traceback.format_exc()
+        ) from None
+    if isinstance(out, ChunkResult):
+        rows, metrics = list(out.runs), dict(out.metrics)
+    elif isinstance(out, Mapping):
+        rows, metrics = list(out.get("runs", ())), dict(out.get("metrics", {}))
+    else:
+        rows, metrics = list(out), {}
+    per_run_s = (time.perf_counter() - t0) / max(1, len(rows))
+    worker = _worker_name()
+    filled = []
+    for row in rows:
+        row = dict(row)
+        row.setdefault("condition_id", chunk.condition_id)
+        row.setdefault("worker", worker)
+        if row.get("elapsed_s") is None:
+            row["elapsed_s"] = per_run_s
+        filled.append(row)
+    return filled, metrics
+
+
+# --------------------------------------------------------------------------------------
+# the driver
+# --------------------------------------------------------------------------------------
+
+
+def _fmt_seconds(s: float) -> str:
+    s = round(s)
+    h, rem = divmod(s, 3600)
+    m, sec = divmod(rem, 60)
+    return f"{h}:{m:02d}:{sec:02d}" if h else f"{m}:{sec:02d}"
+
+
+class ProgressPrinter:
+    """A ``progress`` callback that prints a line to stderr at most every ``every_s``."""
+
+    def __init__(self, every_s: float = 2.0, stream: Any = None) -> None:
+        self.every_s = every_s
+        self.stream = stream
+        self._last = -float("inf")
+
+    def __call__(self, p: Progress) -> None:
+        now = time.monotonic()
+        if p.done == p.total or now - self._last >= self.every_s:
+            self._last = now
+            print(p, file=self.stream or sys.stderr, flush=True)
+
+
+def _check_chunks(store: ResultsStore, sweep_id: str, chunks: Sequence[Chunk]) -> None:
+    ids = [c.chunk_id for c in chunks]
+    if len(set(ids)) != len(ids):
+        dup = sorted({i for i in ids if ids.count(i) > 1})[:5]
+        raise ValueError(f"chunks: duplicate chunk ids {dup}")
+    known = {c["condition_id"] for c in store.conditions(sweep_id)}
+    unknown = sorted({c.condition_id for c in chunks} - known)
+    if unknown:
+        raise StoreError(
+            f"{store.path}: chunks refer to conditions not in sweep {sweep_id!r}: "
+            f"{unknown[:5]}; add_condition them first"
+        )
+    spans: dict[str, list[tuple[int, int]]] = {}
+    for c in chunks:
+        spans.setdefault(c.condition_id, []).append((c.first_run, c.first_run + c.n_runs))
+    for cid, s in spans.items():
+        s.sort()
+        for (_, end), (start, _) in itertools.pairwise(s):
+            if start < end:
+                raise ValueError(f"chunks: overlapping run ranges for condition {cid}")
+
+
+def run_sweep(
+    store: ResultsStore,
+    sweep_id: str,
+    chunks: Iterable[Chunk],
+    work_fn: WorkFn,
+    executor: Executor | None = None,
+    max_workers: int | None = None,
+    progress: Callable[[Progress], None] | None = None,
+    resume: bool = True,
+    *,
+    max_pending: int | None = None,
+) -> SweepSummary:
+    """Compute the chunks of a sweep that are not yet stored, and store them.
+
+    Parameters
+    ----------
+    store
+        The results store; the sweep and its conditions must already be in it.
+    sweep_id
+        The sweep.
+    chunks
+        All chunks of the sweep (done ones are skipped).
+    work_fn
+        ``work_fn(chunk)`` returns the chunk's rows (list of dicts) or a
+        :class:`ChunkResult`. A top-level function of an importable module (it is
+        pickled by reference to reach the workers); its result must depend only on
+        the chunk.
+    executor
+        Where to run: any :class:`concurrent.futures.Executor` (see
+        :func:`qlwr.experiments.cluster.get_executor`). Default: a pool of ``spawn``-ed
+        processes, one per core, created and shut down here.
+    max_workers
+        Size of the default pool.
+    progress
+        Called with a :class:`Progress` at the start and after each stored chunk
+        (e.g. :class:`ProgressPrinter`).
+    resume
+        Skip the chunks already done. With False, a sweep that has done chunks is
+        an error (nothing is recomputed or overwritten).
+    max_pending
+        Chunks submitted ahead of the results (default: twice the executor's worker
+        count, at least 4); bounds memory and makes Ctrl-C quick.
+
+    Returns
+    -------
+    SweepSummary
+
+    Raises
+    ------
+    SweepInterrupted
+        On Ctrl-C (a :class:`KeyboardInterrupt`): pending chunks are cancelled,
+        finished ones written, the sweep marked ``interrupted``.
+    SweepAborted
+        When the executor fails (a worker process died, the cluster went away).
+    ChunkError
+        When the work function raises; the worker's traceback is in the message.
+    """
+    chunks = list(chunks)
+    _check_chunks(store, sweep_id, chunks)
+    done = store.done_chunks(sweep_id)
+    if done and not resume:
+        raise StoreError(
+            f"{store.path}: sweep {sweep_id!r} already has {len(done)} done chunks; "
+            "pass --resume to continue it"
+        )
+    todo = [c for c in chunks if c.chunk_id not in done]
+    total = len(chunks)
+    skipped = total - len(todo)
+    state = _DriverState(sweep_id, total, skipped, len(todo), progress)
+    store.set_sweep_status(sweep_id, "running")
+    state.report()
+    if not todo:
+        store.set_sweep_status(sweep_id, "done")
+        return state.summary()
+
+    own = executor is None
+    pool: Executor = make_process_pool(max_workers) if executor is None else executor
+    depth = _QueueDepth(pool, max_pending)
+    pending: dict[Future[Any], Chunk] = {}
+    queue = iter(todo)
+
+    def refill() -> None:
+        while len(pending) < depth():
+            chunk = next(queue, None)
+            if chunk is None:
+                return
+            pending[pool.submit(execute_chunk, work_fn, chunk)] = chunk
+
+    try:
+        refill()
+        while pending:
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED, timeout=depth.refresh_s)
+            for fut in finished:
+                chunk = pending.pop(fut)
+                state.written(_write(store, sweep_id, chunk, fut.result()))
+            refill()
+    except KeyboardInterrupt as exc:
+        _wind_down(store, sweep_id, pending, state, pool, own, "interrupted")
+        msg = state.stopped_message(store, "interrupted")
+        print(msg, file=sys.stderr, flush=True)
+        raise SweepInterrupted(msg) from exc
+    except (ChunkError, StoreError, sqlite3.Error):  # a bug in the work or a store problem
+        _wind_down(store, sweep_id, pending, state, pool, own, "failed")
+        raise
+    except BaseException as exc:  # BrokenProcessPool, CancelledError, lost Dask scheduler...
+        _wind_down(store, sweep_id, pending, state, pool, own, "interrupted")
+        detail = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        raise SweepAborted(
+            state.stopped_message(
+                store,
+                f"stopped: the executor failed ({detail}; a worker process died or the "
+                "connection to the cluster was lost)",
+            )
+        ) from exc
+    else:
+        if own:
+            pool.shutdown(wait=True)
+    store.set_sweep_status(sweep_id, "done")
+    return state.summary()
+
+
+def _write(
+    store: ResultsStore,
+    sweep_id: str,
+    chunk: Chunk,
+    result: tuple[list[dict[str, Any]], dict[str, float]],
+) -> tuple[bool, int]:
+    """Store one finished chunk; returns (newly written, number of runs)."""
+    rows, metrics = result
+    new = store.write_chunk(
+        sweep_id,
+        chunk.chunk_id,
+        rows,
+        condition_id=chunk.condition_id,
+        first_run=chunk.first_run,
+        n_runs=chunk.n_runs,
+        metrics=metrics,
+    )
+    return new, len(rows)
+
+
+def _wind_down(
+    store: ResultsStore,
+    sweep_id: str,
+    pending: dict[Future[Any], Chunk],
+    state: _DriverState,
+    pool: Executor,
+    own: bool,
+    status: str,
+) -> None:
+    """After a failure: keep what finished, stop the rest, record the sweep's status.
+
+    Errors here are suppressed so that the one that stopped the sweep is reported.
+    """
+    with contextlib.suppress(Exception):
+        _salvage(store, sweep_id, pending, state)
+    _stop(pool, pending, own)
+    with contextlib.suppress(Exception):
+        store.set_sweep_status(sweep_id, status)
+
+
+def _salvage(
+    store: ResultsStore, sweep_id: str, pending: dict[Future[Any], Chunk], state: _DriverState
+) -> None:
+    """Write the chunks that finished successfully but were not collected yet."""
+    for fut, chunk in list(pending.items()):
+        if not fut.done() or fut.cancelled():
+            continue
+        with contextlib.suppress(Exception):  # a second Ctrl-C still stops this
+            if fut.exception(timeout=0) is None:
+                state.written(_write(store, sweep_id, chunk, fut.result(timeout=0)))
+                del pending[fut]
+
+
+def _stop(pool: Executor, pending: dict[Future[Any], Chunk], own: bool) -> None:
+    # Cancelling a Dask future talks to the scheduler, which may be gone: bound the wait.
+    canceller = threading.Thread(
+        target=lambda: [fut.cancel() for fut in list(pending)], name="qlwr-cancel", daemon=True
+    )
+    canceller.start()
+    canceller.join(CANCEL_TIMEOUT_S)
+    if own and isinstance(pool, ProcessPoolExecutor):
+        stop_process_pool(pool)
+    elif own:
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
+class _DriverState:
+    """Counters of one :func:`run_sweep` call and the progress callback."""
+
+    def __init__(
+        self,
+        sweep_id: str,
+        total: int,
+        skipped: int,
+        n_todo: int,
+        progress: Callable[[Progress], None] | None,
+    ) -> None:
+        self.sweep_id = sweep_id
+        self.total = total
+        self.skipped = skipped
+        self.n_todo = n_todo
+        self.chunks_written = 0
+        self.runs_written = 0
+        self.progress = progress
+        self.t0 = time.perf_counter()
+
+    def written(self, outcome: tuple[bool, int]) -> None:
+        was_new, n_rows = outcome
+        if was_new:
+            self.chunks_written += 1
+            self.runs_written += n_rows
+        else:  # done meanwhile by another driver sharing the store
+            self.skipped += 1
+            self.n_todo -= 1
+        self.report()
+
+    def report(self) -> None:
+        if self.progress is None:
+            return
+        elapsed = time.perf_counter() - self.t0
+        rate = self.runs_written / elapsed if elapsed > 0 else 0.0
+        remaining = self.n_todo - self.chunks_written
+        eta = (
+            0.0
+            if remaining <= 0
+            else (elapsed / self.chunks_written * remaining if self.chunks_written else np.inf)
+        )
+        self.progress(
+            Progress(
+                sweep_id=self.sweep_id,
+                done=self.skipped + self.chunks_written,
+                total=self.total,
+                skipped=self.skipped,
+                runs_done=self.runs_written,
+                elapsed_s=elapsed,
+                runs_per_s=rate,
+                eta_s=float(eta),
+            )
+        )
+
+    def summary(self) -> SweepSummary:
+        return SweepSummary(
+            sweep_id=self.sweep_id,
+            total=self.total,
+            skipped=self.skipped,
+            written=self.chunks_written,
+            runs_written=self.runs_written,
+            elapsed_s=time.perf_counter() - self.t0,
+        )
+
+    def stopped_message(self, store: ResultsStore, what: str) -> str:
+        done = self.skipped + self.chunks_written
+        return (
+            f"sweep {self.sweep_id} {what}: {done} of {self.total} chunks are saved in "
+            f"{store.path}; run the same command again with --resume to continue"
+        )
