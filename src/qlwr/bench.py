@@ -98,7 +98,7 @@ def _load_optional_benchmarks() -> None:
     """Import the modules that register benchmarks of their own hot paths."""
     import importlib
 
-    for module in ("qlwr.learn.bench", "qlwr.control_bench"):
+    for module in ("qlwr.learn.bench", "qlwr.control.bench"):
         try:
             importlib.import_module(module)
         except ModuleNotFoundError as exc:

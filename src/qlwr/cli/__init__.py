@@ -58,6 +58,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileNotFoundError) as exc:
         print(f"qlwr {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except (RuntimeError, ImportError, OSError) as exc:
+        print(f"qlwr {args.command}: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -294,16 +294,18 @@ def _scan_candidates(x, y, theta, seg, seg_aux, s_origin, s_dir, s_cone, params,
     """Refresh the per-sensor candidate lists kept in ``scratch`` (see ``_ir_scan``).
 
     A segment is listed for sensor ``k`` unless its bounding circle, grown by
-    ``P_SCAN_CACHE_M``, lies wholly behind the sensor or outside the fan widened by
-    ``P_SCAN_CACHE_RAD`` on both sides. The lists then stay valid (a superset of
-    what any ray can hit) while the sensor apex moves by less than ``P_SCAN_CACHE_M``
-    and the heading turns by less than ``P_SCAN_CACHE_RAD``.
+    ``P_SCAN_CACHE_M``, lies wholly behind the sensor, outside the fan widened by
+    ``P_SCAN_CACHE_RAD`` on both sides, or beyond the rays' length. The lists then
+    stay valid (a superset of what any ray can hit) while the sensor apex moves by
+    less than ``P_SCAN_CACHE_M`` and the heading turns by less than
+    ``P_SCAN_CACHE_RAD``.
     """
     n_ir = s_origin.shape[0]
     n_seg = seg.shape[0]
     base = 2 * n_rays + 4
     grow = params[P_SCAN_CACHE_M]
     alpha = params[P_SCAN_CACHE_RAD]
+    length = params[P_RAY_LENGTH]
     ca = math.cos(alpha)
     sa = math.sin(alpha)
     c = math.cos(theta)
@@ -327,6 +329,9 @@ def _scan_candidates(x, y, theta, seg, seg_aux, s_origin, s_dir, s_cone, params,
             fy = my * ux - mx * uy
             if ch * fy - sh * fx > half or ch * fy + sh * fx < -half:
                 continue
+            reach = length + half
+            if mx * mx + my * my > reach * reach:
+                continue  # beyond the rays' length
             n += 1
             scratch[row + n] = i
         scratch[row] = n

@@ -1,0 +1,346 @@
+"""``qlwr train``: generate a Q-table at thesis scale, resumably, one or many seeds."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import re
+import sys
+import time
+from pathlib import Path
+
+DEFAULT_ARENA = "arena1"
+DEFAULT_STEPS = 650_000_000
+
+_SUFFIXES = {"k": 10**3, "m": 10**6, "g": 10**9, "b": 10**9}
+_COUNT = re.compile(r"^\s*([0-9][0-9_]*(?:\.[0-9_]*)?(?:e[0-9]+)?)\s*([kmgb]?)\s*$", re.I)
+
+
+def parse_count(text: str) -> int:
+    """A step count such as ``650_000_000``, ``650,000,000``, ``650M`` or ``6.5e8``."""
+    m = _COUNT.match(str(text).replace(",", "_"))
+    if not m:
+        raise argparse.ArgumentTypeError(
+            f"expected a whole number such as 650_000_000, 650M or 6.5e8, got {text!r}"
+        )
+    value = float(m.group(1).replace("_", "")) * _SUFFIXES.get(m.group(2).lower(), 1)
+    if value != int(value):
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}")
+    return int(value)
+
+
+def _thresholds(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated numbers such as 8,30,100, got {text!r}"
+        ) from None
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "train",
+        help="tabular Q-learning at thesis scale (650M updates), resumable",
+        description="Learn a Q-table over quantised sensor states in one long life "
+        "(thesis 4.1-4.2). Writes qtable.npz, history.csv, run.json, coverage.npz, "
+        "collisions.npz, convergence.png and checkpoint.npz into --out.",
+    )
+    p.add_argument(
+        "--out", type=Path, required=True, help="run folder (parent folder with --seeds)"
+    )
+    p.add_argument("--arena", default=None, help=f"arena name or path (default {DEFAULT_ARENA})")
+    p.add_argument(
+        "--steps",
+        type=parse_count,
+        default=None,
+        help=f"total Q-updates (default {DEFAULT_STEPS:_}); accepts 650_000_000, 650M",
+    )
+    p.add_argument(
+        "--seed", type=int, default=None, help="seed (default 0); first seed with --seeds"
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from the run folder's checkpoint (a fresh run if it has none)",
+    )
+    p.add_argument(
+        "--seeds",
+        type=int,
+        default=None,
+        metavar="N",
+        help="train N seeds (seed .. seed+N-1) in parallel, one folder each below --out",
+    )
+    p.add_argument(
+        "--workers", type=int, default=None, help="processes for --seeds (default: cores)"
+    )
+    p.add_argument(
+        "--checkpoint-every",
+        type=parse_count,
+        default=None,
+        help="steps between checkpoints (default 10M; a multiple of --history-every)",
+    )
+    p.add_argument(
+        "--history-every",
+        type=parse_count,
+        default=None,
+        help="steps between history rows and Q-table saves (default 50_000)",
+    )
+    p.add_argument("--alpha", type=float, default=None, help="learning rate (default 0.4)")
+    p.add_argument("--gamma", type=float, default=None, help="discount factor (default 0.7)")
+    p.add_argument("--epsilon", type=float, default=None, help="random-action fraction (0.1)")
+    p.add_argument("--q-init", type=float, default=None, help="initial Q-value (default 0)")
+    p.add_argument(
+        "--thresholds",
+        type=_thresholds,
+        default=None,
+        help="IR level thresholds, comma-separated (default 8,30,100)",
+    )
+    p.add_argument(
+        "--bump",
+        choices=("any", "each"),
+        default=None,
+        help="one bump bit for any switch (default) or one per switch",
+    )
+    p.add_argument(
+        "--coverage-cell",
+        type=float,
+        default=None,
+        help="coverage grid cell in metres (default 0.05; 0 turns it off)",
+    )
+    p.add_argument(
+        "--collision-cap",
+        type=parse_count,
+        default=None,
+        help="latest collision positions kept (default 100_000)",
+    )
+    p.add_argument(
+        "--sample-cap",
+        type=parse_count,
+        default=None,
+        help="reservoir sample of observations for Lloyd iterations (default 0)",
+    )
+    p.add_argument(
+        "--lloyd-iters",
+        type=int,
+        default=0,
+        help="further Lloyd iterations after training (needs --sample-cap)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    return p
+
+
+def _apply_args(cfg, args: argparse.Namespace):
+    """``cfg`` with every option the user gave on the command line."""
+    from qlwr.learn.quantize import Quantizer
+
+    top = {
+        "arena": args.arena,
+        "steps": args.steps,
+        "seed": args.seed,
+        "checkpoint_every": args.checkpoint_every,
+        "history_every": args.history_every,
+        "coverage_cell_m": args.coverage_cell,
+        "collision_cap": args.collision_cap,
+        "sample_cap": args.sample_cap,
+    }
+    learn = {
+        "alpha": args.alpha,
+        "gamma": args.gamma,
+        "epsilon": args.epsilon,
+        "q_init": args.q_init,
+    }
+    changes = {k: v for k, v in top.items() if v is not None}
+    learn = {k: v for k, v in learn.items() if v is not None}
+    if learn:
+        changes["qlearning"] = dataclasses.replace(cfg.qlearning, **learn)
+    if args.thresholds is not None or args.bump is not None:
+        q = cfg.quantizer.to_dict()
+        if args.thresholds is not None:
+            q["thresholds"] = list(args.thresholds)
+        if args.bump is not None:
+            q["bump"] = args.bump
+        changes["quantizer"] = Quantizer.from_dict(q)
+    if "history_every" in changes and "checkpoint_every" not in changes:
+        every = changes["history_every"]
+        changes["checkpoint_every"] = max(every, cfg.checkpoint_every // every * every)
+    return dataclasses.replace(cfg, **changes)
+
+
+def _config_for(run_dir: Path, args: argparse.Namespace, seed: int | None = None):
+    """The run's parameters: the checkpoint's when resuming, else the defaults,
+    with the command line's options applied either way."""
+    from qlwr.learn.trainer import TrainConfig, saved_config
+
+    base = saved_config(run_dir) if args.resume else None
+    if base is None:
+        base = TrainConfig(arena=DEFAULT_ARENA, steps=DEFAULT_STEPS, seed=0)
+    cfg = _apply_args(base, args)
+    return cfg if seed is None else dataclasses.replace(cfg, seed=seed)
+
+
+def _check_lloyd(cfg, args: argparse.Namespace) -> None:
+    if args.lloyd_iters and cfg.sample_cap == 0:
+        raise ValueError(
+            "--lloyd-iters needs a sample of observations; add --sample-cap N (e.g. 1M)"
+        )
+
+
+def _duration(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "?"
+    s = round(seconds)
+    h, rem = divmod(s, 3600)
+    m, s = divmod(rem, 60)
+    return f"{h}h{m:02d}m{s:02d}s" if h else f"{m}m{s:02d}s"
+
+
+def _rate(per_s: float) -> str:
+    return f"{per_s / 1e6:.2f}M" if per_s >= 1e5 else f"{per_s:,.0f}"
+
+
+class _ProgressLine:
+    """A self-overwriting status line on stderr, at most a few times a second."""
+
+    def __init__(self, enabled: bool, every_s: float = 0.5) -> None:
+        self.enabled = enabled
+        self.every_s = every_s
+        self._last = 0.0
+        self._width = 0
+
+    def show(self, text: str, force: bool = False) -> None:
+        now = time.monotonic()
+        if not self.enabled or (not force and now - self._last < self.every_s):
+            return
+        self._last = now
+        pad = max(0, self._width - len(text))
+        self._width = len(text)
+        sys.stderr.write("\r" + text + " " * pad)
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled and self._width:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def _single(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from qlwr.learn.convergence import kearns_singh_transitions
+    from qlwr.learn.trainer import open_run
+
+    out: Path = args.out
+    cfg = _config_for(out, args)
+    _check_lloyd(cfg, args)
+    trainer = open_run(cfg, out, args.resume)
+    if args.resume and trainer.step:
+        print(f"resuming {out} at step {trainer.step:,} of {cfg.steps:,}", flush=True)
+    elif args.resume:
+        print(f"{out}: no checkpoint yet, starting a fresh run", flush=True)
+    if not args.quiet:
+        print("compiling kernels (cached after the first run) ...", flush=True)
+    line = _ProgressLine(not args.quiet)
+
+    def progress(p) -> None:
+        line.show(
+            f"  {p.step:>13,}/{p.target:,} {100.0 * p.step / max(p.target, 1):5.1f}%  "
+            f"{_rate(p.steps_per_s)} steps/s  ETA {_duration(p.eta_s)}  "
+            f"collisions/window {p.window_collisions:,}",
+            force=p.step >= p.target,
+        )
+
+    try:
+        result = trainer.run(progress=progress)
+    finally:
+        line.close()
+    h = result.history
+    summary = result.info["summary"]
+    timing = result.info["timings"]
+    print(
+        f"wrote {out}: {h.step[-1] if len(h) else trainer.step:,} steps, "
+        f"{timing['seconds']:.1f} s timed ({_rate(timing['steps_per_s'] or 0)} steps/s), "
+        f"{result.collisions_total:,} collisions, "
+        f"{summary['states_visited']}/{summary['n_states']} states visited"
+    )
+    if len(h) >= 2:
+        print(
+            f"collisions per {cfg.history_every:,} steps: first window {h.collisions[0]:,}, "
+            f"last {h.collisions[-1]:,}"
+        )
+    ks = kearns_singh_transitions(cfg.quantizer.n_states, log=np.log10)
+    level = summary["levelling_off_step"]
+    where = f"{level / 1e6:.1f}M steps" if level is not None else "? (history too short)"
+    n = cfg.quantizer.n_states
+    print(
+        f"abs Q-sum levels off at {where}; Kearns-Singh (Eq. 2-23, log10, N={n}): {ks / 1e6:.1f}M"
+    )
+    if args.lloyd_iters:
+        from qlwr.learn.lloyd import write_lloyd
+
+        print(f"wrote {write_lloyd(out, args.lloyd_iters)}")
+    return 0
+
+
+def _parallel(args: argparse.Namespace) -> int:
+    from qlwr.learn.parallel import train_many
+    from qlwr.learn.trainer import METHOD
+
+    if args.seeds < 1:
+        raise ValueError(f"--seeds: expected >= 1, got {args.seeds}")
+    first = args.seed if args.seed is not None else 0
+    arena = Path(args.arena or DEFAULT_ARENA).stem
+    configs = []
+    for seed in range(first, first + args.seeds):
+        # Folder names follow TrainConfig.run_name; the arena comes from --arena.
+        run_dir = args.out / f"{arena}__{METHOD}__seed{seed}"
+        configs.append(_config_for(run_dir, args, seed))
+    _check_lloyd(configs[0], args)
+    line = _ProgressLine(not args.quiet)
+    t0 = time.perf_counter()
+
+    def progress(latest) -> None:
+        done = sum(p.step for p in latest.values())
+        total = sum(c.steps for c in configs)
+        rate = sum(p.steps_per_s for p in latest.values())
+        eta = max(p.eta_s for p in latest.values())
+        parts = " ".join(
+            f"s{s}:{100.0 * p.step / max(p.target, 1):.0f}%" for s, p in sorted(latest.items())
+        )
+        coll = ",".join(str(p.window_collisions) for _, p in sorted(latest.items()))
+        line.show(
+            f"  {parts}  {100.0 * done / max(total, 1):5.1f}%  {_rate(rate)} steps/s  "
+            f"ETA {_duration(eta)}  collisions/window {coll}"
+        )
+
+    if not args.quiet:
+        print(
+            f"training {len(configs)} seeds on up to {args.workers or 'all'} cores "
+            f"below {args.out} ...",
+            flush=True,
+        )
+    try:
+        rows = train_many(configs, args.out, args.resume, args.workers, progress)
+    finally:
+        line.close()
+    for r in rows:
+        print(
+            f"seed {r['seed']}: {r['steps']:,} steps, {r['collisions']:,} collisions, "
+            f"{r['seconds']:.1f} s -> {r['run_dir']}"
+        )
+    print(f"{len(rows)} seeds in {_duration(time.perf_counter() - t0)}")
+    if args.lloyd_iters:
+        from qlwr.learn.lloyd import write_lloyd
+
+        for r in rows:
+            print(f"wrote {write_lloyd(r['run_dir'], args.lloyd_iters)}")
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.lloyd_iters < 0:
+        raise ValueError(f"--lloyd-iters: expected >= 0, got {args.lloyd_iters}")
+    if args.seeds is not None:
+        return _parallel(args)
+    return _single(args)

@@ -1,0 +1,23 @@
+"""The trainer's entry in ``qlwr bench``: Q-updates per second of the fused kernel."""
+
+from __future__ import annotations
+
+import time
+
+from qlwr.bench import benchmark
+from qlwr.learn.qlearning import QLearner, QLearningConfig
+from qlwr.learn.quantize import Quantizer
+from qlwr.sim.world import World
+
+_WARMUP_STEPS = 200_000  # compile, then let the policy leave its all-zero start
+
+
+@benchmark("train_updates_per_s")
+def bench_train(world: World, scale: float = 1.0) -> float:
+    """One robot, epsilon-greedy Q-learning with all recording on, one core."""
+    learner = QLearner(world, Quantizer(), QLearningConfig(), seed=0)
+    learner.run(max(1000, int(_WARMUP_STEPS * scale)))
+    n = max(10_000, int(3_000_000 * scale))
+    start = time.perf_counter()
+    learner.run(n)
+    return n / (time.perf_counter() - start)

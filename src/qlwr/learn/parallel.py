@@ -1,0 +1,146 @@
+"""Several independent seeds trained at once, one process per local core.
+
+Each seed is an ordinary run (:func:`~qlwr.learn.trainer.open_run`) in its own folder
+``<out>/<arena>__qlearning__seed<k>``, so any of them can be resumed, inspected or
+loaded on its own. The workers are started with the ``spawn`` method (safe with numba
+and threads on every platform); they load the compiled kernels from numba's cache.
+Progress comes back through a manager queue.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import queue as queue_mod
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from qlwr.learn.trainer import Progress, TrainConfig, open_run
+
+_REPORT_EVERY_S = 0.5  # seconds between progress messages from one worker
+
+
+def run_dir_for(config: TrainConfig, out_dir: os.PathLike[str] | str) -> Path:
+    """The folder of ``config``'s run below ``out_dir``."""
+    return Path(out_dir) / config.run_name
+
+
+def _train_one(config_dict: dict[str, Any], run_dir: str, resume: bool, report) -> dict:
+    """Worker: train one seed to the end; top level so that ``spawn`` can import it."""
+    config = TrainConfig.from_dict(config_dict)
+    trainer = open_run(config, run_dir, resume)
+    last = [0.0]
+
+    def progress(p: Progress) -> None:
+        now = time.monotonic()
+        if report is not None and (now - last[0] >= _REPORT_EVERY_S or p.step >= p.target):
+            last[0] = now
+            report.put((config.seed, p))
+
+    result = trainer.run(progress=progress)
+    return {
+        "seed": config.seed,
+        "run_dir": run_dir,
+        "steps": trainer.step,
+        "collisions": result.collisions_total,
+        "seconds": result.info["timings"]["seconds"],
+    }
+
+
+def train_seeds(
+    config: TrainConfig,
+    seeds: Sequence[int],
+    out_dir: os.PathLike[str] | str,
+    resume: bool = False,
+    workers: int | None = None,
+    progress: Callable[[dict[int, Progress]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Train ``config`` once per seed, in parallel, each in its own run folder.
+
+    Parameters
+    ----------
+    config
+        The parameters; its ``seed`` is replaced by each of ``seeds``.
+    seeds
+        The seeds (distinct).
+    out_dir
+        Parent folder of the run folders (see :func:`run_dir_for`).
+    resume
+        Continue runs that have a checkpoint.
+    workers
+        Processes to use; default ``min(len(seeds), os.cpu_count())``.
+    progress
+        Called in the parent, about twice a second, with the latest
+        :class:`~qlwr.learn.trainer.Progress` of every seed that reported.
+
+    Returns
+    -------
+    list of dict
+        Per seed: ``seed, run_dir, steps, collisions, seconds``, in the order of
+        ``seeds``.
+
+    Raises
+    ------
+    RuntimeError
+        If any seed failed (the others still run to the end).
+    """
+    seeds = [int(s) for s in seeds]
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds: expected distinct seeds, got {seeds}")
+    configs = [replace(config, seed=s) for s in seeds]
+    return train_many(configs, out_dir, resume, workers, progress)
+
+
+def train_many(
+    configs: Sequence[TrainConfig],
+    out_dir: os.PathLike[str] | str,
+    resume: bool = False,
+    workers: int | None = None,
+    progress: Callable[[dict[int, Progress]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Train every config (distinct seeds) in parallel; see :func:`train_seeds`."""
+    seeds = [c.seed for c in configs]
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise ValueError(f"configs: expected distinct seeds, got {seeds}")
+    n_workers = min(len(seeds), workers or os.cpu_count() or 1)
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    ctx = mp.get_context("spawn")
+    latest: dict[int, Progress] = {}
+    results: dict[int, dict] = {}
+    errors: dict[int, BaseException] = {}
+    with ctx.Manager() as manager, ProcessPoolExecutor(n_workers, mp_context=ctx) as pool:
+        report = manager.Queue()
+        futures = {}
+        for cfg in configs:
+            run_dir = str(run_dir_for(cfg, out_dir))
+            futures[pool.submit(_train_one, cfg.to_dict(), run_dir, resume, report)] = cfg.seed
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, timeout=_REPORT_EVERY_S, return_when=FIRST_COMPLETED)
+            _drain(report, latest)
+            for fut in done:
+                seed = futures[fut]
+                try:
+                    results[seed] = fut.result()
+                except BaseException as exc:  # report every failed seed, not just the first
+                    errors[seed] = exc
+            if progress is not None and latest:
+                progress(dict(latest))
+        _drain(report, latest)
+    if errors:
+        lines = "; ".join(f"seed {s}: {type(e).__name__}: {e}" for s, e in sorted(errors.items()))
+        raise RuntimeError(f"{len(errors)} of {len(seeds)} seeds failed: {lines}")
+    return [results[s] for s in seeds]
+
+
+def _drain(report, latest: dict[int, Progress]) -> None:
+    while True:
+        try:
+            seed, p = report.get_nowait()
+        except queue_mod.Empty:
+            return
+        latest[seed] = p

@@ -1,0 +1,524 @@
+"""Tabular Q-learning (thesis Eq. 2-22) fused with the simulator in one numba kernel.
+
+One call of :func:`_train_chunk` runs ``n`` steps of the robot's one long life: pick an
+action epsilon-greedily from the Q-table, step the simulator (:func:`qlwr.sim.kernels._step`),
+take the reward, quantise the new observation and apply
+
+    Q(s, a) <- Q(s, a) + alpha * (r + gamma * max_a' Q(s', a') - Q(s, a))       (2-22)
+
+A collision is not terminal and nothing is ever reset, as in the thesis (4.2). On the
+way the kernel accumulates what the later stages need: the sum of the IR readings and
+the visit count per state (the centroids of vector quantisation, thesis 5.2), a
+coverage grid of the robot's positions (Figure 4-2), a ring of the latest collision
+positions (Figures 5-7 to 5-9) and, optionally, a reservoir sample of observations
+for further Lloyd iterations (:mod:`qlwr.learn.lloyd`).
+
+All of a learner's state lives in the arrays of :class:`QLearner`, so a chunk of
+``n`` steps followed by a chunk of ``m`` steps is bit-identical to one chunk of
+``n + m`` steps, and a checkpoint of those arrays resumes a run exactly.
+
+Random streams (rows of :attr:`QLearner.rng`, all spawned from the seed):
+
+* ``RNG_AGENT``: exploration. Every step draws one uniform ``u``; when ``u < epsilon``
+  it draws the random action with ``_randint(rng, n_actions)`` (uniform over all
+  actions, so a random move may coincide with the greedy one). Otherwise the greedy
+  action is the lowest-index action among those with the largest Q-value.
+* ``RNG_SIM``: the simulator's motion and sensor noise (unused without noise).
+* ``RNG_PLACE``: the random start pose.
+* ``RNG_SAMPLE``: the reservoir sample, so turning it on never changes the learning.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from qlwr._numba import jit
+from qlwr.env import DEFAULT_REWARDS, reward_vector
+from qlwr.learn.quantize import Quantizer, _state_of
+from qlwr.sim import kernels as K
+from qlwr.sim.rng import _randint, _uniform, make_states
+from qlwr.sim.robot import N_ACTIONS
+from qlwr.sim.world import World
+
+# Rows of the (4, 4) uint64 generator state.
+RNG_AGENT = 0
+RNG_SIM = 1
+RNG_PLACE = 2
+RNG_SAMPLE = 3
+N_STREAMS = 4
+
+# Entries of the int64 counter vector.
+C_STEP = 0  # steps taken so far (= Q-updates)
+C_STATE = 1  # current state s
+C_COLLISIONS = 2  # collisions so far
+C_SEEN = 3  # observations offered to the reservoir so far
+C_NEXT = 4  # index of the next observation the reservoir takes once full
+N_COUNTERS = 5
+
+# Entries of the float64 learning-parameter vector.
+L_ALPHA = 0
+L_GAMMA = 1
+L_EPSILON = 2
+N_LEARN = 3
+
+_MAX_SKIP = float(2**62)  # reservoir skips are clipped here before the int conversion
+
+
+@dataclass(frozen=True)
+class QLearningConfig:
+    """Parameters of the Q-learning update and its exploration (thesis 4.1)."""
+
+    alpha: float = 0.4
+    """Learning rate of Eq. 2-22."""
+    gamma: float = 0.7
+    """Discount factor of Eq. 2-22."""
+    epsilon: float = 0.1
+    """Fraction of steps whose action is drawn uniformly at random (10 % in the thesis)."""
+    rewards: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_REWARDS))
+    """Reward per outcome: ``collision`` (-20), ``forward`` (+5), ``turn`` (+2, either
+    direction), ``backup`` (+1). A collision's reward replaces the action's."""
+    q_init: float = 0.0
+    """Initial value of every Q-table entry."""
+
+    def __post_init__(self) -> None:
+        for name, lo, hi in (("alpha", 0.0, 1.0), ("gamma", 0.0, 1.0), ("epsilon", 0.0, 1.0)):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and lo <= v <= hi):
+                raise ValueError(f"QLearningConfig.{name}: expected a number in [0, 1], got {v!r}")
+        if not math.isfinite(self.q_init):
+            raise ValueError(f"QLearningConfig.q_init: expected a finite number, got {self.q_init}")
+        vec = reward_vector(self.rewards)  # validates the keys
+        if not np.isfinite(vec).all():
+            raise ValueError(
+                f"QLearningConfig.rewards: expected finite numbers, got {self.rewards}"
+            )
+        full = dict(DEFAULT_REWARDS)
+        full.update({k: float(v) for k, v in self.rewards.items()})
+        object.__setattr__(self, "rewards", full)
+
+    def reward_vector(self) -> np.ndarray:
+        """Rewards as the kernel reads them: forward, left, right, back up, collision."""
+        return reward_vector(self.rewards)
+
+    def learn_vector(self) -> np.ndarray:
+        """``alpha, gamma, epsilon`` as a float64 vector."""
+        v = np.zeros(N_LEARN)
+        v[L_ALPHA] = self.alpha
+        v[L_GAMMA] = self.gamma
+        v[L_EPSILON] = self.epsilon
+        return v
+
+    def to_dict(self) -> dict:
+        """The parameters as plain data."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> QLearningConfig:
+        """Rebuild from :meth:`to_dict` output."""
+        return cls(**data)
+
+
+# --------------------------------------------------------------------------- kernels
+@jit
+def _greedy(q, s):
+    """The lowest-index action with the largest Q-value in row ``s``."""
+    best = q[s, 0]
+    a = 0
+    for k in range(1, q.shape[1]):
+        if q[s, k] > best:
+            best = q[s, k]
+            a = k
+    return a
+
+
+@jit
+def _row_max(q, s):
+    best = q[s, 0]
+    for k in range(1, q.shape[1]):
+        if q[s, k] > best:
+            best = q[s, k]
+    return best
+
+
+@jit
+def _reservoir_skip(rng, w):
+    """Observations to pass over before the next one the reservoir takes (Algorithm L)."""
+    u = 1.0 - _uniform(rng)  # (0, 1]
+    skip = math.floor(math.log(u) / math.log(1.0 - w))
+    return int(min(skip, _MAX_SKIP))
+
+
+@jit
+def _reservoir_offer(obs, s, counters, fstate, rng, sample_obs, sample_state):
+    """Offer one observation to the reservoir of ``sample_obs.shape[0]`` slots.
+
+    Li's Algorithm L: the first ``k`` observations fill the slots; afterwards only the
+    observations at random skips are taken, each into a uniformly random slot, so the
+    reservoir is always a uniform sample of everything offered, at the cost of a
+    compare for most steps. ``fstate[0]`` holds the algorithm's ``W``.
+    """
+    k = sample_obs.shape[0]
+    seen = counters[C_SEEN]
+    slot = -1
+    if seen < k:
+        slot = seen
+    elif seen == counters[C_NEXT]:
+        slot = _randint(rng, k)
+    if slot >= 0:
+        for i in range(sample_obs.shape[1]):
+            sample_obs[slot, i] = obs[i]
+        sample_state[slot] = s
+        if seen + 1 == k:
+            fstate[0] = math.exp(math.log(1.0 - _uniform(rng)) / k)
+            counters[C_NEXT] = seen + 1 + _reservoir_skip(rng, fstate[0])
+        elif seen >= k:
+            fstate[0] *= math.exp(math.log(1.0 - _uniform(rng)) / k)
+            counters[C_NEXT] = seen + 1 + _reservoir_skip(rng, fstate[0])
+    counters[C_SEEN] = seen + 1
+
+
+@jit
+def _train_chunk(
+    n_steps,
+    pose,
+    obs,
+    counters,
+    fstate,
+    rng,
+    q,
+    learn,
+    rewards,
+    thresholds,
+    n_levels,
+    bump_each,
+    ir_sum,
+    visits,
+    coverage,
+    cov_geom,
+    col_buf,
+    sample_obs,
+    sample_state,
+    seg,
+    refl,
+    seg_aux,
+    grid,
+    grid_start,
+    grid_items,
+    s_origin,
+    s_dir,
+    s_cone,
+    ray_start,
+    ray_dir,
+    bump_dir,
+    params,
+    scratch,
+):
+    """Run ``n_steps`` of epsilon-greedy Q-learning on the simulated robot.
+
+    Reads and updates in place: ``pose``, ``obs`` (latest observation), ``counters``
+    (see ``C_*``), ``fstate`` (reservoir ``W``), ``rng`` (``(4, 4)``, rows ``RNG_*``),
+    ``q`` (``(S, A)``), ``ir_sum`` (``(S, n_ir)`` sum of IR readings per observed
+    state), ``visits`` (``(S,)`` observations per state), ``coverage`` (``(ny, nx)``
+    counts of the positions after each step; ``cov_geom = x0, y0, cell_m``, a cell
+    of 0 turns it off), ``col_buf`` (``(C, 3)`` ring of ``x, y, step`` of the latest
+    ``C`` collisions) and the reservoir ``sample_obs`` (``(k, n_ir)``) and
+    ``sample_state`` (``(k,)``); ``k = 0`` turns it off. ``learn`` is
+    ``alpha, gamma, epsilon``; ``rewards`` forward, left, right, back up, collision.
+    """
+    n_ir = s_origin.shape[0]
+    n_actions = q.shape[1]
+    alpha = learn[L_ALPHA]
+    gamma = learn[L_GAMMA]
+    epsilon = learn[L_EPSILON]
+    r_collision = rewards[4]
+    x0 = cov_geom[0]
+    y0 = cov_geom[1]
+    cell = cov_geom[2]
+    ny = coverage.shape[0]
+    nx = coverage.shape[1]
+    do_cov = cell > 0.0 and nx > 0 and ny > 0
+    n_col = col_buf.shape[0]
+    do_samples = sample_obs.shape[0] > 0
+    r_agent = rng[RNG_AGENT]
+    r_sim = rng[RNG_SIM]
+    r_sample = rng[RNG_SAMPLE]
+    s = counters[C_STATE]
+    step = counters[C_STEP]
+    n_collisions = counters[C_COLLISIONS]
+    for _ in range(n_steps):
+        if _uniform(r_agent) < epsilon:
+            a = _randint(r_agent, n_actions)
+        else:
+            a = _greedy(q, s)
+        collided = K._step(
+            pose,
+            a,
+            seg,
+            refl,
+            seg_aux,
+            grid,
+            grid_start,
+            grid_items,
+            s_origin,
+            s_dir,
+            s_cone,
+            ray_start,
+            ray_dir,
+            bump_dir,
+            params,
+            r_sim,
+            obs,
+            scratch,
+        )
+        step += 1
+        r = r_collision if collided else rewards[a]
+        s2 = _state_of(obs, thresholds, n_levels, bump_each)
+        q[s, a] = q[s, a] + alpha * (r + gamma * _row_max(q, s2) - q[s, a])
+        for i in range(n_ir):
+            ir_sum[s2, i] += obs[i]
+        visits[s2] += 1
+        if do_cov:
+            ix = min(max(int((pose[0] - x0) / cell), 0), nx - 1)
+            iy = min(max(int((pose[1] - y0) / cell), 0), ny - 1)
+            coverage[iy, ix] += 1
+        if collided:
+            if n_col > 0:
+                slot = n_collisions % n_col
+                col_buf[slot, 0] = pose[0]
+                col_buf[slot, 1] = pose[1]
+                col_buf[slot, 2] = step
+            n_collisions += 1
+        if do_samples:
+            _reservoir_offer(obs, s2, counters, fstate, r_sample, sample_obs, sample_state)
+        s = s2
+    counters[C_STATE] = s
+    counters[C_STEP] = step
+    counters[C_COLLISIONS] = n_collisions
+
+
+# --------------------------------------------------------------------------- Python API
+ARRAY_NAMES: tuple[str, ...] = (
+    "pose",
+    "obs",
+    "counters",
+    "fstate",
+    "rng",
+    "q",
+    "ir_sum",
+    "visits",
+    "coverage",
+    "cov_geom",
+    "col_buf",
+    "sample_obs",
+    "sample_state",
+)
+"""The arrays that make up a learner's complete state (what a checkpoint stores)."""
+
+
+class QLearner:
+    """One robot learning a Q-table in one long life; all state in arrays.
+
+    Parameters
+    ----------
+    world
+        Arena, robot and sensors.
+    quantizer
+        Maps observations to states; must match the world's sensors.
+    config
+        Learning rate, discount, exploration, rewards, initial Q.
+    seed
+        Seed of the four random streams (see the module docstring).
+    start_pose
+        ``(x_m, y_m, theta_rad)`` to start from; default a random free pose drawn
+        from the ``RNG_PLACE`` stream.
+    coverage_cell_m
+        Cell size of the coverage grid in metres; 0 turns the grid off.
+    collision_cap
+        Number of latest collision positions kept in the ring; 0 keeps none.
+    sample_cap
+        Size of the reservoir sample of ``(IR readings, state)``; 0 turns it off.
+
+    Examples
+    --------
+    >>> from qlwr.sim.world import World
+    >>> learner = QLearner(World("arena1"), Quantizer(), QLearningConfig(), seed=0)
+    >>> learner.run(1000)
+    >>> learner.step, int(learner.visits.sum())
+    (1000, 1000)
+    """
+
+    def __init__(
+        self,
+        world: World,
+        quantizer: Quantizer,
+        config: QLearningConfig,
+        seed: int,
+        start_pose: tuple[float, float, float] | None = None,
+        coverage_cell_m: float = 0.05,
+        collision_cap: int = 100_000,
+        sample_cap: int = 0,
+    ) -> None:
+        sensors = world.sensors
+        if quantizer.n_ir != sensors.n_ir or quantizer.n_bump != sensors.n_bump:
+            raise ValueError(
+                f"quantizer: reads {quantizer.n_ir} IR and {quantizer.n_bump} bump values, but "
+                f"the robot has {sensors.n_ir} IR sensors and {sensors.n_bump} switches"
+            )
+        if coverage_cell_m < 0 or not math.isfinite(coverage_cell_m):
+            raise ValueError(f"coverage_cell_m: expected a number >= 0, got {coverage_cell_m}")
+        if collision_cap < 0 or sample_cap < 0:
+            raise ValueError("collision_cap, sample_cap: expected integers >= 0")
+        self.world = world
+        self.quantizer = quantizer
+        self.config = config
+        self._args = world.kernel_args()
+        self._learn = config.learn_vector()
+        self._rewards = config.reward_vector()
+        n_states = quantizer.n_states
+        self.pose = np.zeros(3)
+        self.obs = np.zeros(world.n_obs)
+        self.counters = np.zeros(N_COUNTERS, dtype=np.int64)
+        self.fstate = np.zeros(1)
+        self.rng = make_states(seed, N_STREAMS)
+        self.q = np.full((n_states, N_ACTIONS), float(config.q_init))
+        self.ir_sum = np.zeros((n_states, sensors.n_ir))
+        self.visits = np.zeros(n_states, dtype=np.int64)
+        xmin, ymin, xmax, ymax = (float(v) for v in world.bounds_array)
+        if coverage_cell_m > 0:
+            nx = math.ceil((xmax - xmin) / coverage_cell_m)
+            ny = math.ceil((ymax - ymin) / coverage_cell_m)
+        else:
+            nx = ny = 0
+        self.coverage = np.zeros((ny, nx), dtype=np.int64)
+        self.cov_geom = np.array([xmin, ymin, float(coverage_cell_m)])
+        self.col_buf = np.zeros((int(collision_cap), 3))
+        self.sample_obs = np.zeros((int(sample_cap), sensors.n_ir))
+        self.sample_state = np.zeros(int(sample_cap), dtype=np.int64)
+        self._scratch = world.new_scratch()
+        self._place(start_pose)
+
+    def _place(self, start_pose: tuple[float, float, float] | None) -> None:
+        r = self.world.robot.radius_m
+        seg = self.world.arena.segments
+        if start_pose is None:
+            ok = K._sample_free_pose(
+                self.rng[RNG_PLACE], self.world.bounds_array, r, seg, self.pose
+            )
+            if not ok:
+                raise RuntimeError(f"arena {self.world.arena.name}: found no free start pose")
+        else:
+            x, y, theta = (float(v) for v in start_pose)
+            if not (np.isfinite([x, y, theta]).all() and K._is_free(x, y, r, seg)):
+                raise ValueError(
+                    f"start_pose: ({x}, {y}, {theta}) is not a free pose in arena "
+                    f"{self.world.arena.name}"
+                )
+            self.pose[:] = x, y, K._wrap_angle(theta)
+        K._ir_scan(
+            self.pose[0],
+            self.pose[1],
+            self.pose[2],
+            *self.world.scan_args(),
+            self.rng[RNG_SIM],
+            self.obs,
+            self._scratch,
+        )
+        self.counters[C_STATE] = self.quantizer.encode(self.obs)
+
+    # ------------------------------------------------------------------ running
+    def warmup(self) -> None:
+        """Compile (or load from numba's cache) the kernel without taking a step."""
+        self._call(0)
+
+    def run(self, n_steps: int) -> None:
+        """Take ``n_steps`` more steps (and Q-updates) in one kernel call."""
+        n = int(n_steps)
+        if n < 0:
+            raise ValueError(f"n_steps: expected >= 0, got {n_steps}")
+        if n:
+            self._call(n)
+
+    def _call(self, n: int) -> None:
+        _train_chunk(
+            n,
+            self.pose,
+            self.obs,
+            self.counters,
+            self.fstate,
+            self.rng,
+            self.q,
+            self._learn,
+            self._rewards,
+            *self.quantizer.kernel_args(),
+            self.ir_sum,
+            self.visits,
+            self.coverage,
+            self.cov_geom,
+            self.col_buf,
+            self.sample_obs,
+            self.sample_state,
+            *self._args,
+            self._scratch,
+        )
+
+    # ------------------------------------------------------------------ results
+    @property
+    def step(self) -> int:
+        """Steps (Q-updates) taken so far."""
+        return int(self.counters[C_STEP])
+
+    @property
+    def state(self) -> int:
+        """The current state."""
+        return int(self.counters[C_STATE])
+
+    @property
+    def collisions(self) -> int:
+        """Collisions so far."""
+        return int(self.counters[C_COLLISIONS])
+
+    def centroids(self) -> np.ndarray:
+        """Mean IR readings observed in each state, ``(S, n_ir)``; NaN where unvisited."""
+        out = np.full(self.ir_sum.shape, np.nan)
+        seen = self.visits > 0
+        out[seen] = self.ir_sum[seen] / self.visits[seen, None]
+        return out
+
+    def collision_positions(self) -> np.ndarray:
+        """The latest collisions, oldest first, as ``(n, 3)`` rows ``x_m, y_m, step``."""
+        cap = self.col_buf.shape[0]
+        total = self.collisions
+        if total <= cap or cap == 0:
+            return self.col_buf[: min(total, cap)].copy()
+        return np.roll(self.col_buf, -(total % cap), axis=0)
+
+    def samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """The reservoir sample: IR readings ``(n, n_ir)`` and their states ``(n,)``."""
+        n = min(int(self.counters[C_SEEN]), self.sample_obs.shape[0])
+        return self.sample_obs[:n].copy(), self.sample_state[:n].copy()
+
+    def coverage_extent(self) -> np.ndarray:
+        """``xmin, xmax, ymin, ymax`` of the coverage grid in metres (matplotlib order)."""
+        x0, y0, cell = self.cov_geom
+        ny, nx = self.coverage.shape
+        return np.array([x0, x0 + nx * cell, y0, y0 + ny * cell])
+
+    # ------------------------------------------------------------------ state I/O
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """Copies of every array of the learner's state, by :data:`ARRAY_NAMES`."""
+        return {name: getattr(self, name).copy() for name in ARRAY_NAMES}
+
+    def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
+        """Restore a state saved by :meth:`state_arrays` (shapes and dtypes must match)."""
+        for name in ARRAY_NAMES:
+            mine = getattr(self, name)
+            theirs = np.asarray(arrays[name])
+            if theirs.shape != mine.shape or theirs.dtype != mine.dtype:
+                raise ValueError(
+                    f"{name}: expected {mine.dtype}{list(mine.shape)}, got "
+                    f"{theirs.dtype}{list(theirs.shape)}"
+                )
+            mine[...] = theirs

@@ -1,0 +1,803 @@
+"""Thesis-scale Q-table generation (4.2): long runs in chunks, history, checkpoints.
+
+A :class:`Trainer` drives one :class:`~qlwr.learn.qlearning.QLearner` in chunks of
+``history_every`` steps (50,000, the thesis' save interval). After every chunk it
+records a history row ``step, abs_q_sum, collisions`` (the absolute sum of the
+Q-table, the convergence curve of Figure 4-3, and the collisions in that window) and
+pushes a copy of the Q-table into a ring of the last ``n_average`` (10) saved tables.
+Because the Q-values chatter (4.2, 5.3), the representative Q-table is the mean of
+those saved tables; before the first save it is the current table.
+
+Every ``checkpoint_every`` steps, and when a run ends, the complete state (learner
+arrays including every random stream, history, the ring, timings) goes to
+``DIR/checkpoint.npz`` through :func:`~qlwr.learn.checkpoint.save_npz`. A run killed
+at any moment resumes from there with :meth:`Trainer.from_checkpoint` and ends
+bit-identical to an uninterrupted run: the chunking never changes the arithmetic.
+
+Run folder (all ``.npz`` load with ``allow_pickle=False`` and carry checksums):
+
+``qtable.npz``
+    ``q`` (states x actions, the representative table), ``q_last`` (the final
+    table), ``centroids`` (states x IR sensors: mean IR readings observed in each
+    state, NaN where never visited), ``visits`` (states, int64), ``ir_sum``,
+    ``bin_centres`` (the cells' centres, the naive alternative to centroids),
+    ``bump`` (bump code of every state) and ``thresholds`` (IR sensors x levels - 1).
+``history.csv``
+    Columns ``step,abs_q_sum,collisions``, one row per ``history_every`` steps.
+``run.json``
+    Every parameter, the code version, timings and a summary.
+``coverage.npz``
+    ``counts`` (ny x nx, positions after each step; row 0 is the lowest y) and
+    ``extent`` (``xmin, xmax, ymin, ymax`` in metres, for ``imshow(origin="lower")``).
+``collisions.npz``
+    ``xy`` (n x 2, metres) and ``step`` (n) of the latest ``collision_cap``
+    collisions, oldest first, and ``total`` (all collisions of the run).
+``samples.npz``
+    Only with ``sample_cap > 0``: a uniform reservoir sample ``obs`` (IR readings)
+    and ``state``, the data of further Lloyd iterations.
+``convergence.png``
+    The convergence curve with the Kearns-Singh estimate.
+``checkpoint.npz``
+    Everything needed to resume.
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import io
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from qlwr.learn.checkpoint import (
+    CheckpointError,
+    atomic_write_text,
+    load_npz,
+    save_npz,
+)
+from qlwr.learn.qlearning import ARRAY_NAMES, QLearner, QLearningConfig
+from qlwr.learn.quantize import Quantizer
+from qlwr.sim.robot import N_ACTIONS, RobotConfig
+from qlwr.sim.sensors import IRSensor, SensorConfig
+from qlwr.sim.world import World
+
+CHECKPOINT_FILE = "checkpoint.npz"
+QTABLE_FILE = "qtable.npz"
+HISTORY_FILE = "history.csv"
+RUN_FILE = "run.json"
+COVERAGE_FILE = "coverage.npz"
+COLLISIONS_FILE = "collisions.npz"
+SAMPLES_FILE = "samples.npz"
+CONVERGENCE_FILE = "convergence.png"
+HISTORY_COLUMNS = ("step", "abs_q_sum", "collisions")
+METHOD = "qlearning"
+
+
+# --------------------------------------------------------------------------- config
+def sensors_from_dict(data: dict[str, Any]) -> SensorConfig:
+    """Rebuild a :class:`SensorConfig` from its ``to_dict`` output."""
+    d = dict(data)
+    d["ir"] = tuple(IRSensor(**s) for s in d["ir"])
+    d["bump_angles_deg"] = tuple(d["bump_angles_deg"])
+    return SensorConfig(**d)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything that determines a training run (saved in ``run.json``)."""
+
+    arena: str = "arena1"
+    """Shipped arena name or path to an arena file."""
+    steps: int = 650_000_000
+    """Total steps (= Q-updates) of the run; the thesis did 650 million."""
+    seed: int = 0
+    """Seed of all random streams (exploration, noise, start pose, samples)."""
+    qlearning: QLearningConfig = field(default_factory=QLearningConfig)
+    """Learning rate, discount, exploration, rewards, initial Q."""
+    quantizer: Quantizer = field(default_factory=Quantizer)
+    """Maps observations to Q-table states."""
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    """Robot body and kinematics."""
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    """IR and bump sensors."""
+    history_every: int = 50_000
+    """Steps between history rows and Q-table saves (the thesis: 50,000)."""
+    n_average: int = 10
+    """Number of last saved Q-tables averaged into the representative table."""
+    checkpoint_every: int = 10_000_000
+    """Steps between checkpoints; a multiple of ``history_every``."""
+    coverage_cell_m: float = 0.05
+    """Cell size of the coverage grid in metres; 0 turns it off."""
+    collision_cap: int = 100_000
+    """How many of the latest collision positions to keep; 0 keeps none."""
+    sample_cap: int = 0
+    """Size of the reservoir sample of observations for Lloyd iterations; 0: none."""
+    start_pose: tuple[float, float, float] | None = None
+    """Start pose ``(x_m, y_m, theta_rad)``; ``None`` draws a random free pose."""
+
+    def __post_init__(self) -> None:
+        for name in ("steps", "history_every", "n_average", "checkpoint_every"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or v < (0 if name == "steps" else 1):
+                raise ValueError(f"TrainConfig.{name}: expected a positive integer, got {v!r}")
+        if self.checkpoint_every % self.history_every:
+            raise ValueError(
+                f"TrainConfig.checkpoint_every: expected a multiple of history_every "
+                f"({self.history_every}), got {self.checkpoint_every}"
+            )
+        if self.start_pose is not None:
+            object.__setattr__(self, "start_pose", tuple(float(v) for v in self.start_pose))
+
+    @property
+    def run_name(self) -> str:
+        """Folder name of the run, ``<arena>__qlearning__seed<seed>``."""
+        return f"{Path(self.arena).stem}__{METHOD}__seed{self.seed}"
+
+    def world(self) -> World:
+        """The world the run trains in."""
+        return World(self.arena, self.robot, self.sensors)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every parameter as plain JSON-ready data."""
+        return {
+            "arena": self.arena,
+            "steps": int(self.steps),
+            "seed": int(self.seed),
+            "qlearning": self.qlearning.to_dict(),
+            "quantizer": self.quantizer.to_dict(),
+            "robot": self.robot.to_dict(),
+            "sensors": self.sensors.to_dict(),
+            "history_every": int(self.history_every),
+            "n_average": int(self.n_average),
+            "checkpoint_every": int(self.checkpoint_every),
+            "coverage_cell_m": float(self.coverage_cell_m),
+            "collision_cap": int(self.collision_cap),
+            "sample_cap": int(self.sample_cap),
+            "start_pose": None if self.start_pose is None else list(self.start_pose),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        """Rebuild from :meth:`to_dict` output."""
+        d = dict(data)
+        d["qlearning"] = QLearningConfig.from_dict(d["qlearning"])
+        d["quantizer"] = Quantizer.from_dict(d["quantizer"])
+        d["robot"] = RobotConfig(**d["robot"])
+        d["sensors"] = sensors_from_dict(d["sensors"])
+        return cls(**d)
+
+
+# --------------------------------------------------------------------------- results
+@dataclass
+class History:
+    """The convergence record: one row per ``history_every`` steps."""
+
+    step: np.ndarray
+    """Steps taken when the row was recorded (int64)."""
+    abs_q_sum: np.ndarray
+    """Sum of ``|Q|`` over the whole table at that step (float64)."""
+    collisions: np.ndarray
+    """Collisions in the window that ended at that step (int64)."""
+
+    def __len__(self) -> int:
+        return int(self.step.shape[0])
+
+    def to_csv(self) -> str:
+        """The rows as CSV text with a header; floats in full precision."""
+        out = io.StringIO()
+        out.write(",".join(HISTORY_COLUMNS) + "\n")
+        rows = zip(
+            self.step.tolist(), self.abs_q_sum.tolist(), self.collisions.tolist(), strict=True
+        )
+        for s, a, c in rows:
+            out.write(f"{s},{a!r},{c}\n")
+        return out.getvalue()
+
+    @classmethod
+    def from_csv(cls, path: os.PathLike[str] | str) -> History:
+        """Read ``history.csv``."""
+        path = Path(path)
+        with open(path, newline="") as f:
+            rows = list(csv.reader(f))
+        if not rows or tuple(rows[0]) != HISTORY_COLUMNS:
+            raise ValueError(f"{path}: expected the header {','.join(HISTORY_COLUMNS)}")
+        try:
+            step = np.array([int(r[0]) for r in rows[1:]], dtype=np.int64)
+            absq = np.array([float(r[1]) for r in rows[1:]], dtype=np.float64)
+            coll = np.array([int(r[2]) for r in rows[1:]], dtype=np.int64)
+        except (ValueError, IndexError) as exc:
+            raise ValueError(f"{path}: malformed row: {exc}") from exc
+        return cls(step, absq, coll)
+
+
+@dataclass
+class TrainResult:
+    """Everything a finished (or checkpointed) run produced.
+
+    The next stages (function approximation, evaluation) read the sample points
+    from here: :meth:`sample_points` gives the visited states' centroids with their
+    representative Q-values.
+    """
+
+    q: np.ndarray
+    """Representative Q-table (states x actions): mean of the last saved tables."""
+    q_last: np.ndarray
+    """The Q-table at the end of the run."""
+    centroids: np.ndarray
+    """Mean IR readings observed per state (states x IR sensors); NaN if unvisited."""
+    visits: np.ndarray
+    """Observations per state (int64)."""
+    history: History
+    """The convergence record."""
+    coverage: np.ndarray
+    """Visit counts of the robot's position on a grid (ny x nx, row 0 lowest y)."""
+    coverage_extent: np.ndarray
+    """``xmin, xmax, ymin, ymax`` of the coverage grid in metres."""
+    collisions: np.ndarray
+    """Latest collision positions, oldest first: ``(n, 3)`` rows ``x_m, y_m, step``."""
+    collisions_total: int
+    """All collisions of the run (the buffer keeps only the latest)."""
+    config: TrainConfig
+    """The run's parameters."""
+    info: dict[str, Any] = field(default_factory=dict)
+    """The contents of ``run.json`` (code version, timings, summary)."""
+    samples: tuple[np.ndarray, np.ndarray] | None = None
+    """Reservoir sample ``(IR readings, states)`` if the run kept one."""
+
+    @property
+    def quantizer(self) -> Quantizer:
+        """The run's state quantiser."""
+        return self.config.quantizer
+
+    def sample_points(self, min_visits: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Regression sample points of the states visited at least ``min_visits`` times.
+
+        Returns
+        -------
+        x : ndarray, shape (n, n_ir + 1)
+            The state's centroid (mean IR readings) followed by its bump code.
+        q : ndarray, shape (n, n_actions)
+            The representative Q-values of the state.
+        states : ndarray of int64, shape (n,)
+            The state indices.
+        """
+        states = np.flatnonzero(self.visits >= max(1, int(min_visits)))
+        bump = self.quantizer.bump_codes()[states].astype(np.float64)
+        x = np.column_stack([self.centroids[states], bump])
+        return x, self.q[states].copy(), states
+
+
+@dataclass(frozen=True)
+class Progress:
+    """What a progress callback receives after every chunk."""
+
+    step: int
+    target: int
+    steps_per_s: float
+    elapsed_s: float
+    eta_s: float
+    window_collisions: int
+    abs_q_sum: float
+    collisions_total: int
+
+
+# --------------------------------------------------------------------------- helpers
+@functools.lru_cache(maxsize=1)
+def _code_version() -> dict[str, Any]:
+    """The package version and, in a git checkout, the commit and whether it is dirty."""
+    from qlwr import __version__
+
+    info: dict[str, Any] = {"qlwr": __version__}
+    here = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        ).stdout.strip()
+        info["git_commit"] = commit
+        info["git_dirty"] = bool(dirty)
+    except (OSError, subprocess.SubprocessError):
+        pass
+    import numba
+
+    info.update(numpy=np.__version__, numba=numba.__version__, python=sys.version.split()[0])
+    return info
+
+
+def code_version() -> dict[str, Any]:
+    """The package version and, in a git checkout, the commit and whether it is dirty."""
+    return dict(_code_version())
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+# --------------------------------------------------------------------------- trainer
+class Trainer:
+    """Runs, checkpoints and resumes one long Q-learning life.
+
+    Parameters
+    ----------
+    config
+        The run's parameters.
+    out_dir
+        Run folder for checkpoints and outputs; ``None`` keeps everything in memory.
+
+    Examples
+    --------
+    >>> cfg = TrainConfig(steps=100_000, history_every=50_000, checkpoint_every=50_000)
+    >>> result = Trainer(cfg).run()
+    >>> len(result.history), result.q.shape
+    (2, (512, 4))
+    """
+
+    def __init__(self, config: TrainConfig, out_dir: os.PathLike[str] | str | None = None):
+        self.config = config
+        self.out_dir = None if out_dir is None else Path(out_dir)
+        self.world = config.world()
+        self.learner = QLearner(
+            self.world,
+            config.quantizer,
+            config.qlearning,
+            config.seed,
+            start_pose=config.start_pose,
+            coverage_cell_m=config.coverage_cell_m,
+            collision_cap=config.collision_cap,
+            sample_cap=config.sample_cap,
+        )
+        self._hist_step: list[int] = []
+        self._hist_absq: list[float] = []
+        self._hist_coll: list[int] = []
+        n_states = config.quantizer.n_states
+        self._saved = np.zeros((config.n_average, n_states, N_ACTIONS))
+        self._n_saved = 0
+        self._segments: list[dict[str, Any]] = []
+        self._created = _now()
+
+    # ------------------------------------------------------------------ state
+    @property
+    def step(self) -> int:
+        """Steps taken so far."""
+        return self.learner.step
+
+    @property
+    def history(self) -> History:
+        """The convergence record so far."""
+        return History(
+            np.array(self._hist_step, dtype=np.int64),
+            np.array(self._hist_absq, dtype=np.float64),
+            np.array(self._hist_coll, dtype=np.int64),
+        )
+
+    def representative_q(self) -> np.ndarray:
+        """Mean of the last ``n_average`` saved Q-tables (the current table before any)."""
+        n = min(self._n_saved, self.config.n_average)
+        if n == 0:
+            return self.learner.q.copy()
+        return self._saved[:n].mean(axis=0)
+
+    def _record(self) -> None:
+        q = self.learner.q
+        done = sum(self._hist_coll)
+        self._hist_step.append(self.learner.step)
+        self._hist_absq.append(float(np.abs(q).sum()))
+        self._hist_coll.append(self.learner.collisions - done)
+        self._saved[self._n_saved % self.config.n_average] = q
+        self._n_saved += 1
+
+    # ------------------------------------------------------------------ running
+    def run(
+        self,
+        until: int | None = None,
+        progress: Callable[[Progress], None] | None = None,
+    ) -> TrainResult:
+        """Train up to step ``until`` (default: ``config.steps``) and return the result.
+
+        With an ``out_dir`` it checkpoints every ``checkpoint_every`` steps and at the
+        end; when the run reaches ``config.steps`` it also writes the output files.
+        """
+        cfg = self.config
+        target = cfg.steps if until is None else int(until)
+        if not 0 <= target <= cfg.steps:
+            raise ValueError(f"until: expected a step in 0..{cfg.steps}, got {until}")
+        if self.out_dir is not None:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.learner.warmup()  # compile time is not training time
+        run_step, run_t0 = self.step, time.perf_counter()
+        started, start_step, t0 = _now(), run_step, run_t0
+        while self.step < target:
+            boundary = (self.step // cfg.history_every + 1) * cfg.history_every
+            self.learner.run(min(boundary, target) - self.step)
+            if self.step % cfg.history_every == 0:
+                self._record()
+                if self.out_dir is not None and self.step % cfg.checkpoint_every == 0:
+                    self._add_segment(started, start_step, t0)
+                    self.save_checkpoint()
+                    started, start_step, t0 = _now(), self.step, time.perf_counter()
+            if progress is not None:
+                progress(self._progress(target, run_step, run_t0))
+        self._add_segment(started, start_step, t0)
+        if self.out_dir is not None:
+            self.save_checkpoint()
+            if self.step == cfg.steps:
+                self.write_outputs(self.out_dir)
+        return self.result()
+
+    def _add_segment(self, started: str, start_step: int, t0: float) -> None:
+        if self.step == start_step:
+            return
+        seconds = time.perf_counter() - t0
+        self._segments.append(
+            {
+                "started": started,
+                "from_step": int(start_step),
+                "to_step": int(self.step),
+                "seconds": round(seconds, 3),
+                "steps_per_s": round((self.step - start_step) / max(seconds, 1e-9), 1),
+                "host": platform.node(),
+            }
+        )
+
+    def _progress(self, target: int, start_step: int, t0: float) -> Progress:
+        elapsed = time.perf_counter() - t0
+        rate = (self.step - start_step) / elapsed if elapsed > 0 else 0.0
+        eta = (target - self.step) / rate if rate > 0 else math.inf
+        return Progress(
+            step=self.step,
+            target=target,
+            steps_per_s=rate,
+            elapsed_s=elapsed,
+            eta_s=eta,
+            window_collisions=self._hist_coll[-1] if self._hist_coll else self.learner.collisions,
+            abs_q_sum=float(np.abs(self.learner.q).sum()),
+            collisions_total=self.learner.collisions,
+        )
+
+    # ------------------------------------------------------------------ checkpoints
+    def save_checkpoint(self, path: os.PathLike[str] | str | None = None) -> Path:
+        """Write the complete state atomically (default ``out_dir/checkpoint.npz``)."""
+        if path is None:
+            if self.out_dir is None:
+                raise ValueError("save_checkpoint: no path given and the trainer has no out_dir")
+            path = self.out_dir / CHECKPOINT_FILE
+        path = Path(path)
+        h = self.history
+        arrays = self.learner.state_arrays()
+        arrays.update(
+            history_step=h.step,
+            history_abs_q_sum=h.abs_q_sum,
+            history_collisions=h.collisions,
+            saved_q=self._saved,
+            world_params=self.world.params,
+            arena_segments=self.world.arena.segments,
+        )
+        attrs = {
+            "config": self.config.to_dict(),
+            "n_saved": self._n_saved,
+            "step": self.step,
+            "segments": self._segments,
+            "created": self._created,
+            "code": code_version(),
+        }
+        save_npz(path, arrays, kind="checkpoint", attrs=attrs)
+        return path
+
+    @classmethod
+    def from_checkpoint(
+        cls,
+        path: os.PathLike[str] | str,
+        steps: int | None = None,
+        out_dir: os.PathLike[str] | str | None = None,
+    ) -> Trainer:
+        """Resume from a checkpoint file (or a run folder holding ``checkpoint.npz``).
+
+        Parameters
+        ----------
+        path
+            The checkpoint, or its run folder.
+        steps
+            New total of steps (to extend a finished run); default the saved one.
+        out_dir
+            Run folder of the resumed trainer; default the checkpoint's folder.
+
+        Raises
+        ------
+        CheckpointError
+            If the checkpoint is corrupt, or the arena or robot changed since it was
+            written (a resumed run would no longer be the same run).
+        """
+        path = Path(path)
+        if path.is_dir():
+            path = path / CHECKPOINT_FILE
+        required = (
+            *ARRAY_NAMES,
+            "history_step",
+            "history_abs_q_sum",
+            "history_collisions",
+            "saved_q",
+            "world_params",
+            "arena_segments",
+        )
+        arrays, attrs = load_npz(path, kind="checkpoint", required=required)
+        try:
+            config = TrainConfig.from_dict(attrs["config"])
+        except (KeyError, TypeError, ValueError) as exc:
+            problem = f"config: cannot rebuild the run parameters: {exc}"
+            raise CheckpointError(path, problem) from exc
+        if steps is not None:
+            config = replace(config, steps=int(steps))
+        trainer = cls(config, path.parent if out_dir is None else out_dir)
+        world = trainer.world
+        if not np.array_equal(arrays["world_params"], world.params) or not np.array_equal(
+            arrays["arena_segments"], world.arena.segments
+        ):
+            raise CheckpointError(
+                path,
+                f"the arena {config.arena!r} or the robot/sensor model differs from the one "
+                "the checkpoint was trained in; resuming would not continue the same run",
+            )
+        try:
+            trainer.learner.load_state_arrays(arrays)
+        except ValueError as exc:
+            raise CheckpointError(path, str(exc)) from exc
+        if trainer.step > config.steps:
+            raise ValueError(
+                f"steps: the checkpoint is at step {trainer.step}, beyond {config.steps}"
+            )
+        if arrays["saved_q"].shape != trainer._saved.shape:
+            raise CheckpointError(path, "saved_q: shape does not match n_average and the states")
+        trainer._saved[...] = arrays["saved_q"]
+        trainer._n_saved = int(attrs.get("n_saved", 0))
+        trainer._hist_step = arrays["history_step"].tolist()
+        trainer._hist_absq = arrays["history_abs_q_sum"].tolist()
+        trainer._hist_coll = arrays["history_collisions"].tolist()
+        trainer._segments = list(attrs.get("segments", []))
+        trainer._created = attrs.get("created", trainer._created)
+        return trainer
+
+    # ------------------------------------------------------------------ outputs
+    def result(self) -> TrainResult:
+        """The run's results so far."""
+        learner = self.learner
+        samples = learner.samples() if self.config.sample_cap > 0 else None
+        return TrainResult(
+            q=self.representative_q(),
+            q_last=learner.q.copy(),
+            centroids=learner.centroids(),
+            visits=learner.visits.copy(),
+            history=self.history,
+            coverage=learner.coverage.copy(),
+            coverage_extent=learner.coverage_extent(),
+            collisions=learner.collision_positions(),
+            collisions_total=learner.collisions,
+            config=self.config,
+            info=self.run_info(),
+            samples=samples,
+        )
+
+    def run_info(self) -> dict[str, Any]:
+        """The contents of ``run.json``: parameters, code version, timings, summary."""
+        from qlwr.learn.convergence import kearns_singh_transitions, levelling_off_step
+
+        seconds = sum(s["seconds"] for s in self._segments)
+        steps_timed = sum(s["to_step"] - s["from_step"] for s in self._segments)
+        h = self.history
+        n_states = self.config.quantizer.n_states
+        return {
+            "name": self.config.run_name,
+            "method": METHOD,
+            "status": "complete" if self.step >= self.config.steps else "partial",
+            "config": self.config.to_dict(),
+            "code": code_version(),
+            "timings": {
+                "created": self._created,
+                "updated": _now(),
+                "seconds": round(seconds, 3),
+                "steps_per_s": round(steps_timed / seconds, 1) if seconds > 0 else None,
+                "segments": self._segments,
+            },
+            "summary": {
+                "steps": self.step,
+                "collisions": self.learner.collisions,
+                "n_states": n_states,
+                "states_visited": int((self.learner.visits > 0).sum()),
+                "abs_q_sum": float(np.abs(self.learner.q).sum()),
+                "abs_q_sum_representative": float(np.abs(self.representative_q()).sum()),
+                "tables_averaged": min(self._n_saved, self.config.n_average),
+                "levelling_off_step": levelling_off_step(h) if len(h) else None,
+                "kearns_singh_log10": kearns_singh_transitions(n_states, log=np.log10),
+                "kearns_singh_ln": kearns_singh_transitions(n_states, log=np.log),
+            },
+        }
+
+    def write_outputs(self, out_dir: os.PathLike[str] | str | None = None) -> Path:
+        """Write the output files (see the module docstring) into ``out_dir``."""
+        out = Path(out_dir) if out_dir is not None else self.out_dir
+        if out is None:
+            raise ValueError("write_outputs: no folder given and the trainer has no out_dir")
+        out.mkdir(parents=True, exist_ok=True)
+        r = self.result()
+        qz = self.config.quantizer
+        save_npz(
+            out / QTABLE_FILE,
+            {
+                "q": r.q,
+                "q_last": r.q_last,
+                "centroids": r.centroids,
+                "visits": r.visits,
+                "ir_sum": self.learner.ir_sum,
+                "bin_centres": qz.bin_centres(),
+                "bump": qz.bump_codes(),
+                "thresholds": qz.table,
+            },
+            kind="qtable",
+            attrs={"step": self.step, "quantizer": qz.to_dict()},
+        )
+        save_npz(
+            out / COVERAGE_FILE,
+            {"counts": r.coverage, "extent": r.coverage_extent},
+            kind="coverage",
+            attrs={"cell_m": self.config.coverage_cell_m},
+        )
+        save_npz(
+            out / COLLISIONS_FILE,
+            {
+                "xy": r.collisions[:, :2].copy(),
+                "step": r.collisions[:, 2].astype(np.int64),
+                "total": np.int64(r.collisions_total),
+            },
+            kind="collisions",
+            attrs={"cap": self.config.collision_cap},
+        )
+        if r.samples is not None:
+            save_npz(
+                out / SAMPLES_FILE,
+                {"obs": r.samples[0], "state": r.samples[1]},
+                kind="samples",
+                attrs={"seen": int(self.learner.counters[3])},
+            )
+        atomic_write_text(out / HISTORY_FILE, r.history.to_csv())
+        atomic_write_text(out / RUN_FILE, json.dumps(r.info, indent=2) + "\n")
+        if len(r.history):
+            from qlwr.learn.convergence import plot_convergence
+
+            plot_convergence(r.history, qz.n_states, out / CONVERGENCE_FILE)
+        return out
+
+
+def saved_config(run_dir: os.PathLike[str] | str) -> TrainConfig | None:
+    """The parameters of the run checkpointed in ``run_dir``, or ``None`` if it has none.
+
+    Raises
+    ------
+    CheckpointError
+        If the checkpoint is corrupt.
+    """
+    ckpt = Path(run_dir) / CHECKPOINT_FILE
+    if not ckpt.exists():
+        return None
+    _, attrs = load_npz(ckpt, kind="checkpoint")
+    try:
+        return TrainConfig.from_dict(attrs["config"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(ckpt, f"config: cannot rebuild the run parameters: {exc}") from exc
+
+
+def open_run(config: TrainConfig, run_dir: os.PathLike[str] | str, resume: bool) -> Trainer:
+    """A trainer for ``run_dir``: resumed from its checkpoint, or new.
+
+    Parameters
+    ----------
+    config
+        The run's parameters. When resuming, everything but ``steps`` must equal the
+        checkpoint's (``steps`` may grow, to extend a run).
+    run_dir
+        The run folder.
+    resume
+        Continue from ``run_dir/checkpoint.npz`` if it exists (a fresh run if not).
+
+    Raises
+    ------
+    ValueError
+        If the folder already holds a run and ``resume`` is false, or the parameters
+        differ from the checkpoint's.
+    CheckpointError
+        If the checkpoint is corrupt (nothing is overwritten).
+    """
+    d = Path(run_dir)
+    ckpt = d / CHECKPOINT_FILE
+    if not ckpt.exists():
+        if not resume and (d / RUN_FILE).exists():
+            raise ValueError(f"{d}: already holds a run; pass --resume or choose another --out")
+        return Trainer(config, d)
+    if not resume:
+        raise ValueError(
+            f"{d}: already holds a run ({CHECKPOINT_FILE}); pass --resume to continue it or "
+            "choose another --out"
+        )
+    trainer = Trainer.from_checkpoint(ckpt, steps=config.steps)
+    saved = trainer.config.to_dict()
+    wanted = config.to_dict()
+    diff = sorted(k for k in wanted if k != "steps" and wanted[k] != saved.get(k))
+    if diff:
+        raise ValueError(
+            f"{ckpt}: the run was started with other parameters ({', '.join(diff)}); "
+            f"resume without changing them, e.g. {diff[0]}={saved.get(diff[0])!r}"
+        )
+    return trainer
+
+
+def load_run(run_dir: os.PathLike[str] | str) -> TrainResult:
+    """Load a finished run's outputs (every file is verified).
+
+    Raises
+    ------
+    FileNotFoundError
+        If a required file is missing (is the run finished?).
+    CheckpointError
+        If a file is corrupt.
+    """
+    d = Path(run_dir)
+    for name in (RUN_FILE, QTABLE_FILE, HISTORY_FILE):
+        if not (d / name).exists():
+            raise FileNotFoundError(f"{d / name}: missing; expected the outputs of `qlwr train`")
+    info = json.loads((d / RUN_FILE).read_text())
+    config = TrainConfig.from_dict(info["config"])
+    qt, _ = load_npz(
+        d / QTABLE_FILE, kind="qtable", required=("q", "q_last", "centroids", "visits")
+    )
+    cov, _ = load_npz(d / COVERAGE_FILE, kind="coverage", required=("counts", "extent"))
+    col, _ = load_npz(d / COLLISIONS_FILE, kind="collisions", required=("xy", "step", "total"))
+    samples = None
+    if (d / SAMPLES_FILE).exists():
+        sm, _ = load_npz(d / SAMPLES_FILE, kind="samples", required=("obs", "state"))
+        samples = (sm["obs"], sm["state"])
+    collisions = np.column_stack([col["xy"], col["step"].astype(np.float64)])
+    return TrainResult(
+        q=qt["q"],
+        q_last=qt["q_last"],
+        centroids=qt["centroids"],
+        visits=qt["visits"],
+        history=History.from_csv(d / HISTORY_FILE),
+        coverage=cov["counts"],
+        coverage_extent=cov["extent"],
+        collisions=collisions.reshape(-1, 3),
+        collisions_total=int(col["total"]),
+        config=config,
+        info=info,
+        samples=samples,
+    )
+
+
+__all__ = [
+    "History",
+    "Progress",
+    "TrainConfig",
+    "TrainResult",
+    "Trainer",
+    "load_run",
+    "open_run",
+]

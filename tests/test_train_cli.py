@@ -1,0 +1,222 @@
+"""``qlwr train`` on tiny budgets: outputs, numbers, resume after SIGKILL, many seeds."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from qlwr.cli import main
+from qlwr.cli.train_cmd import parse_count
+from qlwr.learn.checkpoint import load_npz
+from qlwr.learn.trainer import TrainConfig, Trainer, load_run
+
+SMALL = ["--history-every", "10k", "--checkpoint-every", "50k", "--quiet"]
+
+
+def assert_same_result(got, want) -> None:
+    np.testing.assert_array_equal(got.q, want.q)
+    np.testing.assert_array_equal(got.q_last, want.q_last)
+    np.testing.assert_array_equal(got.centroids, want.centroids)
+    np.testing.assert_array_equal(got.visits, want.visits)
+    np.testing.assert_array_equal(got.history.step, want.history.step)
+    np.testing.assert_array_equal(got.history.abs_q_sum, want.history.abs_q_sum)
+    np.testing.assert_array_equal(got.history.collisions, want.history.collisions)
+    np.testing.assert_array_equal(got.coverage, want.coverage)
+    np.testing.assert_array_equal(got.collisions, want.collisions)
+    assert got.collisions_total == want.collisions_total
+
+
+@pytest.mark.parametrize(
+    ("text", "value"),
+    [
+        ("650_000_000", 650_000_000),
+        ("650,000,000", 650_000_000),
+        ("650M", 650_000_000),
+        ("6.5e8", 650_000_000),
+        ("10k", 10_000),
+        ("1.5M", 1_500_000),
+        ("42", 42),
+    ],
+)
+def test_parse_count(text, value):
+    assert parse_count(text) == value
+
+
+@pytest.mark.parametrize("text", ["", "ten", "1.5", "-3", "1e-3"])
+def test_parse_count_rejects(text):
+    with pytest.raises(argparse.ArgumentTypeError):
+        parse_count(text)
+
+
+def test_train_writes_every_output(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["train", "--steps", "200_000", "--seed", "2", "--out", str(out), *SMALL]) == 0
+    printed = capsys.readouterr().out
+    assert "200,000 steps" in printed and "Kearns-Singh" in printed
+    for name in (
+        "qtable.npz",
+        "history.csv",
+        "run.json",
+        "coverage.npz",
+        "collisions.npz",
+        "checkpoint.npz",
+        "convergence.png",
+    ):
+        assert (out / name).stat().st_size > 0, name
+    with np.load(out / "qtable.npz", allow_pickle=False) as z:
+        assert z["q"].shape == (512, 4) and z["q"].dtype == np.float64
+        assert z["centroids"].shape == (512, 4)
+        assert z["visits"].shape == (512,) and z["visits"].dtype == np.int64
+        assert z["visits"].sum() == 200_000
+        np.testing.assert_array_equal(z["thresholds"][0], [8, 30, 100])
+    lines = (out / "history.csv").read_text().splitlines()
+    assert lines[0] == "step,abs_q_sum,collisions"
+    assert len(lines) == 21 and lines[1].startswith("10000,")
+
+    run = load_run(out)
+    assert run.config.seed == 2 and run.config.steps == 200_000
+    assert run.history.collisions.sum() == run.collisions_total > 0
+    assert run.coverage.sum() == 200_000
+    assert run.collisions.shape == (run.collisions_total, 3)
+    # the representative table is the mean of the last 10 saved tables
+    assert not np.array_equal(run.q, run.q_last)
+    x, qv, states = run.sample_points()
+    assert x.shape == (states.size, 5) and qv.shape == (states.size, 4)
+    assert (x[:, 4] == (states >= 256)).all()
+
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "complete"
+    assert info["config"]["qlearning"]["alpha"] == 0.4
+    assert info["config"]["quantizer"]["thresholds"] == [8.0, 30.0, 100.0]
+    assert info["code"]["qlwr"]
+    assert info["timings"]["steps_per_s"] > 0
+    assert info["summary"]["kearns_singh_log10"] == pytest.approx(3.082e7, rel=1e-3)
+
+    # the same run in memory gives the same numbers
+    cfg = TrainConfig(steps=200_000, seed=2, history_every=10_000, checkpoint_every=50_000)
+    assert_same_result(run, Trainer(cfg).run())
+
+
+def test_train_refuses_to_overwrite_and_resume_extends(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["train", "--steps", "60k", "--out", str(out), *SMALL]) == 0
+    assert main(["train", "--steps", "60k", "--out", str(out), *SMALL]) == 2
+    assert "already holds a run" in capsys.readouterr().err
+    assert (
+        main(["train", "--steps", "60k", "--seed", "1", "--out", str(out), "--resume", *SMALL]) == 2
+    )
+    assert "seed" in capsys.readouterr().err
+    assert main(["train", "--steps", "120k", "--out", str(out), "--resume", *SMALL]) == 0
+    assert "resuming" in capsys.readouterr().out
+    cfg = TrainConfig(steps=120_000, seed=0, history_every=10_000, checkpoint_every=50_000)
+    assert_same_result(load_run(out), Trainer(cfg).run())
+
+
+def test_corrupt_checkpoint_is_reported_by_the_cli(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["train", "--steps", "20k", "--out", str(out), *SMALL]) == 0
+    ckpt = out / "checkpoint.npz"
+    ckpt.write_bytes(ckpt.read_bytes()[:-1000])
+    before = ckpt.read_bytes()
+    assert main(["train", "--steps", "40k", "--out", str(out), "--resume", *SMALL]) == 2
+    err = capsys.readouterr().err
+    assert str(ckpt) in err and "truncated" in err
+    assert ckpt.read_bytes() == before
+
+
+def test_killed_run_resumes_bit_identical(tmp_path):
+    out = tmp_path / "run"
+    steps = 1_500_000
+    args = [
+        "train",
+        "--steps",
+        str(steps),
+        "--seed",
+        "5",
+        "--out",
+        str(out),
+        "--history-every",
+        "10k",
+        "--checkpoint-every",
+        "100k",
+        "--quiet",
+    ]
+    code = "import sys; from qlwr.cli import main; sys.exit(main(sys.argv[1:]))"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
+    ckpt = out / "checkpoint.npz"
+    deadline = time.monotonic() + 120
+    try:
+        while not ckpt.exists():
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, "no checkpoint within 120 s"
+            time.sleep(0.005)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == -signal.SIGKILL
+    _, attrs = load_npz(ckpt, kind="checkpoint")
+    assert 0 < attrs["step"] < steps
+    assert not (out / "qtable.npz").exists()
+
+    assert main([*args, "--resume"]) == 0
+    cfg = TrainConfig(steps=steps, seed=5, history_every=10_000, checkpoint_every=100_000)
+    straight = Trainer(cfg)
+    want = straight.run()
+    assert_same_result(load_run(out), want)
+    arrays, _ = load_npz(ckpt, kind="checkpoint")
+    np.testing.assert_array_equal(arrays["rng"], straight.learner.rng)
+    segments = json.loads((out / "run.json").read_text())["timings"]["segments"]
+    assert segments[0]["from_step"] == 0 and segments[-1]["to_step"] == steps
+
+
+def test_parallel_seeds_match_single_runs(tmp_path, capsys):
+    out = tmp_path / "many"
+    argv = [
+        "train",
+        "--steps",
+        "40k",
+        "--seeds",
+        "2",
+        "--seed",
+        "3",
+        "--out",
+        str(out),
+        "--sample-cap",
+        "500",
+        "--lloyd-iters",
+        "2",
+        *SMALL,
+    ]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "2 seeds" in printed
+    dirs = sorted(p.name for p in out.iterdir())
+    assert dirs == ["arena1__qlearning__seed3", "arena1__qlearning__seed4"]
+    for seed in (3, 4):
+        run_dir = out / f"arena1__qlearning__seed{seed}"
+        cfg = TrainConfig(
+            steps=40_000, seed=seed, history_every=10_000, checkpoint_every=50_000, sample_cap=500
+        )
+        got = load_run(run_dir)
+        assert_same_result(got, Trainer(cfg).run())
+        assert got.samples[0].shape == (500, 4)
+        lloyd, _ = load_npz(run_dir / "lloyd.npz", kind="lloyd")
+        assert lloyd["distortion"].shape == (3,)
+        assert lloyd["distortion"][2] <= lloyd["distortion"][0]
+
+
+def test_lloyd_needs_a_sample(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["train", "--steps", "20k", "--out", str(out), "--lloyd-iters", "1", *SMALL]) == 2
+    assert "--sample-cap" in capsys.readouterr().err
