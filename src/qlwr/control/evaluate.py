@@ -1,0 +1,584 @@
+"""Evaluating controllers in the simulator: runs to the first collision, long recovery runs.
+
+The thesis compared controllers by the steps until the first collision (4.4, 5.5),
+from many start poses; after a bump, it checked that the LWR controller recovers
+without spinning in place or advancing into the same wall again (5.5), and it asked
+of a good controller that it covers all of the reachable area (4.1).
+
+* :func:`start_poses`: uniformly random collision-free poses, shared by all the
+  conditions of a comparison.
+* :func:`first_collision_runs`: one run per start pose, in parallel over runs.
+* :func:`recovery_run`: one long run with collisions, coverage and stuck windows.
+
+Built-in controllers run inside the numba kernels here (no Python per step). Any
+other callable ``obs -> action`` runs in a Python loop with the same semantics:
+same sensing, same order of random draws, same results for the same controller.
+
+Every run has its own xoshiro generator (``make_states(seed, n)``, one per start
+pose), used for the simulator's noise and by the random controller, so results do
+not depend on the number of threads or their scheduling. Per step the controller
+draws first, then the simulator.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numba
+import numpy as np
+from numba import prange
+
+from qlwr._numba import jit, jit_parallel
+from qlwr.control.policy import C_IWORK, C_WORK, _policy_action
+from qlwr.sim import kernels as K
+from qlwr.sim.arena import Arena
+from qlwr.sim.robot import N_ACTIONS, RobotConfig
+from qlwr.sim.world import World
+
+STUCK_WINDOW_STEPS = 2000
+"""Steps per stuck-detection window (100 s of robot time at the 50 ms control period)."""
+
+COLLISION_CAP = 100_000
+"""Default number of collision positions a recovery run keeps (the first ones)."""
+
+_CHUNK = 4096  # steps per bookkeeping call of the Python fallback
+
+# Entries of the int64 tally of a recovery run.
+T_COLLISIONS = 0
+T_STORED = 1
+
+
+# --------------------------------------------------------------------------- kernels
+@jit
+def _sense(pose, seg, refl, seg_aux, s_origin, s_dir, s_cone, ray_start, ray_dir, params, rng,
+           obs, scratch):  # fmt: skip
+    """Release the switches and read the IR sensors at ``pose`` (the start of a run)."""
+    n_ir = s_origin.shape[0]
+    for j in range(n_ir, obs.shape[0]):
+        obs[j] = 0.0
+    K._ir_scan(pose[0], pose[1], pose[2], seg, refl, seg_aux, s_origin, s_dir, s_cone,
+               ray_start, ray_dir, params, rng, obs, scratch)  # fmt: skip
+
+
+@jit
+def _first_collision_one(
+    pose, max_steps,
+    seg, refl, seg_aux, grid, grid_start, grid_items, s_origin, s_dir, s_cone, ray_start,
+    ray_dir, bump_dir, params,
+    rng,
+    cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean, scale, mlp_sizes, mlp_w,
+    y_mean, y_scale,
+    obs, scratch,
+):  # fmt: skip
+    """Drive from ``pose`` until the first collision; the steps taken (including the
+    colliding one), or ``max_steps + 1`` if none happened. ``pose`` ends where the
+    robot stopped."""
+    work = np.zeros(int(cparams[C_WORK]))
+    iwork = np.zeros(int(cparams[C_IWORK]), dtype=np.int64)
+    _sense(pose, seg, refl, seg_aux, s_origin, s_dir, s_cone, ray_start, ray_dir, params, rng,
+           obs, scratch)  # fmt: skip
+    for t in range(max_steps):
+        a = _policy_action(
+            obs, rng, cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean, scale,
+            mlp_sizes, mlp_w, y_mean, y_scale, work, iwork,
+        )  # fmt: skip
+        hit = K._step(
+            pose, a, seg, refl, seg_aux, grid, grid_start, grid_items, s_origin, s_dir, s_cone,
+            ray_start, ray_dir, bump_dir, params, rng, obs, scratch,
+        )  # fmt: skip
+        if hit:
+            return t + 1
+    return max_steps + 1
+
+
+@jit_parallel
+def _first_collision_batch(
+    poses, max_steps,
+    seg, refl, seg_aux, grid, grid_start, grid_items, s_origin, s_dir, s_cone, ray_start,
+    ray_dir, bump_dir, params,
+    rngs,
+    cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean, scale, mlp_sizes, mlp_w,
+    y_mean, y_scale,
+    obs, scratch, steps,
+):  # fmt: skip
+    """:func:`_first_collision_one` for every row of ``poses``, in parallel over runs."""
+    for m in prange(poses.shape[0]):
+        steps[m] = _first_collision_one(
+            poses[m], max_steps, seg, refl, seg_aux, grid, grid_start, grid_items, s_origin,
+            s_dir, s_cone, ray_start, ray_dir, bump_dir, params, rngs[m], cparams, q,
+            thresholds, X, Y, offsets, groups, X_fallback, mean, scale, mlp_sizes, mlp_w,
+            y_mean, y_scale, obs[m], scratch[m],
+        )  # fmt: skip
+
+
+@jit
+def _track(t, x, y, hit, cov, counts, window_steps, box, extents, coll_xy, tally):
+    """Book-keeping of step ``t`` of a recovery run, the robot now at ``(x, y)``.
+
+    ``cov`` is ``x0, y0, cell`` of the coverage grid ``counts`` (ny x nx); ``box``
+    the running ``xmin, xmax, ymin, ymax`` of the current stuck window, whose
+    largest side is written to ``extents[t // window_steps]`` at its last step.
+    """
+    nx = counts.shape[1]
+    ny = counts.shape[0]
+    ix = min(max(math.floor((x - cov[0]) / cov[2]), 0), nx - 1)
+    iy = min(max(math.floor((y - cov[1]) / cov[2]), 0), ny - 1)
+    counts[iy, ix] += 1
+    if hit:
+        n = tally[T_STORED]
+        if n < coll_xy.shape[0]:
+            coll_xy[n, 0] = x
+            coll_xy[n, 1] = y
+            tally[T_STORED] = n + 1
+        tally[T_COLLISIONS] += 1
+    r = t % window_steps
+    if r == 0:
+        box[0] = x
+        box[1] = x
+        box[2] = y
+        box[3] = y
+    else:
+        box[0] = min(box[0], x)
+        box[1] = max(box[1], x)
+        box[2] = min(box[2], y)
+        box[3] = max(box[3], y)
+    if r == window_steps - 1:
+        w = t // window_steps
+        if w < extents.shape[0]:
+            extents[w] = max(box[1] - box[0], box[3] - box[2])
+
+
+@jit
+def _track_chunk(t0, xy, hits, n, cov, counts, window_steps, box, extents, coll_xy, tally):
+    """:func:`_track` for the first ``n`` steps of a chunk starting at step ``t0``."""
+    for i in range(n):
+        _track(t0 + i, xy[i, 0], xy[i, 1], hits[i], cov, counts, window_steps, box, extents,
+               coll_xy, tally)  # fmt: skip
+
+
+@jit
+def _recovery(
+    pose, n_steps,
+    seg, refl, seg_aux, grid, grid_start, grid_items, s_origin, s_dir, s_cone, ray_start,
+    ray_dir, bump_dir, params,
+    rng,
+    cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean, scale, mlp_sizes, mlp_w,
+    y_mean, y_scale,
+    obs, scratch, cov, counts, window_steps, extents, coll_xy, tally,
+):  # fmt: skip
+    """Drive one robot for ``n_steps`` from ``pose`` with the controller, tracking
+    coverage, collisions and stuck windows (see :func:`_track`)."""
+    work = np.zeros(int(cparams[C_WORK]))
+    iwork = np.zeros(int(cparams[C_IWORK]), dtype=np.int64)
+    box = np.zeros(4)
+    _sense(pose, seg, refl, seg_aux, s_origin, s_dir, s_cone, ray_start, ray_dir, params, rng,
+           obs, scratch)  # fmt: skip
+    for t in range(n_steps):
+        a = _policy_action(
+            obs, rng, cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean, scale,
+            mlp_sizes, mlp_w, y_mean, y_scale, work, iwork,
+        )  # fmt: skip
+        hit = K._step(
+            pose, a, seg, refl, seg_aux, grid, grid_start, grid_items, s_origin, s_dir, s_cone,
+            ray_start, ray_dir, bump_dir, params, rng, obs, scratch,
+        )  # fmt: skip
+        _track(t, pose[0], pose[1], hit, cov, counts, window_steps, box, extents, coll_xy,
+               tally)  # fmt: skip
+
+
+# --------------------------------------------------------------------------- helpers
+def _as_world(world: World | Arena | str) -> World:
+    return world if isinstance(world, World) else World(world)
+
+
+def _check_controller(controller: Any) -> Any:
+    """The controller's kernel spec, or ``None`` for the Python path."""
+    spec_of = getattr(controller, "kernel_spec", None)
+    spec = spec_of() if callable(spec_of) else None
+    if spec is None and not callable(controller):
+        raise TypeError(
+            f"controller: expected a callable obs -> action, got {type(controller).__name__}"
+        )
+    return spec
+
+
+def _check_poses(world: World, poses: Any) -> np.ndarray:
+    p = np.array(poses, dtype=np.float64, order="C")
+    if p.ndim == 1 and p.shape == (3,):
+        p = p[None, :]
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(
+            f"start_poses: expected shape (n, 3), rows x_m, y_m, theta_rad; got {p.shape}"
+        )
+    if not np.isfinite(p).all():
+        raise ValueError("start_poses: expected finite values")
+    r = world.robot.radius_m
+    seg = world.arena.segments
+    for m in range(p.shape[0]):
+        if not K._is_free(p[m, 0], p[m, 1], r, seg):
+            raise ValueError(
+                f"start_poses[{m}]: ({p[m, 0]:.3f}, {p[m, 1]:.3f}) is not free in arena "
+                f"{world.arena.name} for a robot of radius {r} m"
+            )
+    p[:, 2] = (p[:, 2] + np.pi) % (2.0 * np.pi) - np.pi
+    return p
+
+
+def _check_count(name: str, value: Any, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ValueError(f"{name}: expected an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def _action_of(controller: Callable[[np.ndarray], Any], obs: np.ndarray) -> int:
+    a = controller(obs.copy())
+    try:
+        ai = int(a)
+    except (TypeError, ValueError):
+        ai = -1
+    if ai != a or not 0 <= ai < N_ACTIONS:
+        raise ValueError(
+            f"controller returned {a!r}; expected an integer action in 0..{N_ACTIONS - 1}"
+        )
+    return ai
+
+
+def start_poses(
+    arena: Arena | World | str,
+    n: int,
+    seed: int = 0,
+    radius: float | None = None,
+    margin: float = 0.0,
+) -> np.ndarray:
+    """Uniformly random collision-free start poses, the same for every condition.
+
+    Parameters
+    ----------
+    arena
+        Arena, its name or path, or a world (whose robot radius is the default).
+    n
+        Number of poses.
+    seed
+        Seed of ``numpy.random.default_rng``; the poses depend on nothing else.
+    radius
+        Robot radius in metres (default: the world's robot, else the TJ Pro's).
+    margin
+        Extra clearance in metres.
+
+    Returns
+    -------
+    ndarray of shape (n, 3)
+        Rows ``x_m, y_m, theta_rad``.
+
+    Examples
+    --------
+    >>> start_poses("arena1", 2, seed=0).shape
+    (2, 3)
+    """
+    if isinstance(arena, World):
+        r = arena.robot.radius_m if radius is None else radius
+        a = arena.arena
+    else:
+        r = RobotConfig().radius_m if radius is None else radius
+        a = World(arena).arena if not isinstance(arena, Arena) else arena
+    return a.sample_free_poses(np.random.default_rng(seed), int(n), float(r), float(margin))
+
+
+# --------------------------------------------------------------------------- first collision
+class FirstCollisions(NamedTuple):
+    """Result of :func:`first_collision_runs`, one entry per start pose."""
+
+    steps: np.ndarray
+    """Steps until the first collision, the colliding step included (int64);
+    ``max_steps`` for a censored run."""
+    censored: np.ndarray
+    """True where no collision happened within ``max_steps``."""
+    collision_xy: np.ndarray
+    """``(n, 2)`` position of the robot after the colliding step (metres); NaN if censored."""
+
+
+def first_collision_runs(
+    world: World | Arena | str,
+    controller: Any,
+    start_poses: Any,
+    max_steps: int = 100_000,
+    seed: int = 0,
+) -> FirstCollisions:
+    """Time until task failure: run from every start pose until the first collision.
+
+    Each run places the robot at its pose with the switches released, senses, then
+    repeats: the controller chooses an action on the latest observation (greedily;
+    the random controller draws from the run's generator), the simulator steps.
+    The run ends at the first step that collides, or after ``max_steps`` steps
+    (censored).
+
+    Parameters
+    ----------
+    world
+        The world (or arena, name or path with the default robot).
+    controller
+        A built-in controller (runs inside the kernel, in parallel over runs) or
+        any callable ``obs -> action`` (a Python loop, one run after the other).
+    start_poses
+        ``(n, 3)`` rows ``x_m, y_m, theta_rad``; each must be free.
+    max_steps
+        Step cap of a run.
+    seed
+        Seed of the runs' generators (``make_states(seed, n)``).
+
+    Returns
+    -------
+    FirstCollisions
+        ``(steps, censored, collision_xy)``.
+
+    Examples
+    --------
+    >>> from qlwr.control import ForwardController
+    >>> poses = start_poses("arena1", 4, seed=0)
+    >>> steps, censored, xy = first_collision_runs("arena1", ForwardController(), poses)
+    >>> bool(censored.any()), steps.shape
+    (False, (4,))
+    """
+    from qlwr.sim.rng import make_states
+
+    w = _as_world(world)
+    spec = _check_controller(controller)
+    poses = _check_poses(w, start_poses)
+    cap = _check_count("max_steps", max_steps, 1)
+    n = poses.shape[0]
+    rngs = make_states(seed, n)
+    obs = np.zeros((n, w.n_obs))
+    scratch = w.new_scratch(n)
+    steps = np.zeros(n, dtype=np.int64)
+    if n and spec is not None:
+        # Run lengths are heavy-tailed: hand runs to threads one at a time.
+        chunk = numba.set_parallel_chunksize(1)
+        try:
+            args = (*w.kernel_args(), rngs, *spec.kernel_args())
+            _first_collision_batch(poses, cap, *args, obs, scratch, steps)
+        finally:
+            numba.set_parallel_chunksize(chunk)
+    elif n:
+        for m in range(n):
+            run = (poses[m], cap, rngs[m], obs[m], scratch[m])
+            steps[m] = _first_collision_python(w, controller, *run)
+    censored = steps > cap
+    steps[censored] = cap
+    xy = poses[:, :2].copy()
+    xy[censored] = np.nan
+    return FirstCollisions(steps, censored, xy)
+
+
+def _first_collision_python(w, controller, pose, cap, rng, obs, scratch) -> int:
+    """The Python twin of :func:`_first_collision_one` for any callable controller."""
+    args = w.kernel_args()
+    _sense(pose, *w.scan_args(), rng, obs, scratch)
+    for t in range(cap):
+        a = _action_of(controller, obs)
+        if K._step(pose, a, *args, rng, obs, scratch):
+            return t + 1
+    return cap + 1
+
+
+# --------------------------------------------------------------------------- recovery
+@dataclass(frozen=True, eq=False)
+class RecoveryResult:
+    """What a long run with one controller showed (see :func:`recovery_run`)."""
+
+    steps: int
+    """Steps taken."""
+    collisions: int
+    """Steps that collided."""
+    collision_xy: np.ndarray
+    """``(m, 2)`` positions after the first ``m <= collision_cap`` collisions (metres)."""
+    coverage: np.ndarray
+    """``(ny, nx)`` int64: steps that ended in each cell; row 0 is the lowest y."""
+    extent: np.ndarray
+    """``xmin, xmax, ymin, ymax`` of the coverage grid (for ``imshow(origin="lower")``)."""
+    reachable: np.ndarray
+    """``(ny, nx)`` bool: cells whose centre is free for the robot's body."""
+    window_steps: int
+    """Steps per stuck-detection window."""
+    window_extent_m: np.ndarray
+    """Largest side of the bounding box of the positions in every full window (metres)."""
+    stuck_extent_m: float
+    """A window whose extent is below this counts as stuck."""
+    final_pose: np.ndarray
+    """The pose after the last step."""
+
+    @property
+    def collisions_per_10k(self) -> float:
+        """Collisions per 10,000 steps."""
+        return 1e4 * self.collisions / self.steps if self.steps else 0.0
+
+    @property
+    def coverage_fraction(self) -> float:
+        """Fraction of the reachable cells the robot ended at least one step in."""
+        n = int(self.reachable.sum())
+        return float(((self.coverage > 0) & self.reachable).sum() / n) if n else 0.0
+
+    @property
+    def stuck(self) -> np.ndarray:
+        """Bool per full window: the robot stayed within ``stuck_extent_m``."""
+        return self.window_extent_m < self.stuck_extent_m
+
+    @property
+    def stuck_windows(self) -> int:
+        """Number of stuck windows."""
+        return int(self.stuck.sum())
+
+    @property
+    def n_windows(self) -> int:
+        """Number of full windows."""
+        return int(self.window_extent_m.shape[0])
+
+    @property
+    def stuck_fraction(self) -> float:
+        """Fraction of the full windows that are stuck (NaN without a full window)."""
+        return self.stuck_windows / self.n_windows if self.n_windows else math.nan
+
+    def summary(self) -> dict[str, float]:
+        """The scalar results as a dict."""
+        return {
+            "steps": float(self.steps),
+            "collisions": float(self.collisions),
+            "collisions_per_10k": self.collisions_per_10k,
+            "coverage_fraction": self.coverage_fraction,
+            "stuck_windows": float(self.stuck_windows),
+            "n_windows": float(self.n_windows),
+            "stuck_fraction": self.stuck_fraction,
+        }
+
+
+def recovery_run(
+    world: World | Arena | str,
+    controller: Any,
+    start_pose: Any,
+    n_steps: int,
+    seed: int = 0,
+    grid_cell_m: float = 0.05,
+    window_steps: int = STUCK_WINDOW_STEPS,
+    stuck_extent_m: float | None = None,
+    collision_cap: int = COLLISION_CAP,
+) -> RecoveryResult:
+    """One long run: collisions, coverage of the reachable area and stuck windows.
+
+    The robot starts at ``start_pose`` (sensing with the switches released) and
+    the controller drives it for ``n_steps``, through every collision. After every
+    step the robot's position is counted in a coverage grid over the arena's
+    bounding box (cell ``grid_cell_m``; the layout of ``Arena.free_grid``).
+
+    Stuck rule: the run is cut into consecutive windows of ``window_steps`` steps
+    (a last partial window is ignored). A window is *stuck* when the bounding box of
+    the robot's centre positions over its steps has both sides shorter than
+    ``stuck_extent_m`` (default: the robot's diameter): in 2,000 steps (up to 10 m
+    of travel) the robot never got one body length away. Spinning in place,
+    advance-retreat loops against a wall and dithering between two headings are
+    stuck; exploring, wall following and even a random walk mostly are not.
+
+    Parameters
+    ----------
+    world
+        The world (or arena, name or path with the default robot).
+    controller
+        A built-in controller (one kernel call) or any callable ``obs -> action``.
+    start_pose
+        ``(x_m, y_m, theta_rad)``, free.
+    n_steps
+        Steps to run.
+    seed
+        Seed of the run's generator (``make_states(seed, 1)[0]``).
+    grid_cell_m
+        Coverage cell size in metres.
+    window_steps
+        Steps per stuck-detection window.
+    stuck_extent_m
+        Stuck threshold in metres (default ``2 * radius``).
+    collision_cap
+        How many collision positions to keep (the first ones).
+
+    Returns
+    -------
+    RecoveryResult
+
+    Examples
+    --------
+    >>> from qlwr.control import RandomController
+    >>> pose = start_poses("arena1", 1, seed=0)[0]
+    >>> res = recovery_run("arena1", RandomController(), pose, 4000)
+    >>> res.steps, res.n_windows
+    (4000, 2)
+    """
+    from qlwr.sim.rng import make_states
+
+    w = _as_world(world)
+    spec = _check_controller(controller)
+    pose = _check_poses(w, start_pose)[0].copy()
+    n = _check_count("n_steps", n_steps, 0)
+    win = _check_count("window_steps", window_steps, 1)
+    cap = _check_count("collision_cap", collision_cap, 0)
+    if not (math.isfinite(grid_cell_m) and grid_cell_m > 0.0):
+        raise ValueError(f"grid_cell_m: expected a cell size > 0 in metres, got {grid_cell_m!r}")
+    r = w.robot.radius_m
+    thr = 2.0 * r if stuck_extent_m is None else float(stuck_extent_m)
+    xs, ys, free = w.arena.free_grid(r, grid_cell_m)
+    xmin, ymin, _, _ = w.arena.bounds
+    cov = np.array([xmin, ymin, grid_cell_m])
+    counts = np.zeros(free.shape, dtype=np.int64)
+    extents = np.zeros(n // win)
+    coll_xy = np.zeros((cap, 2))
+    tally = np.zeros(2, dtype=np.int64)
+    rng = make_states(seed, 1)[0]
+    obs = np.zeros(w.n_obs)
+    scratch = w.new_scratch()
+    track = (cov, counts, win, np.zeros(4), extents, coll_xy, tally)
+    if spec is not None:
+        args = (*w.kernel_args(), rng, *spec.kernel_args())
+        _recovery(pose, n, *args, obs, scratch, cov, counts, win, extents, coll_xy, tally)
+    else:
+        _recovery_python(w, controller, pose, n, rng, obs, scratch, track)
+    xmax = xmin + xs.shape[0] * grid_cell_m
+    ymax = ymin + ys.shape[0] * grid_cell_m
+    return RecoveryResult(
+        steps=n,
+        collisions=int(tally[T_COLLISIONS]),
+        collision_xy=coll_xy[: tally[T_STORED]].copy(),
+        coverage=counts,
+        extent=np.array([xmin, xmax, ymin, ymax]),
+        reachable=free,
+        window_steps=win,
+        window_extent_m=extents,
+        stuck_extent_m=thr,
+        final_pose=pose,
+    )
+
+
+def _recovery_python(w, controller, pose, n, rng, obs, scratch, track) -> None:
+    """The Python twin of :func:`_recovery` for any callable controller."""
+    args = w.kernel_args()
+    _sense(pose, *w.scan_args(), rng, obs, scratch)
+    xy = np.zeros((_CHUNK, 2))
+    hits = np.zeros(_CHUNK, dtype=np.int64)
+    done = 0
+    while done < n:
+        k = min(_CHUNK, n - done)
+        for i in range(k):
+            a = _action_of(controller, obs)
+            hits[i] = K._step(pose, a, *args, rng, obs, scratch)
+            xy[i, 0] = pose[0]
+            xy[i, 1] = pose[1]
+        _track_chunk(done, xy, hits, k, *track)
+        done += k
+
+
+__all__ = [
+    "STUCK_WINDOW_STEPS",
+    "FirstCollisions",
+    "RecoveryResult",
+    "first_collision_runs",
+    "recovery_run",
+    "start_poses",
+]

@@ -1,0 +1,455 @@
+"""The one numba kernel that turns an observation into an action, for every controller.
+
+:func:`_policy_action` dispatches over the controller kinds (random, forward, Q-table,
+neighbour regression, neural network) so that the evaluation kernels of
+:mod:`qlwr.control.evaluate` drive any built-in controller inside one compiled loop,
+with no Python per step. A controller describes itself to the kernel by a
+:class:`ControllerSpec`, whose :meth:`ControllerSpec.kernel_args` is a fixed tuple of
+14 arrays, the same types for every kind (unused arrays are tiny placeholders), so
+one compiled evaluation kernel serves all controllers::
+
+    cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean, scale,
+    mlp_sizes, mlp_w, y_mean, y_scale
+
+``cparams`` is a float64 parameter vector indexed by the ``C_*`` constants below
+(kind, number of actions, bump mode, group column, neighbours, regression kind,
+weighting kernel and its parameter, local-fit degree, ridge, activation, and the
+lengths of the per-robot work arrays). The call is::
+
+    action = _policy_action(obs, rng, *spec.kernel_args(), work, iwork)
+
+with ``obs`` the observation (IR readings then bump switches), ``rng`` a xoshiro
+state (``qlwr.sim.rng``; only the random controller draws from it) and ``work``
+(float64, ``cparams[C_WORK]`` long) and ``iwork`` (int64, ``cparams[C_IWORK]``) the
+robot's own scratch; ``work[:n_actions]`` receives the Q-values the action was
+chosen from (left untouched by the random and forward controllers).
+
+What each kind computes:
+
+* ``KIND_RANDOM``: ``_randint(rng, n_actions)``.
+* ``KIND_FORWARD``: action 0.
+* ``KIND_TABLE``: the row of ``q`` of the quantised state (``qlwr.learn.quantize``).
+* ``KIND_REGRESSION``: the query is the IR readings followed by the bump code of
+  the quantised state (the sample-point layout of
+  :meth:`qlwr.learn.trainer.TrainResult.sample_points`), standardised with
+  ``mean`` and ``scale``; with a group column and groups it only sees the sample
+  points of its own group (``X_fallback`` when its group is unknown); then LWR
+  (``REG_LWR``), the uniform k-NN mean (``REG_KNN``) or Nadaraya-Watson kernel
+  regression over all points (``REG_NW``), calling the very kernels of
+  :mod:`qlwr.approx._kernels` the estimators use, so the Q-values are exactly the
+  estimators' ``predict_one``.
+* ``KIND_MLP``: the same query standardised, a forward pass through the layers
+  (``mlp_sizes`` are the layer widths from input to output; ``mlp_w`` holds each
+  layer's weights, row-major ``(n_in, n_out)``, then its biases), de-standardised
+  with ``y_scale`` and ``y_mean``.
+
+The action is the lowest-index action with the largest Q-value (ties broken
+deterministically, as in the trainer's greedy policy).
+
+Work layout: ``work[0:A]`` Q-values (``A`` actions), ``work[A:A + d]`` the query
+(``d = n_ir + 1``), then ``2 * max(k, widest hidden layer)`` entries for neighbour
+distances and weights, or the two activation buffers of the network; ``iwork``
+holds ``k`` neighbour indices.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import pairwise
+
+import numpy as np
+
+from qlwr._numba import jit
+from qlwr.approx._kernels import _knn_mean_one, _lwr_neighbours_predict, _nw_predict_one
+from qlwr.learn.quantize import _state_of
+from qlwr.sim.rng import _randint
+
+# Controller kinds (cparams[C_KIND]).
+KIND_RANDOM = 0
+KIND_FORWARD = 1
+KIND_TABLE = 2
+KIND_REGRESSION = 3
+KIND_MLP = 4
+
+# Regression kinds (cparams[C_REG]).
+REG_LWR = 0
+REG_KNN = 1
+REG_NW = 2
+
+# Hidden-layer activations (cparams[C_ACTIVATION]), as scikit-learn names them.
+ACT_IDENTITY = 0
+ACT_LOGISTIC = 1
+ACT_TANH = 2
+ACT_RELU = 3
+ACTIVATION_IDS: dict[str, int] = {
+    "identity": ACT_IDENTITY,
+    "logistic": ACT_LOGISTIC,
+    "tanh": ACT_TANH,
+    "relu": ACT_RELU,
+}
+
+# Entries of the float64 controller parameter vector.
+C_KIND = 0
+C_N_ACTIONS = 1
+C_BUMP_EACH = 2  # 1.0: one bump bit per switch; 0.0: one bit for any switch
+C_GROUP_COL = 3  # column with infinite feature weighting, -1 for none
+C_K = 4  # neighbours
+C_REG = 5
+C_KERNEL = 6  # weighting kernel id of qlwr.approx._kernels
+C_PARAM = 7  # its parameter (power or bandwidth)
+C_DEGREE = 8  # 0 weighted mean, 1 local linear
+C_RIDGE = 9
+C_ACTIVATION = 10
+C_WORK = 11  # length of the float64 work array
+C_IWORK = 12  # length of the int64 work array
+N_CPARAMS = 13
+
+
+# --------------------------------------------------------------------------- kernels
+@jit
+def _argmax(values):
+    """Index of the largest entry, the lowest index among ties."""
+    best = values[0]
+    a = 0
+    for i in range(1, values.shape[0]):
+        if values[i] > best:
+            best = values[i]
+            a = i
+    return a
+
+
+@jit
+def _regress(Xb, Yb, query, reg, k, kernel_id, param, degree, ridge, idx, dist, w, out):
+    """Q-values at ``query`` from the sample points ``Xb``, ``Yb`` into ``out``."""
+    if reg == REG_LWR:
+        kk = max(min(k, Xb.shape[0]), 1)
+        _lwr_neighbours_predict(
+            Xb, Yb, query, kk, kernel_id, param, degree, ridge, idx, dist, w, out
+        )
+    elif reg == REG_KNN:
+        _knn_mean_one(Xb, Yb, query, k, out)
+    else:
+        _nw_predict_one(Xb, Yb, query, kernel_id, param, out)
+
+
+@jit
+def _activate(v, act):
+    if act == ACT_TANH:
+        return np.tanh(v)
+    if act == ACT_LOGISTIC:
+        return 1.0 / (1.0 + np.exp(-v))
+    if act == ACT_RELU:
+        return max(v, 0.0)
+    return v
+
+
+@jit
+def _mlp_forward(x, sizes, wflat, act, buf_a, buf_b, out):
+    """Forward pass of a fully connected network from ``x`` into ``out``."""
+    n_layers = sizes.shape[0] - 1
+    pos = 0
+    cur = x
+    for layer in range(n_layers):
+        n_in = sizes[layer]
+        n_out = sizes[layer + 1]
+        bias = pos + n_in * n_out
+        last = layer == n_layers - 1
+        dst = out if last else (buf_a if layer % 2 == 0 else buf_b)
+        for j in range(n_out):
+            s = 0.0
+            for i in range(n_in):
+                s += cur[i] * wflat[pos + i * n_out + j]
+            s += wflat[bias + j]
+            dst[j] = s if last else _activate(s, act)
+        cur = dst
+        pos = bias + n_out
+
+
+@jit
+def _policy_action(
+    obs,
+    rng,
+    cparams,
+    q,
+    thresholds,
+    X,
+    Y,
+    offsets,
+    groups,
+    X_fallback,
+    mean,
+    scale,
+    mlp_sizes,
+    mlp_w,
+    y_mean,
+    y_scale,
+    work,
+    iwork,
+):
+    """The controller's action on ``obs``; its Q-values go to ``work[:n_actions]``.
+
+    See the module docstring for the arguments and what every kind computes.
+    """
+    kind = int(cparams[C_KIND])
+    n_actions = int(cparams[C_N_ACTIONS])
+    if kind == KIND_RANDOM:
+        return _randint(rng, n_actions)
+    if kind == KIND_FORWARD:
+        return 0
+    n_levels = thresholds.shape[1] + 1
+    state = _state_of(obs, thresholds, n_levels, cparams[C_BUMP_EACH] != 0.0)
+    out = work[:n_actions]
+    if kind == KIND_TABLE:
+        for a in range(n_actions):
+            out[a] = q[state, a]
+        return _argmax(out)
+    n_ir = thresholds.shape[0]
+    d = n_ir + 1
+    query = work[n_actions : n_actions + d]
+    for i in range(n_ir):
+        query[i] = obs[i]
+    n_ir_states = 1
+    for _ in range(n_ir):
+        n_ir_states *= n_levels
+    query[n_ir] = float(state // n_ir_states)  # the bump code
+    for j in range(d):
+        query[j] = (query[j] - mean[j]) / scale[j]
+    rest = work[n_actions + d :]
+    half = rest.shape[0] // 2
+    if kind == KIND_MLP:
+        _mlp_forward(
+            query, mlp_sizes, mlp_w, int(cparams[C_ACTIVATION]), rest[:half], rest[half:], out
+        )
+        for a in range(n_actions):
+            out[a] = out[a] * y_scale[a] + y_mean[a]
+        return _argmax(out)
+    reg = int(cparams[C_REG])
+    k = int(cparams[C_K])
+    kernel_id = int(cparams[C_KERNEL])
+    param = cparams[C_PARAM]
+    degree = int(cparams[C_DEGREE])
+    ridge = cparams[C_RIDGE]
+    dist = rest[:half]
+    w = rest[half:]
+    gc = int(cparams[C_GROUP_COL])
+    if gc >= 0 and groups.shape[0] > 0:
+        j = -1
+        for g in range(groups.shape[0]):
+            if groups[g] == query[gc]:
+                j = g
+                break
+        if j < 0:
+            query[gc] = 0.0
+            _regress(X_fallback, Y, query, reg, k, kernel_id, param, degree, ridge, iwork,
+                     dist, w, out)  # fmt: skip
+        else:
+            s = offsets[j]
+            e = offsets[j + 1]
+            _regress(X[s:e], Y[s:e], query, reg, k, kernel_id, param, degree, ridge, iwork,
+                     dist, w, out)  # fmt: skip
+    else:
+        _regress(X, Y, query, reg, k, kernel_id, param, degree, ridge, iwork, dist, w, out)
+    return _argmax(out)
+
+
+@jit
+def _policy_actions(
+    obs,
+    rng,
+    cparams,
+    q,
+    thresholds,
+    X,
+    Y,
+    offsets,
+    groups,
+    X_fallback,
+    mean,
+    scale,
+    mlp_sizes,
+    mlp_w,
+    y_mean,
+    y_scale,
+    actions,
+    q_out,
+):
+    """:func:`_policy_action` for every row of ``obs`` (``q_out`` is ``(n, n_actions)``)."""
+    work = np.zeros(int(cparams[C_WORK]))
+    iwork = np.zeros(int(cparams[C_IWORK]), dtype=np.int64)
+    n_actions = int(cparams[C_N_ACTIONS])
+    for m in range(obs.shape[0]):
+        work[:n_actions] = np.nan
+        actions[m] = _policy_action(
+            obs[m], rng, cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean,
+            scale, mlp_sizes, mlp_w, y_mean, y_scale, work, iwork,
+        )  # fmt: skip
+        for a in range(n_actions):
+            q_out[m, a] = work[a]
+
+
+# --------------------------------------------------------------------------- packing
+def _f64(a, ndim: int) -> np.ndarray:
+    # A private, writeable copy: numba compiles read-only arrays as another type.
+    arr = np.array(a, dtype=np.float64, order="C", copy=True)
+    if arr.ndim != ndim:
+        raise ValueError(f"expected a {ndim}-D array, got shape {arr.shape}")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class ControllerSpec:
+    """A controller as the arrays :func:`_policy_action` reads.
+
+    Build one with :meth:`make`; every array not needed by the kind is a small
+    placeholder of the right type, so that all specs share one compiled kernel.
+    """
+
+    cparams: np.ndarray
+    q: np.ndarray
+    thresholds: np.ndarray
+    X: np.ndarray
+    Y: np.ndarray
+    offsets: np.ndarray
+    groups: np.ndarray
+    X_fallback: np.ndarray
+    mean: np.ndarray
+    scale: np.ndarray
+    mlp_sizes: np.ndarray
+    mlp_w: np.ndarray
+    y_mean: np.ndarray
+    y_scale: np.ndarray
+
+    @classmethod
+    def make(
+        cls,
+        kind: int,
+        thresholds: np.ndarray,
+        bump_each: bool,
+        n_actions: int = 4,
+        *,
+        q: np.ndarray | None = None,
+        X: np.ndarray | None = None,
+        Y: np.ndarray | None = None,
+        offsets: np.ndarray | None = None,
+        groups: np.ndarray | None = None,
+        X_fallback: np.ndarray | None = None,
+        group_col: int = -1,
+        mean: np.ndarray | None = None,
+        scale: np.ndarray | None = None,
+        k: int = 1,
+        reg: int = REG_LWR,
+        kernel_id: int = 0,
+        param: float = 0.0,
+        degree: int = 0,
+        ridge: float = 0.0,
+        mlp_sizes: np.ndarray | None = None,
+        mlp_w: np.ndarray | None = None,
+        activation: int = ACT_IDENTITY,
+        y_mean: np.ndarray | None = None,
+        y_scale: np.ndarray | None = None,
+    ) -> ControllerSpec:
+        """Pack a controller; see the module docstring for what each kind reads.
+
+        Raises
+        ------
+        ValueError
+            If an array has the wrong shape for the kind.
+        """
+        thr = _f64(thresholds, 2)
+        n_ir = thr.shape[0]
+        d = n_ir + 1
+        n_actions = int(n_actions)
+        if n_actions < 1:
+            raise ValueError(f"n_actions: expected >= 1, got {n_actions}")
+        q_arr = np.zeros((1, n_actions)) if q is None else _f64(q, 2)
+        if kind == KIND_TABLE:
+            n_states = (thr.shape[1] + 1) ** n_ir
+            if q_arr.shape[1] != n_actions or q_arr.shape[0] < n_states:
+                raise ValueError(
+                    f"q: expected shape (>= {n_states}, {n_actions}) for the quantiser's "
+                    f"states, got {q_arr.shape}"
+                )
+        X_arr = np.zeros((1, d)) if X is None else _f64(X, 2)
+        Y_arr = np.zeros((1, n_actions)) if Y is None else _f64(Y, 2)
+        off = np.array([0, X_arr.shape[0]]) if offsets is None else offsets
+        off = np.array(off, dtype=np.int64, order="C", copy=True)
+        grp = np.zeros(0) if groups is None else _f64(groups, 1)
+        Xf = X_arr if X_fallback is None or X_fallback.size == 0 else _f64(X_fallback, 2)
+        mean_arr = np.zeros(d) if mean is None else _f64(mean, 1)
+        scale_arr = np.ones(d) if scale is None else _f64(scale, 1)
+        sizes = np.array([d, n_actions]) if mlp_sizes is None else mlp_sizes
+        sizes = np.array(sizes, dtype=np.int64, order="C", copy=True)
+        w_arr = np.zeros(0) if mlp_w is None else _f64(mlp_w, 1)
+        ym = np.zeros(n_actions) if y_mean is None else _f64(y_mean, 1)
+        ys = np.ones(n_actions) if y_scale is None else _f64(y_scale, 1)
+        if kind in (KIND_REGRESSION, KIND_MLP):
+            if mean_arr.shape != (d,) or scale_arr.shape != (d,):
+                raise ValueError(f"mean, scale: expected shape ({d},) for {n_ir} IR readings")
+        if kind == KIND_REGRESSION:
+            if X_arr.shape[1] != d or Xf.shape[1] != d or X_arr.shape[0] < 1:
+                raise ValueError(f"X: expected shape (>= 1, {d}), got {X_arr.shape}")
+            if Y_arr.shape != (X_arr.shape[0], n_actions):
+                raise ValueError(f"Y: expected shape ({X_arr.shape[0]}, {n_actions})")
+            if off.shape != (grp.shape[0] + 1,) and grp.shape[0]:
+                raise ValueError("offsets: expected one more entry than groups")
+        if kind == KIND_MLP:
+            n_w = int(sum((a + 1) * b for a, b in pairwise(sizes.tolist())))
+            if sizes[0] != d or sizes[-1] != n_actions or w_arr.shape != (n_w,):
+                raise ValueError(
+                    f"mlp: expected layers from {d} inputs to {n_actions} outputs and "
+                    f"{n_w} weights, got sizes {sizes.tolist()} and {w_arr.shape[0]} weights"
+                )
+        hidden = int(sizes[1:-1].max()) if sizes.shape[0] > 2 else 0
+        k = max(int(k), 1)
+        cparams = np.zeros(N_CPARAMS)
+        cparams[C_KIND] = kind
+        cparams[C_N_ACTIONS] = n_actions
+        cparams[C_BUMP_EACH] = 1.0 if bump_each else 0.0
+        cparams[C_GROUP_COL] = group_col
+        cparams[C_K] = k
+        cparams[C_REG] = reg
+        cparams[C_KERNEL] = kernel_id
+        cparams[C_PARAM] = param
+        cparams[C_DEGREE] = degree
+        cparams[C_RIDGE] = ridge
+        cparams[C_ACTIVATION] = activation
+        cparams[C_WORK] = n_actions + d + 2 * max(k, hidden)
+        cparams[C_IWORK] = k
+        arrays = (q_arr, thr, X_arr, Y_arr, off, grp, Xf, mean_arr, scale_arr, sizes, w_arr)
+        return cls(cparams, *arrays, ym, ys)
+
+    @property
+    def kind(self) -> int:
+        """The ``KIND_*`` constant."""
+        return int(self.cparams[C_KIND])
+
+    @property
+    def n_actions(self) -> int:
+        """Number of actions."""
+        return int(self.cparams[C_N_ACTIONS])
+
+    def kernel_args(self) -> tuple:
+        """The 14 arguments :func:`_policy_action` takes after ``obs, rng``."""
+        return (
+            self.cparams,
+            self.q,
+            self.thresholds,
+            self.X,
+            self.Y,
+            self.offsets,
+            self.groups,
+            self.X_fallback,
+            self.mean,
+            self.scale,
+            self.mlp_sizes,
+            self.mlp_w,
+            self.y_mean,
+            self.y_scale,
+        )
+
+    def new_work(self) -> tuple[np.ndarray, np.ndarray]:
+        """Fresh ``(work, iwork)`` scratch arrays for one robot."""
+        return (
+            np.zeros(int(self.cparams[C_WORK])),
+            np.zeros(int(self.cparams[C_IWORK]), dtype=np.int64),
+        )

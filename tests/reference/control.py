@@ -1,0 +1,154 @@
+"""Plain NumPy/Python twins of the controller kernels in ``qlwr.control``.
+
+The policy twins read a controller's public state (its Q-table, quantiser and
+fitted estimator, never its packed kernel arrays) and compute the Q-values with the
+NumPy twins of ``tests/reference/approx.py``; the run twins drive
+:class:`qlwr.sim.Simulator` step by step with the controller's Python ``__call__``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from qlwr.approx import KNNRegressor, LWRRegressor, MLPApproximator, NadarayaWatsonRegressor
+from qlwr.sim.rng import _randint
+from qlwr.sim.simulator import Simulator
+
+from reference import approx as ref_approx
+from reference import learn as ref_learn
+
+KERNELS = {"inverse_distance": 0, "gaussian": 1, "tricube": 2}
+
+
+def features(obs, quantizer) -> np.ndarray:
+    """IR readings, then the bump code of the observation's state."""
+    obs = np.asarray(obs, dtype=np.float64)
+    code = ref_learn.state_of(obs, quantizer) // quantizer.n_ir_states
+    return np.append(obs[: quantizer.n_ir], float(code))
+
+
+def _block(est, z):
+    """The estimator's sample points a standardised query ``z`` sees, and ``z``."""
+    if est.groups_.size:
+        gc = est.group_column_
+        j = ref_approx.group_slot(est.groups_, z[gc])
+        if j < 0:
+            z = z.copy()
+            z[gc] = 0.0
+            return est.X_fallback_, est.y_, z
+        s, e = est.group_offsets_[j], est.group_offsets_[j + 1]
+        return est.X_[s:e], est.y_[s:e], z
+    return est.X_, est.y_, z
+
+
+def regression_q(est, x) -> np.ndarray:
+    """Q-values of a fitted sample-point regressor at the features ``x``."""
+    z = ref_approx.standardise(x, est.mean_, est.scale_)
+    X, Y, z = _block(est, z)
+    if isinstance(est, LWRRegressor):
+        k = min(est.n_neighbors, X.shape[0])
+        kid = KERNELS[est.kernel]
+        if kid == 0:
+            param = est.power
+        else:
+            param = -1.0 if est.bandwidth is None else est.bandwidth
+        return ref_approx.lwr_kernel_predict_one(X, Y, z, k, kid, param, est.degree, est.ridge)
+    if isinstance(est, KNNRegressor):
+        return ref_approx.knn_mean_one(X, Y, z, min(est.n_neighbors, X.shape[0]))
+    assert isinstance(est, NadarayaWatsonRegressor)
+    kid = KERNELS[est.kernel]
+    param = est.bandwidth if kid == 1 else est.power
+    return ref_approx.nw_predict_one(X, Y, z, kid, param)
+
+
+def mlp_q(est: MLPApproximator, x) -> np.ndarray:
+    """Forward pass of the network, layer by layer, with NumPy."""
+    a = (np.asarray(x, dtype=np.float64) - est.x_mean_) / est.x_scale_
+    last = len(est.coefs_) - 1
+    for i, (W, b) in enumerate(zip(est.coefs_, est.intercepts_, strict=True)):
+        a = a @ W + b
+        if i < last:
+            if est.activation == "tanh":
+                a = np.tanh(a)
+            elif est.activation == "logistic":
+                a = 1.0 / (1.0 + np.exp(-a))
+            elif est.activation == "relu":
+                a = np.maximum(a, 0.0)
+    return a * est.y_scale_ + est.y_mean_
+
+
+def greedy(q) -> int:
+    """Lowest index of the largest value."""
+    return ref_learn.greedy(np.asarray(q))
+
+
+def policy(controller, obs, rng) -> tuple[int, np.ndarray | None]:
+    """``(action, Q-values or None)`` of a built-in controller on ``obs``.
+
+    ``rng`` is the xoshiro state the random controller draws from.
+    """
+    kind = controller.kind
+    if kind == "random":
+        return _randint(rng, controller.n_actions), None
+    if kind == "forward":
+        return 0, None
+    qz = controller.quantizer
+    if kind == "table":
+        q = controller.q[ref_learn.state_of(obs, qz)]
+    elif kind == "nn":
+        q = mlp_q(controller.estimator, features(obs, qz))
+    else:
+        q = regression_q(controller.estimator, features(obs, qz))
+    return greedy(q), np.asarray(q, dtype=np.float64)
+
+
+def first_collision(world, controller, pose, max_steps, rng_state):
+    """One run to the first collision with :class:`Simulator` and ``controller(obs)``.
+
+    The simulator draws from ``rng_state`` (a copy); a random controller draws from
+    the same generator, before the simulator, as in the kernels.
+
+    Returns
+    -------
+    steps, censored, xy
+    """
+    sim = Simulator(world, seed=0)
+    sim.reset(tuple(pose))
+    sim.rng_state[:] = rng_state
+    sim.sense()
+    if getattr(controller, "kind", None) == "random":
+        controller.rng_state = sim.rng_state  # one stream for the controller and the robot
+    obs = sim.observation
+    for t in range(max_steps):
+        obs, hit = sim.step(controller(obs))
+        if hit:
+            return t + 1, False, np.array(sim.pose[:2])
+    return max_steps, True, np.array([math.nan, math.nan])
+
+
+def positions(world, controller, pose, n_steps, rng_state):
+    """Positions after every step and whether it collided, with :class:`Simulator`."""
+    sim = Simulator(world, seed=0)
+    sim.reset(tuple(pose))
+    sim.rng_state[:] = rng_state
+    sim.sense()
+    if getattr(controller, "kind", None) == "random":
+        controller.rng_state = sim.rng_state
+    obs = sim.observation
+    xy = np.zeros((n_steps, 2))
+    hits = np.zeros(n_steps, dtype=bool)
+    for t in range(n_steps):
+        obs, hits[t] = sim.step(controller(obs))
+        xy[t] = sim.pose[:2]
+    return xy, hits
+
+
+def stuck_windows(xy, window_steps, extent_m) -> tuple[np.ndarray, int]:
+    """Largest bounding-box side of every full window of positions, and the stuck count."""
+    n = xy.shape[0] // window_steps
+    ext = np.array(
+        [np.ptp(xy[w * window_steps : (w + 1) * window_steps], axis=0).max() for w in range(n)]
+    )
+    return ext, int((ext < extent_m).sum())
