@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-long lint bench warmup clean
+.PHONY: demo reproduce test test-long lint bench warmup clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/qlwr demo --out demo-output
+	$(BIN)/qlwr reproduce --quick --out demo-output --resume
 
 test: $(STAMP)
 	$(BIN)/ruff check src tests
@@ -25,6 +25,9 @@ test-long: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check src tests
 	$(BIN)/ruff format --check src tests
+
+reproduce: $(STAMP)
+	$(BIN)/qlwr reproduce --out reproduction --resume
 
 bench: $(STAMP)
 	$(BIN)/qlwr bench

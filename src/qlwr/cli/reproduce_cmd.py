@@ -1,0 +1,43 @@
+"""``qlwr reproduce``: the thesis' experiment end to end (the project's main job)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "reproduce",
+        help="train, evaluate and report the thesis' experiment (use --quick for minutes)",
+        description="Train Q-tables, evaluate every controller by steps to the first "
+        "collision in every arena, measure recovery and coverage, and write "
+        "DIR/results.sqlite, DIR/report.md and DIR/figures/*.png.",
+    )
+    p.add_argument("--out", type=Path, default=Path("reproduction"), help="output folder")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="the same pipeline on a small budget (minutes on two cores)",
+    )
+    p.add_argument("--resume", action="store_true", help="continue an interrupted reproduction")
+    p.add_argument(
+        "--cluster",
+        default=None,
+        metavar="SPEC",
+        help="'local' starts a Dask cluster on 127.0.0.1; tcp://HOST:PORT uses a "
+        "running scheduler; default: a local process pool",
+    )
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from qlwr.experiments.protocol import ProtocolConfig
+    from qlwr.experiments.reproduce import reproduce
+
+    cfg = ProtocolConfig.quick() if args.quick else ProtocolConfig()
+    report = reproduce(args.out, cfg, cluster=args.cluster, resume=args.resume)
+    print(f"report: {report}", file=sys.stderr)
+    print(report)
+    return 0

@@ -1,0 +1,216 @@
+"""One function per figure of the report (thesis numbering in the names)."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from qlwr.experiments import stats
+from qlwr.experiments.results import ConditionGroup, find
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def draw_arena(ax, arena, fill: str = "#b4b4bc") -> None:
+    """Draw an arena's wall and obstacles on a matplotlib axis."""
+    from matplotlib.patches import Polygon
+
+    ax.add_patch(Polygon(arena.wall, closed=True, facecolor="#fbfbf7", edgecolor="k", lw=1.2))
+    for poly in arena.obstacles:
+        ax.add_patch(Polygon(poly, closed=True, facecolor=fill, edgecolor="k", lw=0.8))
+    xmin, ymin, xmax, ymax = arena.bounds
+    ax.set_xlim(xmin - 0.1, xmax + 0.1)
+    ax.set_ylim(ymin - 0.1, ymax + 0.1)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def fig_arenas(arenas: Sequence, path: os.PathLike) -> Path:
+    """Figs 4-1, 4-6, 4-7: the arenas."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(arenas), figsize=(4.2 * len(arenas), 4.4))
+    for ax, arena in zip(np.atleast_1d(axes), arenas, strict=True):
+        draw_arena(ax, arena)
+        ax.set_title(f"{arena.name} ({arena.n_segments} segments)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def fig_coverage(arena, counts: np.ndarray, extent, path: os.PathLike, title: str) -> Path:
+    """Fig. 4-2: where the robot went, as visit counts on a grid."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.4, 5))
+    draw_arena(ax, arena)
+    shown = np.ma.masked_where(counts <= 0, np.log10(np.maximum(counts, 1)))
+    im = ax.imshow(shown, origin="lower", extent=tuple(extent), cmap="viridis", alpha=0.85)
+    fig.colorbar(im, ax=ax, label="log10 visits")
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def _mean_ci(group: ConditionGroup, rng) -> tuple[float, float, float]:
+    by_seed = [s for s in group.steps_by_seed() if len(s)]
+    if not by_seed:
+        return np.nan, np.nan, np.nan
+    if len(by_seed) == 1:
+        return stats.bootstrap_ci_flat(by_seed[0], n_boot=1000, rng=rng)
+    return stats.bootstrap_ci(by_seed, n_boot=1000, rng=rng)
+
+
+def fig_power(
+    groups: list[ConditionGroup], arena: str, train_arena: str, path: os.PathLike
+) -> Path:
+    """Fig. 4-4: mean steps to the first collision against the weighting power n."""
+    plt = _plt()
+    rng = np.random.default_rng(0)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for degree, colour in ((0, "C0"), (1, "C1")):
+        lwr = [
+            g
+            for g in find(groups, controller="lwr", arena=arena, train_arena=train_arena)
+            if g.degree == degree and g.kernel == "inverse_distance" and g.experiment != "recovery"
+        ]
+        lwr.sort(key=lambda g: g.power)
+        if not lwr:
+            continue
+        ns = np.array([g.power for g in lwr])
+        ci = np.array([_mean_ci(g, rng) for g in lwr])
+        ax.plot(ns, ci[:, 0], "o-", color=colour, label=f"LWR degree {degree}")
+        ax.fill_between(ns, ci[:, 1], ci[:, 2], color=colour, alpha=0.2)
+    styles = {"table": ("k", "--"), "random": ("C2", ":"), "nn": ("C3", "-.")}
+    for controller, (colour, ls) in styles.items():
+        for g in find(groups, controller=controller, arena=arena):
+            if g.experiment == "recovery" or (
+                controller != "random" and g.train_arena != train_arena
+            ):
+                continue
+            if controller == "nn" and g.params.get("size") != "rule_of_thumb":
+                continue
+            m, lo, hi = _mean_ci(g, rng)
+            ax.axhline(m, color=colour, ls=ls, label=g.label)
+            ax.axhspan(lo, hi, color=colour, alpha=0.08)
+    ax.set_xlabel("weighting power n  (w = 1 / d^n)")
+    ax.set_ylabel("mean steps to first collision")
+    ax.set_yscale("log")
+    ax.set_title(f"{arena}, Q-tables learned in {train_arena}")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def fig_arena_comparison(rows: list[dict], path: os.PathLike) -> Path:
+    """Fig. 4-5: table against LWR in every arena (rows: arena, label, mean, lo, hi)."""
+    plt = _plt()
+    arenas = sorted({r["arena"] for r in rows})
+    labels = list(dict.fromkeys(r["label"] for r in rows))
+    width = 0.8 / max(1, len(labels))
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    for j, label in enumerate(labels):
+        for i, arena in enumerate(arenas):
+            r = [x for x in rows if x["arena"] == arena and x["label"] == label]
+            if not r:
+                continue
+            r = r[0]
+            ax.bar(i + j * width, r["mean"], width, color=f"C{j}", label=label if i == 0 else None)
+            ax.errorbar(
+                i + j * width,
+                r["mean"],
+                yerr=[[r["mean"] - r["lo"]], [r["hi"] - r["mean"]]],
+                color="k",
+                capsize=3,
+            )
+    ax.set_xticks(np.arange(len(arenas)) + width * (len(labels) - 1) / 2, arenas)
+    ax.set_ylabel("mean steps to first collision (95% CI)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def fig_collisions(arena, points: dict[str, np.ndarray], path: os.PathLike) -> Path:
+    """Figs 5-7 to 5-9: where the first collisions happened."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.4, 5))
+    draw_arena(ax, arena)
+    for j, (label, xy) in enumerate(points.items()):
+        if len(xy):
+            ax.scatter(xy[:, 0], xy[:, 1], s=6, color=f"C{j + 3}", alpha=0.6, label=label)
+    corners = arena.corner_angles()
+    acute = corners[corners[:, 2] < 45]
+    if len(acute):
+        ax.scatter(acute[:, 0], acute[:, 1], marker="x", color="k", s=30, label="acute corners")
+    ax.legend(fontsize=7, loc="upper right")
+    ax.set_title(f"first-collision positions, {arena.name}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def fig_survival(groups: list[ConditionGroup], path: os.PathLike, title: str) -> Path:
+    """Kaplan-Meier survival of the time to first collision, one curve per group."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for j, g in enumerate(groups):
+        steps, cens = g.all_steps()
+        if not len(steps):
+            continue
+        t, s, lo, hi = stats.kaplan_meier(steps, cens)
+        ax.step(t, s, where="post", color=f"C{j}", label=g.label)
+        ax.fill_between(t, lo, hi, step="post", color=f"C{j}", alpha=0.12)
+    ax.set_xscale("log")
+    ax.set_xlabel("steps")
+    ax.set_ylabel("fraction of runs without a collision")
+    ax.set_ylim(0, 1.02)
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def fig_boundary(
+    x: np.ndarray,
+    table_q: np.ndarray,
+    lwr_q: np.ndarray,
+    names: Sequence[str],
+    thresholds: Sequence[float],
+    path: os.PathLike,
+    xlabel: str,
+) -> Path:
+    """Fig. 5-10: Q-values of two actions along a line crossing state boundaries."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for j, name in enumerate(names):
+        ax.plot(x, table_q[:, j], color=f"C{j}", ls="--", label=f"{name}: Q-table")
+        ax.plot(x, lwr_q[:, j], color=f"C{j}", label=f"{name}: LWR n=2")
+    for t in thresholds:
+        ax.axvline(t, color="grey", lw=0.8, ls=":")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("Q-value")
+    ax.set_title("boundary smoothing: the table steps, LWR blends neighbouring states")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

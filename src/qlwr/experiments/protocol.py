@@ -1,0 +1,331 @@
+"""The evaluation protocol of the thesis (4.4-4.6, 5.5): what is run, and how.
+
+*Time until task failure*: the robot starts at a uniformly random collision-free pose
+and a greedy controller drives it until its first collision; the number of steps is
+the run's score. A run that reaches ``max_steps`` is recorded as censored, never as a
+failure. Start poses come from one seed per arena shared by every condition, so that
+run ``i`` of every condition starts from the same pose and comparisons are paired.
+
+*Recovery and coverage*: the robot keeps running after collisions for a long run; we
+count collisions per 10,000 steps, stuck windows (spinning in place, advance-retreat
+loops) and the fraction of the reachable area it visits.
+
+A :class:`ProtocolConfig` describes the whole experiment; :func:`build_conditions`
+turns it and the trained runs into store conditions with their chunk payloads, and
+:func:`work_first_collision` / :func:`work_recovery` are the work functions that the
+runner sends to local processes or a Dask cluster.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import os
+import socket
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from qlwr.experiments.runner import Chunk, ChunkResult, make_chunks, start_seed
+from qlwr.experiments.store import Condition
+
+ARENAS: tuple[str, ...] = ("arena1", "arena2", "arena3")
+THESIS_POWERS: tuple[float, ...] = (
+    0.5,
+    1.0,
+    1.25,
+    1.5,
+    1.75,
+    2.0,
+    2.25,
+    2.5,
+    2.75,
+    3.0,
+    4.0,
+    6.0,
+)
+
+
+@dataclass(frozen=True)
+class ProtocolConfig:
+    """Every parameter of a reproduction sweep.
+
+    The defaults are the thesis-scale experiment; :meth:`quick` is the same pipeline
+    on a budget that finishes in minutes.
+    """
+
+    arenas: tuple[str, ...] = ARENAS
+    """Arenas to evaluate in; the first is the one the main Q-tables are learned in."""
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    """Training seeds: the unit of replication (one Q-table each)."""
+    train_steps: int = 650_000_000
+    """Q-learning updates per training run (thesis 4.2: 650 million)."""
+    train_in_each_arena: bool = True
+    """Also learn a table in every other arena, as a control for generalisation (4.6)."""
+    runs: int = 300
+    """Runs per condition (thesis 4.4: at least 300)."""
+    max_steps: int = 100_000
+    """Cap of a run; a run reaching it is censored."""
+    chunk_size: int = 50
+    """Runs per work chunk."""
+    base_seed: int = 20_240_611
+    """Seed of the start poses (shared by all conditions) and of random controllers."""
+    powers: tuple[float, ...] = THESIS_POWERS
+    """LWR weighting exponents n of w = 1/d^n."""
+    degrees: tuple[int, ...] = (0, 1)
+    """LWR local model degrees: 0 weighted average, 1 local linear."""
+    control_powers: tuple[float, ...] = (2.0,)
+    """LWR exponents evaluated with tables learned in the evaluation arena itself."""
+    n_neighbors: int = 10
+    """Neighbours of the LWR controller (thesis 4.4: 10)."""
+    gaussian_bandwidths: tuple[float, ...] = (5.0, 20.0)
+    """Gaussian-kernel spot checks (4.5): bandwidths in IR counts, 10 neighbours."""
+    knn_k: int = 5
+    """k of the plain k-NN baseline (2.11)."""
+    kernel_bandwidth: float = 10.0
+    """Bandwidth (IR counts) of Nadaraya-Watson kernel regression over all points."""
+    nn_sizes: tuple[str, ...] = ("rule_of_thumb", "oversized")
+    """Neural-network approximators (4.3, 5.4)."""
+    recovery_steps: int = 300_000
+    """Length of each recovery/coverage run (Fig. 4-2 uses 300,000 steps)."""
+
+    @classmethod
+    def quick(cls) -> ProtocolConfig:
+        """The same pipeline on a budget that runs in a few minutes on two cores."""
+        return cls(
+            seeds=(0, 1),
+            train_steps=20_000_000,
+            runs=60,
+            max_steps=20_000,
+            chunk_size=30,
+            powers=(0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 6.0),
+            degrees=(0, 1),
+            gaussian_bandwidths=(10.0,),
+            nn_sizes=("rule_of_thumb",),
+            recovery_steps=50_000,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (stored with the sweep)."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ProtocolConfig:
+        """Rebuild from :meth:`to_dict` output (lists become tuples)."""
+        known = {f for f in cls.__dataclass_fields__}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"protocol: unknown keys {unknown}; expected some of {sorted(known)}")
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+
+
+@dataclass(frozen=True)
+class PlannedCondition:
+    """A condition with the payload its chunks carry to the workers."""
+
+    condition: Condition
+    payload: dict[str, Any] = field(default_factory=dict)
+    kind: str = "first_collision"
+
+
+def _controller_conditions(cfg: ProtocolConfig, main: bool) -> list[tuple[str, dict]]:
+    """(controller name, parameters) evaluated with one Q-table."""
+    if not main:
+        out: list[tuple[str, dict]] = [("table", {})]
+        out += [("lwr", {"power": p, "degree": 0}) for p in cfg.control_powers]
+        return out
+    out = [("table", {})]
+    for d in cfg.degrees:
+        out += [("lwr", {"power": p, "degree": d}) for p in cfg.powers]
+    out += [
+        ("lwr", {"power": 0.0, "degree": 0, "kernel": "gaussian", "bandwidth": b})
+        for b in cfg.gaussian_bandwidths
+    ]
+    out.append(("knn", {"k": cfg.knn_k}))
+    out.append(("kernel", {"bandwidth": cfg.kernel_bandwidth}))
+    out += [("nn", {"size": s}) for s in cfg.nn_sizes]
+    return out
+
+
+def _condition(controller: str, arena: str, train_arena, seed, params: dict) -> Condition:
+    return Condition(
+        controller=controller,
+        arena=arena,
+        train_arena=train_arena,
+        train_seed=seed,
+        power=params.get("power"),
+        degree=params.get("degree"),
+        kernel=params.get("kernel", "inverse_distance" if controller == "lwr" else None),
+        params={k: v for k, v in params.items() if k not in ("power", "degree", "kernel")},
+    )
+
+
+def build_conditions(
+    cfg: ProtocolConfig, run_dirs: dict[tuple[str, int], str]
+) -> list[PlannedCondition]:
+    """Every condition of the sweep, with the payload of its chunks.
+
+    Parameters
+    ----------
+    cfg
+        The protocol.
+    run_dirs
+        ``(train_arena, seed) -> run folder`` of the trained Q-tables.
+    """
+    main = cfg.arenas[0]
+    common = {"max_steps": cfg.max_steps, "base_seed": cfg.base_seed}
+    planned: list[PlannedCondition] = []
+    for arena in cfg.arenas:
+        for name in ("random", "forward"):
+            cond = _condition(name, arena, None, None, {})
+            planned.append(PlannedCondition(cond, {**common, "arena": arena, "controller": name}))
+        sources = [main] + ([arena] if cfg.train_in_each_arena and arena != main else [])
+        for train_arena in sources:
+            for seed in cfg.seeds:
+                run_dir = run_dirs[(train_arena, seed)]
+                for name, params in _controller_conditions(cfg, train_arena == main):
+                    cond = _condition(name, arena, train_arena, seed, params)
+                    payload = {
+                        **common,
+                        "arena": arena,
+                        "controller": name,
+                        "run_dir": run_dir,
+                        "n_neighbors": cfg.n_neighbors,
+                        **params,
+                    }
+                    planned.append(PlannedCondition(cond, payload))
+    # Recovery and coverage (5.5, 4.1): long runs that continue after collisions.
+    for arena in cfg.arenas:
+        for seed in cfg.seeds:
+            run_dir = run_dirs[(main, seed)]
+            for name, params in (
+                ("random", {}),
+                ("forward", {}),
+                ("table", {}),
+                ("lwr", {"power": 2.0, "degree": 0}),
+            ):
+                cond = _condition(name, arena, main, seed, {**params, "experiment": "recovery"})
+                payload = {
+                    "arena": arena,
+                    "controller": name,
+                    "run_dir": run_dir,
+                    "n_neighbors": cfg.n_neighbors,
+                    "recovery_steps": cfg.recovery_steps,
+                    "base_seed": cfg.base_seed,
+                    "seed": seed,
+                    **params,
+                }
+                planned.append(PlannedCondition(cond, payload, kind="recovery"))
+    return planned
+
+
+def plan_chunks(planned: list[tuple[str, PlannedCondition]], cfg: ProtocolConfig) -> dict:
+    """Chunks per kind: ``{"first_collision": [...], "recovery": [...]}``."""
+    out: dict[str, list[Chunk]] = {"first_collision": [], "recovery": []}
+    for condition_id, pc in planned:
+        if pc.kind == "recovery":
+            out["recovery"].append(
+                Chunk(f"{condition_id}/recovery", condition_id, 0, 0, pc.payload)
+            )
+        else:
+            out["first_collision"].extend(
+                make_chunks(condition_id, cfg.runs, cfg.chunk_size, pc.payload)
+            )
+    return out
+
+
+# --------------------------------------------------------------------------- workers
+def _payload_key(payload: dict[str, Any]) -> str:
+    keep = {k: v for k, v in payload.items() if k not in ("max_steps", "recovery_steps")}
+    return json.dumps(keep, sort_keys=True)
+
+
+@functools.lru_cache(maxsize=16)
+def _world(arena: str):
+    from qlwr.sim.world import World
+
+    return World(arena)
+
+
+@functools.lru_cache(maxsize=64)
+def _controller(key: str):
+    """Build (once per worker process) the controller a payload describes."""
+    from qlwr.experiments.factory import controller_from_payload
+
+    return controller_from_payload(json.loads(key))
+
+
+def start_poses(arena: str, base_seed: int, run_indices: range, radius_m: float) -> np.ndarray:
+    """Start pose of each run: drawn from ``start_seed(base_seed, i)`` for run ``i``.
+
+    The pose of run ``i`` depends only on the arena, the base seed and ``i``, so every
+    condition (and every chunking of the runs) starts run ``i`` from the same pose.
+    """
+    world = _world(arena)
+    poses = np.empty((len(run_indices), 3))
+    for j, i in enumerate(run_indices):
+        rng = np.random.default_rng(start_seed(base_seed, i))
+        poses[j] = world.arena.sample_free_poses(rng, 1, radius_m)[0]
+    return poses
+
+
+def work_first_collision(chunk: Chunk) -> list[dict[str, Any]]:
+    """Run a chunk of time-until-failure runs (a runner work function)."""
+    from qlwr.control.evaluate import first_collision_runs
+
+    p = chunk.payload
+    world = _world(p["arena"])
+    controller = _controller(_payload_key(p))
+    runs = chunk.run_indices
+    poses = start_poses(p["arena"], int(p["base_seed"]), runs, world.robot.radius_m)
+    seed = start_seed(int(p["base_seed"]) + 1, chunk.first_run)
+    start = time.perf_counter()
+    steps, censored, xy = first_collision_runs(
+        world, controller, poses, max_steps=int(p["max_steps"]), seed=seed
+    )
+    elapsed = (time.perf_counter() - start) / max(1, len(runs))
+    host = f"{socket.gethostname()}:{os.getpid()}"
+    rows = []
+    for j, i in enumerate(runs):
+        cens = bool(censored[j])
+        rows.append(
+            {
+                "run_index": i,
+                "start_seed": start_seed(int(p["base_seed"]), i),
+                "x0": float(poses[j, 0]),
+                "y0": float(poses[j, 1]),
+                "theta0": float(poses[j, 2]),
+                "steps": int(steps[j]),
+                "censored": int(cens),
+                "collision_x": None if cens else float(xy[j, 0]),
+                "collision_y": None if cens else float(xy[j, 1]),
+                "elapsed_s": elapsed,
+                "worker": host,
+            }
+        )
+    return rows
+
+
+def work_recovery(chunk: Chunk) -> ChunkResult:
+    """A long run that continues after collisions: recovery and coverage metrics."""
+    from qlwr.control.evaluate import recovery_run
+
+    p = chunk.payload
+    world = _world(p["arena"])
+    controller = _controller(_payload_key(p))
+    pose = start_poses(p["arena"], int(p["base_seed"]), range(1), world.robot.radius_m)[0]
+    res = recovery_run(
+        world, controller, tuple(pose), int(p["recovery_steps"]), seed=int(p["seed"])
+    )
+    metrics = {
+        "steps": float(res.steps),
+        "collisions": float(res.collisions),
+        "collisions_per_10k": float(res.collisions_per_10k),
+        "coverage_fraction": float(res.coverage_fraction),
+        "stuck_windows": float(res.stuck_windows),
+        "stuck_fraction": float(res.stuck_fraction),
+    }
+    return ChunkResult(runs=[], metrics={k: v for k, v in metrics.items() if math.isfinite(v)})

@@ -1,0 +1,419 @@
+"""Assemble ``report.md`` and ``figures/*.png`` from a results store."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from qlwr.experiments import figures, stats
+from qlwr.experiments.results import ConditionGroup, find, load_groups
+from qlwr.experiments.store import ResultsStore
+
+
+@dataclass
+class Claim:
+    """One of the thesis' claims with what we measured."""
+
+    text: str
+    verdict: str  # "reproduced", "not reproduced" or "inconclusive"
+    evidence: str
+
+
+def _fmt(x: float) -> str:
+    if x is None or not math.isfinite(x):
+        return "n/a"
+    return f"{x:,.0f}" if abs(x) >= 100 else f"{x:.3g}"
+
+
+def summarize_group(g: ConditionGroup, rng) -> dict[str, Any]:
+    """Mean, median, hierarchical-bootstrap CI and censored fraction of a group."""
+    steps, cens = g.all_steps()
+    by_seed = [s for s in g.steps_by_seed() if len(s)]
+    if len(by_seed) > 1:
+        est, lo, hi = stats.bootstrap_ci(by_seed, n_boot=2000, rng=rng)
+    elif by_seed:
+        est, lo, hi = stats.bootstrap_ci_flat(by_seed[0], n_boot=2000, rng=rng)
+    else:
+        est = lo = hi = float("nan")
+    summary = stats.summarize(steps, cens) if len(steps) else {}
+    return {
+        "label": g.label,
+        "n": len(steps),
+        "seeds": len(by_seed),
+        "mean": float(est),
+        "lo": float(lo),
+        "hi": float(hi),
+        "median": float(summary.get("median", float("nan"))),
+        "censored": float(summary.get("censored_fraction", float("nan"))),
+    }
+
+
+def paired_vs(a: ConditionGroup, b: ConditionGroup) -> dict[str, Any] | None:
+    """Paired test of ``a`` against ``b`` over runs with the same seed and run index."""
+    xa, xb = [], []
+    for seed in sorted(set(a.seeds) & set(b.seeds) or ({-1} & set(a.seeds))):
+        ra, rb = a.seeds.get(seed), b.seeds.get(seed, b.seeds.get(-1))
+        if ra is None or rb is None:
+            continue
+        _, ia, ib = np.intersect1d(ra.run_index, rb.run_index, return_indices=True)
+        xa.append(ra.steps[ia])
+        xb.append(rb.steps[ib])
+    if not xa or sum(len(x) for x in xa) < 5:
+        return None
+    return stats.paired_test(np.concatenate(xa), np.concatenate(xb))
+
+
+def _one(groups, **kw) -> ConditionGroup | None:
+    found = [g for g in find(groups, **kw) if g.experiment != "recovery"]
+    return found[0] if found else None
+
+
+def _lwr(groups, arena, train_arena, power, degree=0) -> ConditionGroup | None:
+    for g in find(groups, controller="lwr", arena=arena, train_arena=train_arena):
+        if g.experiment == "recovery" or g.kernel != "inverse_distance":
+            continue
+        if g.degree == degree and g.power is not None and abs(g.power - power) < 1e-9:
+            return g
+    return None
+
+
+def _arena_table(groups, arena: str, train_arena: str, rng) -> tuple[list[str], list[dict]]:
+    rows_out: list[dict] = []
+    table = _one(groups, controller="table", arena=arena, train_arena=train_arena)
+    chosen = [g for g in groups if g.arena == arena and g.experiment != "recovery"]
+    chosen = [g for g in chosen if g.train_arena in (None, train_arena)]
+    order = {"random": 0, "forward": 1, "table": 2, "nn": 3, "knn": 4, "kernel": 5, "lwr": 6}
+    chosen.sort(
+        key=lambda g: (
+            order.get(g.controller, 9),
+            g.kernel or "",
+            g.degree or 0,
+            g.power or 0,
+            str(g.params),
+        )
+    )
+    lines = [
+        "| controller | runs | seeds | mean steps | 95% CI | median | censored "
+        "| vs Q-table (paired) |",
+        "| --- | ---: | ---: | ---: | --- | ---: | ---: | --- |",
+    ]
+    for g in chosen:
+        s = summarize_group(g, rng)
+        test = "" if table is None or g is table else _paired_text(paired_vs(g, table))
+        lines.append(
+            f"| {s['label']} | {s['n']} | {s['seeds']} | {_fmt(s['mean'])} | "
+            f"{_fmt(s['lo'])} to {_fmt(s['hi'])} | {_fmt(s['median'])} | "
+            f"{s['censored']:.0%} | {test} |"
+        )
+        rows_out.append({**s, "group": g})
+    return lines, rows_out
+
+
+def _paired_text(t: dict | None) -> str:
+    if t is None:
+        return "n/a"
+    return f"median diff {t['median_difference']:+,.0f}, Wilcoxon p = {t['p_value']:.2g}"
+
+
+def _near_corner_fraction(arena, xy: np.ndarray, dist_m: float = 0.1) -> tuple[float, float]:
+    """Where the robot touched the wall at its collisions, against where it could have.
+
+    Returns the fraction of contact points (the wall point nearest the robot's centre
+    at each collision) within ``dist_m`` of a polygon vertex, and the fraction of the
+    total wall length within ``dist_m`` of a vertex, which is what contacts spread
+    uniformly along the walls would give.
+    """
+    if not len(xy):
+        return float("nan"), float("nan")
+    verts = np.vstack([arena.wall, *arena.obstacles])
+    seg = arena.segments
+    a, e = seg[None, :, :2], seg[None, :, 2:] - seg[None, :, :2]
+    w = xy[:, None, :] - a
+    t = np.clip((w * e).sum(-1) / np.maximum((e * e).sum(-1), 1e-300), 0.0, 1.0)
+    foot = a + t[..., None] * e
+    nearest = np.argmin(np.linalg.norm(xy[:, None, :] - foot, axis=-1), axis=1)
+    contact = foot[np.arange(len(xy)), nearest]
+    d = np.min(np.linalg.norm(contact[:, None, :] - verts[None, :, :], axis=-1), axis=1)
+    s = np.linspace(0.0, 1.0, 400)
+    pts = seg[:, None, :2] + s[None, :, None] * (seg[:, None, 2:] - seg[:, None, :2])
+    lengths = np.repeat(np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1]), s.size)
+    dv = np.min(np.linalg.norm(pts.reshape(-1, 1, 2) - verts[None], axis=-1), axis=1)
+    return float(np.mean(d < dist_m)), float(lengths[dv < dist_m].sum() / lengths.sum())
+
+
+def evaluate_claims(groups: list[ConditionGroup], arenas: list, main: str, rng) -> list[Claim]:
+    """Check each of the thesis' claims against the measurements."""
+    claims: list[Claim] = []
+
+    def mean_of(g):
+        return summarize_group(g, rng)["mean"] if g is not None else float("nan")
+
+    # 1. LWR beats the table in every arena
+    parts, ok = [], []
+    for arena in arenas:
+        table = _one(groups, controller="table", arena=arena.name, train_arena=main)
+        lwr = _lwr(groups, arena.name, main, 2.0)
+        if table is None or lwr is None:
+            continue
+        t = paired_vs(lwr, table)
+        mt, ml = mean_of(table), mean_of(lwr)
+        better = ml > mt and t is not None and t["p_value"] < 0.05 and t["median_difference"] > 0
+        ok.append(better)
+        parts.append(f"{arena.name}: LWR n=2 {_fmt(ml)} vs table {_fmt(mt)} ({_paired_text(t)})")
+    claims.append(
+        Claim("LWR (n = 2) beats the Q-table in every arena", _verdict(ok), "; ".join(parts))
+    )
+
+    # 2-4: the shape of the curve over n, in the main arena
+    curve = []
+    for g in find(groups, controller="lwr", arena=main, train_arena=main):
+        if g.experiment != "recovery" and g.kernel == "inverse_distance" and g.degree == 0:
+            curve.append((g.power, mean_of(g)))
+    curve.sort()
+    table_mean = mean_of(_one(groups, controller="table", arena=main, train_arena=main))
+    if curve:
+        ns, ms = np.array(curve).T
+        best = float(ns[int(np.nanargmax(ms))])
+        claims.append(
+            Claim(
+                "the best power n lies in 1.5 to 2.5",
+                _verdict([1.5 <= best <= 2.5]),
+                f"best n = {best:g} ({_fmt(float(np.nanmax(ms)))} steps); "
+                + ", ".join(f"n={n:g}: {_fmt(m)}" for n, m in curve),
+            )
+        )
+        high = [(n, m) for n, m in curve if n > 3]
+        mid = [(n, m) for n, m in curve if 1.5 <= n <= 2.5]
+        if high and mid and math.isfinite(table_mean):
+            n_hi, m_hi = high[-1]
+            m_mid = max(m for _, m in mid)
+            closer = abs(m_hi - table_mean) < abs(m_mid - table_mean)
+            claims.append(
+                Claim(
+                    "n above 3 tends to the table",
+                    _verdict([closer]),
+                    f"n={n_hi:g}: {_fmt(m_hi)}, best of 1.5-2.5: {_fmt(m_mid)}, "
+                    f"table: {_fmt(table_mean)}",
+                )
+            )
+        low = [(n, m) for n, m in curve if n < 1]
+        ref = [(n, m) for n, m in curve if 1 <= n <= 2.5]
+        if low and ref:
+            n_lo, m_lo = low[0]
+            degrade = m_lo < min(m for _, m in ref)
+            claims.append(
+                Claim(
+                    "n below 1 degrades",
+                    _verdict([degrade]),
+                    f"n={n_lo:g}: {_fmt(m_lo)} vs "
+                    + ", ".join(f"n={n:g}: {_fmt(m)}" for n, m in ref),
+                )
+            )
+
+    # 5. NN hundreds, random thousands
+    nn = _one(groups, controller="nn", arena=main, train_arena=main, size="rule_of_thumb")
+    rnd = _one(groups, controller="random", arena=main)
+    if nn is not None and rnd is not None:
+        m_nn, m_rnd = mean_of(nn), mean_of(rnd)
+        claims.append(
+            Claim(
+                "the neural network manages hundreds of steps, a random controller thousands",
+                _verdict([100 <= m_nn < 1000, 1000 <= m_rnd < 10000]),
+                f"NN (rule of thumb): {_fmt(m_nn)}; random: {_fmt(m_rnd)}",
+            )
+        )
+
+    # 6. collisions at corners
+    parts, ok = [], []
+    for arena in arenas:
+        table = _one(groups, controller="table", arena=arena.name, train_arena=main)
+        if table is None:
+            continue
+        frac, base = _near_corner_fraction(arena, table.collisions())
+        if math.isfinite(frac) and base > 0:
+            ok.append(frac >= 1.5 * base)
+            parts.append(
+                f"{arena.name}: {frac:.0%} of Q-table contacts within 10 cm of a corner, "
+                f"{frac / base:.1f}x the {base:.0%} of wall length there"
+            )
+    claims.append(
+        Claim(
+            "collisions happen at corners (contacts near a vertex at 1.5x or more "
+            "the rate of uniform contacts)",
+            _verdict(ok),
+            "; ".join(parts),
+        )
+    )
+
+    # 7. other arenas do no worse
+    main_lwr = mean_of(_lwr(groups, main, main, 2.0))
+    parts, ok = [], []
+    for arena in arenas[1:]:
+        m = mean_of(_lwr(groups, arena.name, main, 2.0))
+        if math.isfinite(m) and math.isfinite(main_lwr):
+            ok.append(m >= main_lwr)
+            parts.append(f"{arena.name}: {_fmt(m)} vs {main}: {_fmt(main_lwr)}")
+    claims.append(
+        Claim(
+            "the other arenas do no worse than arena1 (LWR n = 2, table from arena1)",
+            _verdict(ok),
+            "; ".join(parts),
+        )
+    )
+    return claims
+
+
+def _verdict(oks: list[bool]) -> str:
+    if not oks:
+        return "inconclusive"
+    return "reproduced" if all(oks) else "not reproduced"
+
+
+def _recovery_lines(groups: list[ConditionGroup]) -> list[str]:
+    rec = [g for g in groups if g.experiment == "recovery" and g.metrics]
+    if not rec:
+        return []
+    lines = [
+        "| arena | controller | seeds | collisions / 10k steps | stuck windows "
+        "| coverage of reachable area |",
+        "| --- | --- | ---: | ---: | ---: | ---: |",
+    ]
+    rec.sort(key=lambda g: (g.arena, g.controller))
+    for g in rec:
+        ms = list(g.metrics.values())
+
+        def avg(name, ms=ms):
+            vals = [m[name] for m in ms if name in m]
+            return float(np.mean(vals)) if vals else float("nan")
+
+        lines.append(
+            f"| {g.arena} | {g.label} | {len(ms)} | {avg('collisions_per_10k'):.1f} | "
+            f"{avg('stuck_windows'):.1f} | {avg('coverage_fraction'):.0%} |"
+        )
+    return lines
+
+
+def write_report(
+    store_path: str | Path,
+    sweep_id: str,
+    out_dir: str | Path,
+    extra_figures: dict | None = None,
+    notes: list[str] | None = None,
+) -> Path:
+    """Render ``out_dir/report.md`` and the figures that come from the store."""
+    from qlwr.sim.arena import load_arena
+
+    out = Path(out_dir)
+    fig_dir = out / "figures"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    with ResultsStore(store_path) as store:
+        sweep = store.sweep(sweep_id)
+        groups = load_groups(store, sweep_id)
+    config = sweep.get("config", {})
+    arena_names = list(config.get("arenas") or sorted({g.arena for g in groups}))
+    arenas = [load_arena(a) for a in arena_names]
+    main = arena_names[0]
+    rng = np.random.default_rng(0)
+    figs: dict[str, str] = dict(extra_figures or {})
+    figs["arenas (Figs 4-1, 4-6, 4-7)"] = figures.fig_arenas(arenas, fig_dir / "arenas.png").name
+    figs[f"steps to first collision against n, {main} (Fig. 4-4)"] = figures.fig_power(
+        groups, main, main, fig_dir / "power_curve.png"
+    ).name
+
+    lines = [
+        "# qlwr reproduction report",
+        "",
+        f"Sweep `{sweep_id}` in `{Path(store_path).name}`, code version "
+        f"`{sweep.get('code_version')}`, created {sweep.get('created')}.",
+        "",
+        f"Protocol: {config.get('runs')} runs per condition, capped at "
+        f"{config.get('max_steps'):,} steps (a capped run is censored), training seeds "
+        f"{config.get('seeds')}, {config.get('train_steps'):,} Q-learning updates per "
+        "table. Means are over runs with censored runs counted at the cap (a restricted "
+        "mean); confidence intervals are a hierarchical bootstrap over training seeds, "
+        "then runs. Paired tests compare runs with the same start pose.",
+        "",
+    ]
+    lines += [f"> {n}" for n in notes or []]
+    claims = evaluate_claims(groups, arenas, main, rng)
+    lines += [
+        "",
+        "## The thesis' claims",
+        "",
+        "| claim | verdict | what we measured |",
+        "| --- | --- | --- |",
+    ]
+    lines += [f"| {c.text} | **{c.verdict}** | {c.evidence} |" for c in claims]
+
+    comparison_rows = []
+    for arena in arena_names:
+        for train_arena in dict.fromkeys([main, arena]):
+            table_lines, rows = _arena_table(groups, arena, train_arena, rng)
+            if not rows:
+                continue
+            lines += ["", f"## {arena}, Q-tables learned in {train_arena}", "", *table_lines]
+            for r in rows:
+                g = r["group"]
+                if g.controller == "table" or (
+                    g.controller == "lwr"
+                    and g.power == 2.0
+                    and g.degree == 0
+                    and g.kernel == "inverse_distance"
+                ):
+                    comparison_rows.append(
+                        {**r, "arena": arena, "label": f"{r['label']} (learned in {train_arena})"}
+                    )
+    figs["per-arena comparison (Fig. 4-5)"] = figures.fig_arena_comparison(
+        comparison_rows, fig_dir / "arena_comparison.png"
+    ).name
+    surv = [
+        g
+        for g in groups
+        if g.arena == main
+        and g.train_arena in (None, main)
+        and g.experiment != "recovery"
+        and (
+            g.controller in ("random", "forward", "table", "nn", "knn", "kernel")
+            or (g.controller == "lwr" and g.power == 2.0 and g.kernel == "inverse_distance")
+        )
+    ]
+    surv = [g for g in surv if g.controller != "nn" or g.params.get("size") == "rule_of_thumb"]
+    figs[f"Kaplan-Meier survival, {main}"] = figures.fig_survival(
+        surv, fig_dir / "survival.png", f"time to first collision, {main}"
+    ).name
+    for arena in arenas:
+        pts = {}
+        for name in ("table",):
+            g = _one(groups, controller=name, arena=arena.name, train_arena=main)
+            if g is not None:
+                pts["Q-table"] = g.collisions()
+        g = _lwr(groups, arena.name, main, 2.0)
+        if g is not None:
+            pts["LWR n=2"] = g.collisions()
+        figs[f"collision positions, {arena.name} (Figs 5-7 to 5-9)"] = figures.fig_collisions(
+            arena, pts, fig_dir / f"collisions_{arena.name}.png"
+        ).name
+
+    rec = _recovery_lines(groups)
+    if rec:
+        lines += [
+            "",
+            "## Recovery and coverage (5.5, 4.1)",
+            "",
+            "Long runs that continue after collisions; bumped and un-bumped states are "
+            "regressed separately (infinite feature weighting of the bump flag). A stuck "
+            "window is one in which the robot barely moves (spinning in place, "
+            "advance-retreat loops).",
+            "",
+            *rec,
+        ]
+    lines += ["", "## Figures", ""]
+    lines += [f"- {title}: `figures/{name}`" for title, name in figs.items()]
+    lines += [""]
+    report = out / "report.md"
+    report.write_text("\n".join(lines))
+    return report

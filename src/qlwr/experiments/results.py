@@ -1,0 +1,150 @@
+"""Read a results store back as conditions grouped over training seeds."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from qlwr.experiments.store import ResultsStore
+
+
+@dataclass
+class SeedRuns:
+    """The runs of one condition with one training seed, ordered by run index."""
+
+    run_index: np.ndarray
+    steps: np.ndarray
+    censored: np.ndarray
+    collision_xy: np.ndarray  # (n, 2), NaN where censored
+
+
+@dataclass
+class ConditionGroup:
+    """One condition over all its training seeds."""
+
+    controller: str
+    arena: str
+    train_arena: str | None
+    power: float | None
+    degree: int | None
+    kernel: str | None
+    params: dict[str, Any]
+    seeds: dict[int, SeedRuns] = field(default_factory=dict)
+    metrics: dict[int, dict[str, float]] = field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        """A short human-readable name."""
+        c = self.controller
+        if c == "lwr":
+            if self.kernel == "gaussian":
+                return f"LWR gaussian h={self.params.get('bandwidth')}"
+            return f"LWR n={self.power:g} deg {self.degree}"
+        if c == "nn":
+            return f"NN ({self.params.get('size')})"
+        if c == "knn":
+            return f"k-NN (k={self.params.get('k')})"
+        if c == "kernel":
+            return f"kernel regression (h={self.params.get('bandwidth')})"
+        return {"table": "Q-table", "random": "random", "forward": "always forward"}.get(c, c)
+
+    @property
+    def experiment(self) -> str:
+        """``"first_collision"`` or ``"recovery"``."""
+        return self.params.get("experiment", "first_collision")
+
+    def steps_by_seed(self) -> list[np.ndarray]:
+        """Steps per seed (censored runs count at the cap: a restricted mean)."""
+        return [self.seeds[s].steps.astype(np.float64) for s in sorted(self.seeds)]
+
+    def all_steps(self) -> tuple[np.ndarray, np.ndarray]:
+        """All runs of all seeds: ``(steps, censored)``."""
+        if not self.seeds:
+            return np.zeros(0), np.zeros(0, bool)
+        s = np.concatenate([r.steps for r in self.seeds.values()])
+        c = np.concatenate([r.censored for r in self.seeds.values()])
+        return s, c
+
+    def collisions(self) -> np.ndarray:
+        """First-collision positions of all uncensored runs, ``(n, 2)``."""
+        if not self.seeds:
+            return np.zeros((0, 2))
+        xy = np.concatenate([r.collision_xy for r in self.seeds.values()])
+        return xy[np.isfinite(xy[:, 0])]
+
+
+def _key(c: dict[str, Any]) -> str:
+    return json.dumps(
+        [
+            c["controller"],
+            c["arena"],
+            c["train_arena"],
+            c["power"],
+            c["degree"],
+            c["kernel"],
+            c["params"],
+        ],
+        sort_keys=True,
+    )
+
+
+def load_groups(store: ResultsStore, sweep_id: str) -> list[ConditionGroup]:
+    """All conditions of ``sweep_id``, grouped over training seeds, with their runs."""
+    conds = store.conditions(sweep_id)
+    runs = store.runs(sweep_id)
+    metrics = store.metrics(sweep_id)
+    groups: dict[str, ConditionGroup] = {}
+    by_cid = {}
+    for c in conds:
+        g = groups.setdefault(
+            _key(c),
+            ConditionGroup(
+                c["controller"],
+                c["arena"],
+                c["train_arena"],
+                c["power"],
+                c["degree"],
+                c["kernel"],
+                c["params"],
+            ),
+        )
+        by_cid[c["condition_id"]] = (g, -1 if c["train_seed"] is None else int(c["train_seed"]))
+    if len(runs):
+        order = np.lexsort((runs["run_index"], runs["condition_id"]))
+        runs = runs[order]
+        cids, starts = np.unique(runs["condition_id"], return_index=True)
+        bounds = [*starts[1:], len(runs)]
+        for cid, lo, hi in zip(cids, starts, bounds, strict=True):
+            if cid not in by_cid:
+                continue
+            g, seed = by_cid[cid]
+            r = runs[lo:hi]
+            g.seeds[seed] = SeedRuns(
+                r["run_index"].astype(np.int64),
+                r["steps"].astype(np.int64),
+                r["censored"].astype(bool),
+                np.column_stack([r["collision_x"], r["collision_y"]]).astype(np.float64),
+            )
+    for cid, m in metrics.items():
+        if cid in by_cid:
+            g, seed = by_cid[cid]
+            g.metrics[seed] = {k: v for k, v in m.items() if v is not None}
+    return list(groups.values())
+
+
+def find(groups: list[ConditionGroup], **match: Any) -> list[ConditionGroup]:
+    """Groups whose attributes (or params entries) equal every ``match`` item."""
+    out = []
+    for g in groups:
+        ok = True
+        for k, v in match.items():
+            have = getattr(g, k) if hasattr(g, k) else g.params.get(k)
+            if have != v:
+                ok = False
+                break
+        if ok:
+            out.append(g)
+    return out

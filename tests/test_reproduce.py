@@ -1,0 +1,232 @@
+"""The reproduction pipeline end to end on tiny budgets: evaluate, resume, report."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from qlwr.cli import main
+from qlwr.experiments.protocol import ProtocolConfig, build_conditions
+from qlwr.experiments.results import load_groups
+from qlwr.experiments.store import ResultsStore
+
+TINY = """
+[protocol]
+arenas = ["arena1", "arena3"]
+seeds = [0, 1]
+train_steps = 1000000
+runs = 12
+max_steps = 3000
+chunk_size = 6
+powers = [1.0, 2.0]
+degrees = [0]
+gaussian_bandwidths = []
+nn_sizes = ["rule_of_thumb"]
+recovery_steps = 4000
+"""
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("tiny")
+    (d / "exp.toml").write_text(TINY)
+    rc = main(["evaluate", str(d / "exp.toml"), "--out", str(d / "out")])
+    assert rc == 0
+    return d
+
+
+def test_store_holds_every_run_with_a_consistent_outcome(tiny_run):
+    with ResultsStore(tiny_run / "out" / "results.sqlite") as store:
+        conds = store.conditions("reproduce")
+        runs = store.runs("reproduce")
+        metrics = store.metrics("reproduce")
+    first = [c for c in conds if c["params"].get("experiment") != "recovery"]
+    assert len(runs) == 12 * len(first)
+    cens = runs["censored"]
+    assert np.all(runs["steps"][cens] == 3000)
+    assert np.all((runs["steps"][~cens] >= 1) & (runs["steps"][~cens] <= 3000))
+    assert np.isfinite(runs["collision_x"][~cens]).all()
+    assert np.isnan(runs["collision_x"][cens]).all()
+    # Paired design: run i starts from the same pose under every condition of an arena.
+    arena_of = {c["condition_id"]: c["arena"] for c in conds}
+    for arena in ("arena1", "arena3"):
+        sel = np.array([arena_of[c] == arena for c in runs["condition_id"]])
+        for i in range(12):
+            x0 = runs["x0"][sel & (runs["run_index"] == i)]
+            assert np.all(x0 == x0[0])
+    # Recovery runs stored their metrics.
+    rec = [c for c in conds if c["params"].get("experiment") == "recovery"]
+    assert rec and all("coverage_fraction" in metrics[c["condition_id"]] for c in rec)
+
+
+def test_forward_hits_walls_fast_and_random_lasts_longer(tiny_run):
+    with ResultsStore(tiny_run / "out" / "results.sqlite") as store:
+        groups = load_groups(store, "reproduce")
+    groups = [g for g in groups if g.experiment == "first_collision" and g.arena == "arena1"]
+    fwd = next(g for g in groups if g.controller == "forward")
+    rnd = next(g for g in groups if g.controller == "random")
+    f_steps, f_cens = fwd.all_steps()
+    r_steps, _ = rnd.all_steps()
+    assert not f_cens.any()  # driving straight always ends at a wall
+    assert np.median(f_steps) < 1000
+    assert r_steps.mean() > 3 * f_steps.mean()
+
+
+def test_report_lists_claims_tables_and_figures(tiny_run):
+    report = (tiny_run / "out" / "report.md").read_text()
+    assert "## The thesis' claims" in report
+    verdicts = [line for line in report.splitlines() if line.startswith("| ") and "**" in line]
+    assert len(verdicts) >= 5
+    assert all(
+        any(v in line for v in ("**reproduced**", "**not reproduced**", "**inconclusive**"))
+        for line in verdicts
+    )
+    assert "## arena3, Q-tables learned in arena1" in report
+    assert "## arena3, Q-tables learned in arena3" in report
+    figs = tiny_run / "out" / "figures"
+    for name in (
+        "arenas",
+        "power_curve",
+        "survival",
+        "collisions_arena1",
+        "convergence",
+        "coverage_lwr",
+        "boundary_smoothing",
+        "ir_rays",
+        "arena_comparison",
+    ):
+        data = (figs / f"{name}.png").read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000, name
+
+
+def test_rerun_needs_resume_and_resume_adds_nothing(tiny_run, capsys):
+    out = tiny_run / "out"
+    with ResultsStore(out / "results.sqlite") as store:
+        before = len(store.runs("reproduce"))
+    assert main(["evaluate", str(tiny_run / "exp.toml"), "--out", str(out)]) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert main(["evaluate", str(tiny_run / "exp.toml"), "--out", str(out), "--resume"]) == 0
+    with ResultsStore(out / "results.sqlite") as store:
+        assert len(store.runs("reproduce")) == before
+
+
+def test_report_command_renders_and_exports(tiny_run, tmp_path):
+    csv = tmp_path / "runs.csv"
+    rc = main(
+        [
+            "report",
+            str(tiny_run / "out" / "results.sqlite"),
+            "--out",
+            str(tmp_path),
+            "--csv",
+            str(csv),
+        ]
+    )
+    assert rc == 0
+    assert (tmp_path / "report.md").exists()
+    lines = csv.read_text().splitlines()
+    with ResultsStore(tiny_run / "out" / "results.sqlite") as store:
+        assert len(lines) == 1 + len(store.runs("reproduce"))
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("[protocol]\nrunz = 3\n", "protocol.runz: unknown key"),
+        ("[protocol]\nruns = 'many'\n", "protocol.runs: expected int"),
+        ("[protocol]\nseeds = 3\n", "protocol.seeds: expected a list"),
+        ("[other]\n", "unknown tables"),
+        ("[protocol\n", "TOML syntax"),
+    ],
+)
+def test_bad_experiment_files_name_file_and_field(tmp_path, capsys, text, match):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    assert main(["evaluate", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and match in err
+    assert not (tmp_path / "out" / "results.sqlite").exists()
+
+
+def test_conditions_cover_the_thesis_protocol():
+    cfg = ProtocolConfig()
+    run_dirs = {(a, s): f"runs/{a}/{s}" for a in cfg.arenas for s in cfg.seeds}
+    planned = build_conditions(cfg, run_dirs)
+    main_lwr = [
+        p
+        for p in planned
+        if p.condition.controller == "lwr"
+        and p.kind != "recovery"
+        and p.condition.arena == "arena1"
+        and p.condition.train_arena == "arena1"
+    ]
+    powers = {
+        (p.condition.power, p.condition.degree)
+        for p in main_lwr
+        if p.condition.kernel == "inverse_distance"
+    }
+    expected = {
+        (n, d)
+        for n in (0.5, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5, 2.75, 3.0, 4.0, 6.0)
+        for d in (0, 1)
+    }
+    assert powers == expected
+    assert cfg.runs >= 300 and len(cfg.seeds) >= 5 and cfg.max_steps == 100_000
+    kinds = {p.condition.controller for p in planned}
+    assert kinds == {"random", "forward", "table", "lwr", "knn", "kernel", "nn"}
+    # every arena is evaluated with tables learned in arena1 and in itself
+    pairs = {
+        (p.condition.arena, p.condition.train_arena)
+        for p in planned
+        if p.condition.controller == "table"
+    }
+    assert pairs >= {
+        ("arena1", "arena1"),
+        ("arena2", "arena1"),
+        ("arena2", "arena2"),
+        ("arena3", "arena1"),
+        ("arena3", "arena3"),
+    }
+
+
+DASK_TINY = """
+[protocol]
+arenas = ["arena2"]
+seeds = [0]
+train_steps = 500000
+train_in_each_arena = false
+runs = 6
+max_steps = 2000
+chunk_size = 3
+powers = [2.0]
+degrees = [0]
+gaussian_bandwidths = []
+nn_sizes = []
+recovery_steps = 2000
+"""
+
+
+def test_dask_cluster_on_loopback_gives_the_same_rows(tmp_path):
+    pytest.importorskip("distributed")
+    (tmp_path / "exp.toml").write_text(DASK_TINY)
+    assert main(["evaluate", str(tmp_path / "exp.toml"), "--out", str(tmp_path / "a")]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                str(tmp_path / "exp.toml"),
+                "--out",
+                str(tmp_path / "b"),
+                "--cluster",
+                "local",
+            ]
+        )
+        == 0
+    )
+    rows = []
+    for name in ("a", "b"):
+        with ResultsStore(tmp_path / name / "results.sqlite") as store:
+            r = store.runs("reproduce")
+        rows.append(r[["condition_id", "run_index", "steps", "censored", "x0"]])
+    assert len(rows[0]) > 0
+    np.testing.assert_array_equal(rows[0], rows[1])
