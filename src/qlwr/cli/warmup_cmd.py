@@ -21,6 +21,16 @@ def run(args: argparse.Namespace) -> int:
     sim.step(0)
     sim.run_random(10)
     BatchSimulator("arena1", n_robots=2, seed=0).run_random(10)
-    QLearner(World("arena1"), Quantizer(), QLearningConfig(), 0).warmup()
+    world = World("arena1")
+    learner = QLearner(world, Quantizer(), QLearningConfig(), 0)
+    learner.warmup()
+    learner.run(2000)
+    from qlwr.control import TableController
+    from qlwr.control.evaluate import first_collision_runs, recovery_run, start_poses
+
+    table = TableController(learner.q.copy(), Quantizer())
+    poses = start_poses(world.arena, 2, seed=0)
+    first_collision_runs(world, table, poses, max_steps=10)
+    recovery_run(world, table, tuple(poses[0]), 10)
     print(f"kernels ready in {time.perf_counter() - start:.1f} s (cached for later runs)")
     return 0

@@ -335,7 +335,9 @@ def write_report(
         f"{config.get('seeds')}, {config.get('train_steps'):,} Q-learning updates per "
         "table. Means are over runs with censored runs counted at the cap (a restricted "
         "mean); confidence intervals are a hierarchical bootstrap over training seeds, "
-        "then runs. Paired tests compare runs with the same start pose.",
+        "then runs. Paired tests compare runs with the same start pose. A controller "
+        "that stops moving never collides, so read the times together with the recovery "
+        "and coverage table (stuck windows, area covered).",
         "",
     ]
     lines += [f"> {n}" for n in notes or []]

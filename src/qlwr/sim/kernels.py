@@ -423,17 +423,25 @@ def _ir_scan(
                 continue  # right of the fan
             ex = pbx - pax
             ey = pby - pay
+            # Ray j hits at t = nt / det, u = nu / det along the segment; the numerator of
+            # t is the same for every ray of the fan, and the sign tests below decide
+            # t > 0 and 0 <= u <= 1 exactly without dividing.
+            nt = ex * pay - ey * pax
             for j in range(r0, r1):
                 cx = ray_dir[j, 0]
                 cy = ray_dir[j, 1]
                 det = ex * cy - ey * cx
-                if det == 0.0:
+                nu = cx * pay - cy * pax
+                if det > 0.0:
+                    if nt <= 0.0 or nu < 0.0 or nu > det:
+                        continue
+                elif det < 0.0:
+                    if nt >= 0.0 or nu > 0.0 or nu < det:
+                        continue
+                else:
                     continue
-                t = (ex * pay - ey * pax) / det
-                if t <= 0.0 or t >= scratch[j] or t > length:
-                    continue
-                u = (cx * pay - cy * pax) / det
-                if 0.0 <= u <= 1.0:
+                t = nt / det
+                if t < scratch[j] and t <= length:
                     scratch[j] = t
                     scratch[n_rays + j] = refl[i]
         acc = 0.0
