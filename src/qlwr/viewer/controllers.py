@@ -23,6 +23,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from qlwr.control.controllers import ForwardController, RandomController
 from qlwr.sim.robot import N_ACTIONS
 
 BUILTIN_CONTROLLERS: tuple[str, ...] = ("random", "forward")
@@ -63,58 +64,6 @@ class QSource(Protocol):
     def lwr_q(self, obs: np.ndarray) -> np.ndarray | None:
         """Q-value of each action from the LWR estimate, for observation ``obs``."""
         ...
-
-
-class RandomController:
-    """Uniformly random actions from a seeded generator.
-
-    Parameters
-    ----------
-    seed
-        Seed of the generator (``None``: fresh entropy).
-    n_actions
-        Number of actions to choose from.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> ctrl = RandomController(seed=0)
-    >>> 0 <= ctrl(np.zeros(8)) < 4
-    True
-    """
-
-    name = "random"
-    _BATCH = 4096  # actions drawn per call to the generator
-
-    def __init__(self, seed: int | None = None, n_actions: int = N_ACTIONS) -> None:
-        self.seed = seed
-        self.n_actions = int(n_actions)
-        self._rng = np.random.default_rng(seed)
-        self._buffer: list[int] = []
-
-    def __call__(self, obs: np.ndarray) -> int:
-        """Return a random action; ``obs`` is ignored."""
-        if not self._buffer:
-            # Drawing in batches keeps the generator off the per-step path.
-            self._buffer = self._rng.integers(self.n_actions, size=self._BATCH).tolist()[::-1]
-        return self._buffer.pop()
-
-
-class ForwardController:
-    """Always drives forward (action 0): shows how the robot meets walls.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> ForwardController()(np.zeros(8))
-    0
-    """
-
-    name = "forward"
-
-    def __call__(self, obs: np.ndarray) -> int:
-        """Return 0 (forward) whatever the observation."""
-        return 0
 
 
 def _control_loader() -> Any | None:
