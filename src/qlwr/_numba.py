@@ -5,13 +5,43 @@ that use ``numba.prange``). ``cache=True`` stores compiled machine code next to 
 sources, so the compile cost (a few seconds per kernel) is paid once per machine;
 ``qlwr warmup`` pays it up front.
 
+Compiled code is cached under a folder named after a digest of the package's
+sources. numba's own cache key only looks at the file that defines a kernel, so a
+kernel that calls into another module (the trainer calls the simulator's step)
+would otherwise keep running stale machine code after that module changed. The
+cache lives in ``qlwr/__pycache__/numba/<digest>``, or under ``$QLWR_NUMBA_CACHE_DIR``
+(or numba's own ``$NUMBA_CACHE_DIR``) when set.
+
 ``fastmath`` stays off: the kernels are compared bit-for-bit against their NumPy
 reference twins and resumed training must be bit-identical to an uninterrupted run.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
+from pathlib import Path
+
 import numba
+
+
+def source_digest() -> str:
+    """A short digest of every Python source file of the package."""
+    root = Path(__file__).parent
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _configure_cache() -> None:
+    base = os.environ.get("QLWR_NUMBA_CACHE_DIR") or numba.config.CACHE_DIR
+    root = Path(base) if base else Path(__file__).parent / "__pycache__" / "numba"
+    numba.config.CACHE_DIR = str(root / source_digest())
+
+
+_configure_cache()
 
 JIT_OPTIONS: dict[str, bool] = {"cache": True, "nogil": True, "fastmath": False}
 """Options shared by every serial kernel."""

@@ -289,8 +289,14 @@ def _move(pose, dist, dtheta, seg, grid, grid_start, grid_items, params, bump_di
 
 
 # --------------------------------------------------------------------------- sensing
+# Each candidate entry of a sensor's list: x1, y1, x2, y2, reflectivity.
+_CAND = 5
+
+
 @jit
-def _scan_candidates(x, y, theta, seg, seg_aux, s_origin, s_dir, s_cone, params, n_rays, scratch):
+def _scan_candidates(
+    x, y, theta, seg, refl, seg_aux, s_origin, s_dir, s_cone, params, n_rays, scratch
+):
     """Refresh the per-sensor candidate lists kept in ``scratch`` (see ``_ir_scan``).
 
     A segment is listed for sensor ``k`` unless its bounding circle, grown by
@@ -299,6 +305,9 @@ def _scan_candidates(x, y, theta, seg, seg_aux, s_origin, s_dir, s_cone, params,
     stay valid (a superset of what any ray can hit) while the sensor apex moves by
     less than ``P_SCAN_CACHE_M`` and the heading turns by less than
     ``P_SCAN_CACHE_RAD``.
+
+    Each listed segment is copied (endpoints and reflectivity) rather than indexed,
+    so the per-step scan streams through one contiguous block per sensor.
     """
     n_ir = s_origin.shape[0]
     n_seg = seg.shape[0]
@@ -317,8 +326,8 @@ def _scan_candidates(x, y, theta, seg, seg_aux, s_origin, s_dir, s_cone, params,
         uy = s * s_dir[k, 0] + c * s_dir[k, 1]
         ch = s_cone[k, 0] * ca - s_cone[k, 1] * sa
         sh = s_cone[k, 1] * ca + s_cone[k, 0] * sa
-        row = base + k * (n_seg + 1)
-        n = 0
+        row = base + k * (1 + _CAND * n_seg)
+        w = row + 1
         for i in range(n_seg):
             mx = seg_aux[i, 0] - ox
             my = seg_aux[i, 1] - oy
@@ -332,9 +341,13 @@ def _scan_candidates(x, y, theta, seg, seg_aux, s_origin, s_dir, s_cone, params,
             reach = length + half
             if mx * mx + my * my > reach * reach:
                 continue  # beyond the rays' length
-            n += 1
-            scratch[row + n] = i
-        scratch[row] = n
+            scratch[w] = seg[i, 0]
+            scratch[w + 1] = seg[i, 1]
+            scratch[w + 2] = seg[i, 2]
+            scratch[w + 3] = seg[i, 3]
+            scratch[w + 4] = refl[i]
+            w += _CAND
+        scratch[row] = (w - row - 1) // _CAND
     cache = 2 * n_rays
     scratch[cache] = x
     scratch[cache + 1] = y
@@ -365,24 +378,33 @@ def _ir_scan(
     ``scratch`` is the robot's own work array (``World.new_scratch``): its first
     ``R`` entries receive each ray's hit distance (``inf`` when nothing is within
     range), the next ``R`` the reflectivity of what it hit, then four entries cache
-    the pose at which the per-sensor candidate segment lists that follow were
-    built. ``seg_aux`` holds each segment's midpoint and half-length (its bounding
-    circle). The candidate lists only skip segments that no ray can reach, so the
-    readings are exactly those of testing every segment against every ray.
+    the pose at which the per-sensor candidate lists that follow were built (each a
+    count, then ``x1, y1, x2, y2, reflectivity`` per listed segment). ``seg_aux``
+    holds each segment's midpoint and half-length (its bounding circle). The
+    candidate lists only skip segments that no ray can reach, so the readings are
+    exactly those of testing every segment against every ray.
     """
     n_ir = s_origin.shape[0]
     n_seg = seg.shape[0]
     n_rays = ray_dir.shape[0]
     cache = 2 * n_rays
-    dth = abs(_wrap_angle(theta - scratch[cache + 2]))
-    moved = math.hypot(x - scratch[cache], y - scratch[cache + 1]) + params[P_RADIUS] * dth
+    alpha = params[P_SCAN_CACHE_RAD]
+    dth = abs(theta - scratch[cache + 2])
+    if dth > alpha:  # only then can wrapping across +-pi matter; skip the fmod otherwise
+        dth = abs(_wrap_angle(theta - scratch[cache + 2]))
+    # The apex moves at most |centre shift| + radius * turn; comparing squares against
+    # the remaining slack avoids a hypot on every step.
+    slack = params[P_SCAN_CACHE_M] - params[P_RADIUS] * dth
+    ddx = x - scratch[cache]
+    ddy = y - scratch[cache + 1]
     if (
         scratch[cache + 3] == 0.0
-        or dth > params[P_SCAN_CACHE_RAD]
-        or moved > params[P_SCAN_CACHE_M]
+        or dth > alpha
+        or slack < 0.0
+        or ddx * ddx + ddy * ddy > slack * slack
     ):
         _scan_candidates(
-            x, y, theta, seg, seg_aux, s_origin, s_dir, s_cone, params, n_rays, scratch
+            x, y, theta, seg, refl, seg_aux, s_origin, s_dir, s_cone, params, n_rays, scratch
         )
     base = cache + 4
     c = math.cos(theta)
@@ -404,19 +426,20 @@ def _ir_scan(
         for j in range(r0, r1):
             scratch[j] = np.inf
             scratch[n_rays + j] = 0.0
-        row = base + k * (n_seg + 1)
+        row = base + k * (1 + _CAND * n_seg)
         for q in range(int(scratch[row])):
-            i = int(scratch[row + 1 + q])
-            ax = seg[i, 0] - ox
-            ay = seg[i, 1] - oy
-            bx = seg[i, 2] - ox
-            by = seg[i, 3] - oy
+            e = row + 1 + _CAND * q
+            ax = scratch[e] - ox
+            ay = scratch[e + 1] - oy
+            bx = scratch[e + 2] - ox
+            by = scratch[e + 3] - oy
+            rf = scratch[e + 4]
             pax = ax * ux + ay * uy
             pbx = bx * ux + by * uy
-            if pax <= 0.0 and pbx <= 0.0:
-                continue  # behind the sensor
             pay = ay * ux - ax * uy
             pby = by * ux - bx * uy
+            if pax <= 0.0 and pbx <= 0.0:
+                continue  # behind the sensor
             if ch * pay - sh * pax > 0.0 and ch * pby - sh * pbx > 0.0:
                 continue  # left of the fan
             if ch * pay + sh * pax < 0.0 and ch * pby + sh * pbx < 0.0:
@@ -425,7 +448,8 @@ def _ir_scan(
             ey = pby - pay
             # Ray j hits at t = nt / det, u = nu / det along the segment; the numerator of
             # t is the same for every ray of the fan, and the sign tests below decide
-            # t > 0 and 0 <= u <= 1 exactly without dividing.
+            # t > 0 and 0 <= u <= 1 exactly without dividing. (A branch-free version
+            # that divides for every ray measured slower.)
             nt = ex * pay - ey * pax
             for j in range(r0, r1):
                 cx = ray_dir[j, 0]
@@ -443,12 +467,13 @@ def _ir_scan(
                 t = nt / det
                 if t < scratch[j] and t <= length:
                     scratch[j] = t
-                    scratch[n_rays + j] = refl[i]
+                    scratch[n_rays + j] = rf
         acc = 0.0
         for j in range(r0, r1):
-            if scratch[j] <= length:
-                d = max(scratch[j], _MIN_RAY_T)
-                acc += scratch[n_rays + j] / (d * d)
+            tj = scratch[j]
+            d = max(tj, _MIN_RAY_T)
+            ret = scratch[n_rays + j] / (d * d)  # 0 for a ray that saw nothing
+            acc += ret if tj <= length else 0.0
         v = gain * acc / (r1 - r0)
         if noise > 0.0:
             v += noise * _normal(rng)

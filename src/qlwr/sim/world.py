@@ -124,7 +124,9 @@ class World:
     def scratch_size(self) -> int:
         """Length of one robot's scratch array (see ``kernels._ir_scan``)."""
         n_seg = self.arena.n_segments
-        return 2 * self.sensors.n_rays + 4 + self.sensors.n_ir * (n_seg + 1)
+        # Rays: distance and reflectivity; 4 cached-pose entries; per sensor a count and
+        # up to n_seg candidates of 5 floats each (kernels._CAND).
+        return 2 * self.sensors.n_rays + 4 + self.sensors.n_ir * (1 + 5 * n_seg)
 
     def new_scratch(self, n_robots: int | None = None) -> np.ndarray:
         """A fresh scratch array for one robot, or ``(n_robots, size)`` for a batch."""
