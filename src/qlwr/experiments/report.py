@@ -145,12 +145,17 @@ def _near_corner_fraction(arena, xy: np.ndarray, dist_m: float = 0.1) -> tuple[f
     return float(np.mean(d < dist_m)), float(lengths[dv < dist_m].sum() / lengths.sum())
 
 
-def evaluate_claims(groups: list[ConditionGroup], arenas: list, main: str, rng) -> list[Claim]:
+def evaluate_claims(groups: list[ConditionGroup], arenas: list, main: str) -> list[Claim]:
     """Check each of the thesis' claims against the measurements."""
     claims: list[Claim] = []
 
     def mean_of(g):
-        return summarize_group(g, rng)["mean"] if g is not None else float("nan")
+        # The point estimate of summarize_group: the mean of all runs pooled (no
+        # resampling needed for a verdict).
+        if g is None:
+            return float("nan")
+        steps, _ = g.all_steps()
+        return float(steps.mean()) if len(steps) else float("nan")
 
     # 1. LWR beats the table in every arena
     parts, ok = [], []
@@ -341,7 +346,7 @@ def write_report(
         "",
     ]
     lines += [f"> {n}" for n in notes or []]
-    claims = evaluate_claims(groups, arenas, main, rng)
+    claims = evaluate_claims(groups, arenas, main)
     lines += [
         "",
         "## The thesis' claims",
