@@ -62,22 +62,25 @@ def test_reset_with_pose_places_robot_and_rejects_bad_pose():
         env.reset(options={"pose": (-10.0, -10.0, 0.0)})
 
 
-def test_rewards_follow_the_thesis_schedule():
-    env = TJProEnv("arena1")
+@pytest.mark.parametrize(
+    ("preset", "turn", "collision"), [("thesis-literal", 2.0, -20.0), ("default", 1.0, -75.0)]
+)
+def test_rewards_follow_the_presets_schedule(preset, turn, collision):
+    env = TJProEnv("arena1", preset=preset)
     arena = env.arena
     free = arena.sample_free_poses(np.random.default_rng(1), 50, 0.085)
     clear = arena.clearance(free[:, :2])
     x, y, _ = free[np.argmax(clear)]
     env.reset(seed=0, options={"pose": (x, y, 0.0)})
     rewards = [env.step(a)[1] for a in (0, 1, 2, 3)]
-    assert rewards == [DEFAULT_REWARDS["forward"], 2.0, 2.0, 1.0]
-    # Drive into a wall: the collision step earns -20 and reports it.
+    assert rewards == [DEFAULT_REWARDS["forward"], turn, turn, 1.0]
+    # Drive into a wall: the collision step earns the penalty and reports it.
     collided = False
     for _ in range(5000):
         _, r, _, _, info = env.step(0)
         if info["collided"]:
             collided = True
-            assert r == DEFAULT_REWARDS["collision"]
+            assert r == collision
             break
     assert collided
 

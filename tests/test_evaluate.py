@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 import pytest
@@ -85,14 +87,22 @@ def test_start_poses(world):
 
 
 # --------------------------------------------------------------------------- first collision
-def check_against_twin(world, make, poses, max_steps, seed):
-    steps, censored, xy = first_collision_runs(world, make(), poses, max_steps, seed)
+def check_against_twin(world, make, poses, max_steps, seed, tail_steps=500):
+    res = first_collision_runs(world, make(), poses, max_steps, seed, tail_steps=tail_steps)
     rngs = make_states(seed, len(poses))
     for m in range(len(poses)):
-        s, c, p = ref.first_collision(world, make(), poses[m], max_steps, rngs[m].copy())
-        assert (steps[m], censored[m]) == (s, c), m
-        assert_array_equal(xy[m], p)
-    return steps, censored
+        s, c, p, metres, extent = ref.first_collision(
+            world, make(), poses[m], max_steps, rngs[m].copy(), tail_steps
+        )
+        assert (res.steps[m], res.censored[m]) == (s, c), m
+        assert_array_equal(res.collision_xy[m], p)
+        # The kernel adds step lengths one by one; the twin sums them with numpy.
+        assert res.metres[m] == pytest.approx(metres, rel=1e-9, abs=1e-12)
+        if c:
+            assert res.tail_extent_m[m] == pytest.approx(extent, abs=1e-12)
+        else:
+            assert math.isnan(res.tail_extent_m[m])
+    return res.steps, res.censored
 
 
 @pytest.mark.parametrize("kind", ["table", "lwr", "random", "forward"])
@@ -145,15 +155,24 @@ def test_results_do_not_depend_on_threads(world, run):
 
 def test_first_collision_outputs(world):
     poses = start_poses(world, 8, seed=0)
-    steps, censored, xy = first_collision_runs(world, ForwardController(), poses, 100_000)
+    res = first_collision_runs(world, ForwardController(), poses, 100_000)
+    steps, censored, xy = res.steps, res.censored, res.collision_xy
+    # straight ahead at full speed: metres = steps x step length, up to the extraction
+    step_m = world.robot.forward_step_m
+    assert (res.metres <= steps * step_m + 1e-9).all()
+    assert (res.metres >= (steps - 1) * step_m - 1e-9).all()
+    assert np.isnan(res.tail_extent_m).all() and not res.stalled(0.17).any()
     assert steps.dtype == np.int64 and censored.dtype == bool and xy.shape == (8, 2)
     assert not censored.any() and np.isfinite(xy).all()
     # a forward run is a straight line from the start to the wall
     heading = np.column_stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])])
     along = ((xy - poses[:, :2]) * heading).sum(axis=1)
     assert np.all(along <= steps * world.robot.forward_step_m + 1e-9)
-    steps, censored, xy = first_collision_runs(world, Spinner(), poses[:2], 300)
-    assert censored.all() and (steps == 300).all() and np.isnan(xy).all()
+    spin = first_collision_runs(world, Spinner(), poses[:2], 300)
+    assert spin.censored.all() and (spin.steps == 300).all() and np.isnan(spin.collision_xy).all()
+    # turning in place travels nothing and stalls by any measure
+    assert_array_equal(spin.metres, 0.0) and spin.stalled(1e-6).all()
+    assert_array_equal(spin.tail_extent_m, 0.0)
     empty = first_collision_runs(world, ForwardController(), np.zeros((0, 3)))
     assert empty.steps.shape == (0,) and empty.collision_xy.shape == (0, 2)
 

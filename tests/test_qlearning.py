@@ -131,7 +131,7 @@ def test_fused_kernel_agrees_with_python_q_learning_over_the_wrapped_env():
     seed = 11
     lrn = learner(seed=seed)
     start = lrn.pose.copy()
-    env = DiscreteStateWrapper(gym.make("qlwr/TJPro-v0", arena="arena1"))
+    env = DiscreteStateWrapper(gym.make("qlwr/TJPro-v0", arena="arena1", preset="thesis-literal"))
     s, _ = env.reset(seed=0, options={"pose": tuple(start)})
     assert s == lrn.state
     agent_rng = lrn.rng[RNG_AGENT].copy()

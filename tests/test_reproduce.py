@@ -75,8 +75,12 @@ def test_forward_hits_walls_fast_and_random_lasts_longer(tiny_run):
 def test_report_lists_claims_tables_and_figures(tiny_run):
     report = (tiny_run / "out" / "report.md").read_text()
     assert "## The thesis' claims" in report
-    verdicts = [line for line in report.splitlines() if line.startswith("| ") and "**" in line]
-    assert len(verdicts) >= 5
+    claims = report.split("## The thesis' claims")[1].split("\n## ")[0]
+    verdicts = [line for line in claims.splitlines() if line.startswith("| ") and "**" in line]
+    assert len(verdicts) >= 6  # LWR vs table in steps and in metres among them
+    assert any("in metres travelled" in line for line in verdicts)
+    assert "## Does the learned behaviour do the task? (4.1)" in report
+    assert "| stalled | mean metres |" in report
     assert all(
         any(v in line for v in ("**reproduced**", "**not reproduced**", "**inconclusive**"))
         for line in verdicts
@@ -88,6 +92,7 @@ def test_report_lists_claims_tables_and_figures(tiny_run):
         "arenas",
         "power_curve",
         "survival",
+        "survival_metres",
         "collisions_arena1",
         "convergence",
         "coverage_lwr",
@@ -230,3 +235,27 @@ def test_dask_cluster_on_loopback_gives_the_same_rows(tmp_path):
         rows.append(r[["condition_id", "run_index", "steps", "censored", "x0"]])
     assert len(rows[0]) > 0
     np.testing.assert_array_equal(rows[0], rows[1])
+
+
+# --------------------------------------------------------------------------- coverage figure
+def _coloured_share(png) -> float:
+    """Share of the image's pixels that are strongly coloured (the viridis heat map)."""
+    import matplotlib.image as mpimg
+
+    rgb = mpimg.imread(png)[..., :3]
+    return float(((rgb.max(axis=2) - rgb.min(axis=2)) > 0.25).mean())
+
+
+def test_coverage_figure_shows_the_heat_map(tmp_path):
+    from qlwr.experiments.figures import fig_coverage
+    from qlwr.sim.arena import load_arena
+
+    arena = load_arena("arena1")
+    _, _, free = arena.free_grid(0.085, 0.05)
+    xmin, ymin, _, _ = arena.bounds
+    extent = [xmin, xmin + free.shape[1] * 0.05, ymin, ymin + free.shape[0] * 0.05]
+    full = fig_coverage(arena, free.astype(np.int64) * 50, extent, tmp_path / "full.png", "t")
+    none = fig_coverage(arena, np.zeros_like(free, dtype=np.int64), extent, tmp_path / "0.png", "t")
+    # Visits everywhere colour most of the floor; no visits leave only the colour bar.
+    assert _coloured_share(full) > 0.3
+    assert _coloured_share(none) < 0.1

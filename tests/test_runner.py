@@ -127,7 +127,9 @@ def setup_sweep(store: ResultsStore, **payload: Any) -> list[Chunk]:
 def expected_rows(chunks: list[Chunk], work=toy_work) -> list[dict[str, Any]]:
     """The rows of an uninterrupted run, computed serially in this process."""
     quick = [dataclasses.replace(c, payload={**c.payload, "sleep_s": 0}) for c in chunks]
-    rows = [{**r, "condition_id": c.condition_id} for c in quick for r in work(c)]
+    # Optional columns a work function leaves out are stored as NULL.
+    empty = {"metres": None, "tail_extent_m": None}
+    rows = [{**empty, **r, "condition_id": c.condition_id} for c in quick for r in work(c)]
     return sorted((_comparable(r) for r in rows), key=lambda r: (r["condition_id"], r["run_index"]))
 
 

@@ -100,7 +100,9 @@ def test_train_writes_every_output(tmp_path, capsys):
     assert info["summary"]["kearns_singh_log10"] == pytest.approx(3.082e7, rel=1e-3)
 
     # the same run in memory gives the same numbers
-    cfg = TrainConfig(steps=200_000, seed=2, history_every=10_000, checkpoint_every=50_000)
+    cfg = TrainConfig.from_preset(
+        "default", steps=200_000, seed=2, history_every=10_000, checkpoint_every=50_000
+    )
     assert_same_result(run, Trainer(cfg).run())
 
 
@@ -115,7 +117,9 @@ def test_train_refuses_to_overwrite_and_resume_extends(tmp_path, capsys):
     assert "seed" in capsys.readouterr().err
     assert main(["train", "--steps", "120k", "--out", str(out), "--resume", *SMALL]) == 0
     assert "resuming" in capsys.readouterr().out
-    cfg = TrainConfig(steps=120_000, seed=0, history_every=10_000, checkpoint_every=50_000)
+    cfg = TrainConfig.from_preset(
+        "default", steps=120_000, seed=0, history_every=10_000, checkpoint_every=50_000
+    )
     assert_same_result(load_run(out), Trainer(cfg).run())
 
 
@@ -170,7 +174,9 @@ def test_killed_run_resumes_bit_identical(tmp_path):
     assert not (out / "qtable.npz").exists()
 
     assert main([*args, "--resume"]) == 0
-    cfg = TrainConfig(steps=steps, seed=5, history_every=10_000, checkpoint_every=100_000)
+    cfg = TrainConfig.from_preset(
+        "default", steps=steps, seed=5, history_every=10_000, checkpoint_every=100_000
+    )
     straight = Trainer(cfg)
     want = straight.run()
     assert_same_result(load_run(out), want)
@@ -205,8 +211,13 @@ def test_parallel_seeds_match_single_runs(tmp_path, capsys):
     assert dirs == ["arena1__qlearning__seed3", "arena1__qlearning__seed4"]
     for seed in (3, 4):
         run_dir = out / f"arena1__qlearning__seed{seed}"
-        cfg = TrainConfig(
-            steps=40_000, seed=seed, history_every=10_000, checkpoint_every=50_000, sample_cap=500
+        cfg = TrainConfig.from_preset(
+            "default",
+            steps=40_000,
+            seed=seed,
+            history_every=10_000,
+            checkpoint_every=50_000,
+            sample_cap=500,
         )
         got = load_run(run_dir)
         assert_same_result(got, Trainer(cfg).run())

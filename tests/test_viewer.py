@@ -14,6 +14,7 @@ os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 import pygame
 
 from qlwr.cli import main
+from qlwr.presets import load_preset
 from qlwr.sim.arena import list_arenas, load_arena
 from qlwr.sim.draw import RAY, ROBOT, ROBOT_BUMPED
 from qlwr.sim.simulator import Simulator
@@ -130,7 +131,8 @@ def test_speed_ladder_keys(app):
 
 def test_viewer_steps_like_the_simulator(tmp_path):
     app = ViewerApp("arena2", "forward", seed=5, out_dir=tmp_path)
-    sim = Simulator("arena2", seed=5)
+    preset = load_preset()  # the viewer's robot is the default preset's
+    sim = Simulator("arena2", preset.robot, preset.sensors, seed=5)
     assert np.allclose(app.pose, sim.pose)
     app.advance(300)
     collisions = sum(sim.step(0)[1] for _ in range(300))
@@ -482,7 +484,8 @@ def test_cli_headless_screenshot_and_gif(tmp_path, capsys):
     assert "300 steps" in out and f"wrote {png}" in out and "4 frames" in out
     assert png.read_bytes()[:8] == PNG_MAGIC
     assert pygame.image.load(str(png)).get_size() == (600 + PANEL_WIDTH_PX, 600)
-    sim = Simulator("arena2", seed=1)
+    preset = load_preset()
+    sim = Simulator("arena2", preset.robot, preset.sensors, seed=1)
     for _ in range(300):
         sim.step(0)
     x, y, _ = sim.pose

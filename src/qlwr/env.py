@@ -2,8 +2,10 @@
 
 One TJ Pro robot in an arena. The observation is the four IR readings (0..255
 ADC counts) followed by the four bump microswitches (0 or 1), as float32. The
-actions are forward, turn left, turn right and back up. Rewards are the thesis'
-(4.1): -20 for a collision, otherwise +5 forward, +2 for a turn, +1 backing up.
+actions are forward, turn left, turn right and back up. The robot, its sensors and
+the rewards come from a preset (:mod:`qlwr.presets`), ``default`` unless told;
+``preset="thesis-literal"`` gives the thesis' numbers (4.1): -20 for a collision,
+otherwise +5 forward, +2 for a turn, +1 backing up.
 
 As in the thesis the robot lives one long life: a collision is not terminal. Wrap
 the env in ``gymnasium.wrappers.TimeLimit`` (or pass ``max_episode_steps`` to
@@ -58,9 +60,13 @@ class TJProEnv(gym.Env):
     robot, sensors
         Robot and sensor configuration; defaults model the thesis' robot.
     rewards
-        Overrides of :data:`DEFAULT_REWARDS` by key.
+        Overrides of the preset's rewards by key.
     render_mode
         ``"rgb_array"`` (no display needed) or ``"human"`` (a pygame window).
+    preset
+        Where ``robot``, ``sensors`` and ``rewards`` default from: a shipped preset
+        name, a preset file or a :class:`~qlwr.presets.Preset`; ``None`` is the
+        ``default`` preset (``"thesis-literal"`` gives the thesis' numbers).
 
     Examples
     --------
@@ -80,14 +86,19 @@ class TJProEnv(gym.Env):
         sensors: SensorConfig | None = None,
         rewards: dict[str, float] | None = None,
         render_mode: str | None = None,
+        preset: Any = None,
     ) -> None:
+        from qlwr.presets import load_preset
+
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode: expected one of {self.metadata['render_modes']}, got {render_mode!r}"
             )
-        self.world = World(arena, robot or RobotConfig(), sensors or SensorConfig())
+        p = load_preset(preset)
+        self.preset = p
+        self.world = World(arena, robot or p.robot, sensors or p.sensors)
         self._args = self.world.kernel_args()
-        self._rewards = reward_vector(rewards)
+        self._rewards = reward_vector({**p.qlearning.rewards, **(rewards or {})})
         sensors = self.world.sensors
         high = np.concatenate(
             [np.full(sensors.n_ir, sensors.ir_max), np.ones(sensors.n_bump)]

@@ -104,7 +104,7 @@ def policy(controller, obs, rng) -> tuple[int, np.ndarray | None]:
     return greedy(q), np.asarray(q, dtype=np.float64)
 
 
-def first_collision(world, controller, pose, max_steps, rng_state):
+def first_collision(world, controller, pose, max_steps, rng_state, tail_steps=2000):
     """One run to the first collision with :class:`Simulator` and ``controller(obs)``.
 
     The simulator draws from ``rng_state`` (a copy); a random controller draws from
@@ -112,7 +112,7 @@ def first_collision(world, controller, pose, max_steps, rng_state):
 
     Returns
     -------
-    steps, censored, xy
+    steps, censored, xy, metres, tail_extent_m
     """
     sim = Simulator(world, seed=0)
     sim.reset(tuple(pose))
@@ -121,11 +121,18 @@ def first_collision(world, controller, pose, max_steps, rng_state):
     if getattr(controller, "kind", None) == "random":
         controller.rng_state = sim.rng_state  # one stream for the controller and the robot
     obs = sim.observation
+    path = [np.array(sim.pose[:2])]
     for t in range(max_steps):
         obs, hit = sim.step(controller(obs))
+        path.append(np.array(sim.pose[:2]))
         if hit:
-            return t + 1, False, np.array(sim.pose[:2])
-    return max_steps, True, np.array([math.nan, math.nan])
+            metres = float(np.hypot(*np.diff(np.array(path), axis=0).T).sum())
+            return t + 1, False, np.array(sim.pose[:2]), metres, math.nan
+    xy = np.array(path)
+    metres = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+    tail = xy[-min(tail_steps, max_steps) :]
+    extent = float(max(np.ptp(tail[:, 0]), np.ptp(tail[:, 1])))
+    return max_steps, True, np.array([math.nan, math.nan]), metres, extent
 
 
 def positions(world, controller, pose, n_steps, rng_state):

@@ -23,6 +23,19 @@ def add_parser(sub) -> argparse.ArgumentParser:
     )
     p.add_argument("--resume", action="store_true", help="continue an interrupted reproduction")
     p.add_argument(
+        "--sensitivity",
+        action="store_true",
+        help="also retrain with each configuration choice reverted to the thesis and "
+        "report whether the verdicts change (7 variants x 2 seeds)",
+    )
+    p.add_argument(
+        "--preset",
+        default=None,
+        metavar="NAME|PATH",
+        help="robot, sensors, learner and quantiser (default: 'default'; "
+        "'thesis-literal' is the thesis' numbers)",
+    )
+    p.add_argument(
         "--cluster",
         default=None,
         metavar="SPEC",
@@ -33,11 +46,19 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from qlwr.experiments.protocol import ProtocolConfig
     from qlwr.experiments.reproduce import reproduce
+    from qlwr.presets import DEFAULT_PRESET, load_preset
 
     cfg = ProtocolConfig.quick() if args.quick else ProtocolConfig()
-    report = reproduce(args.out, cfg, cluster=args.cluster, resume=args.resume)
+    preset = args.preset or DEFAULT_PRESET
+    load_preset(preset)  # a bad name or file is refused before any work starts
+    cfg = replace(cfg, preset=preset)
+    report = reproduce(
+        args.out, cfg, cluster=args.cluster, resume=args.resume, sensitivity=args.sensitivity
+    )
     print(f"report: {report}", file=sys.stderr)
     print(report)
     return 0

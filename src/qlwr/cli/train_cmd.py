@@ -127,6 +127,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
         default=0,
         help="further Lloyd iterations after training (needs --sample-cap)",
     )
+    p.add_argument(
+        "--preset",
+        default=None,
+        metavar="NAME|PATH",
+        help="robot, sensors, learner and quantiser (default: the 'default' preset; "
+        "'thesis-literal' is the thesis' numbers; see docs/configuration.md)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress line")
     return p
 
@@ -174,8 +181,16 @@ def _config_for(run_dir: Path, args: argparse.Namespace, seed: int | None = None
     from qlwr.learn.trainer import TrainConfig, saved_config
 
     base = saved_config(run_dir) if args.resume else None
+    if base is not None and args.preset is not None:
+        from qlwr.presets import load_preset
+
+        if load_preset(args.preset).name != base.preset:
+            raise ValueError(
+                f"--preset: {run_dir} was trained with preset {base.preset!r}; a resumed run "
+                f"keeps its own configuration (drop --preset or use a new --out)"
+            )
     if base is None:
-        base = TrainConfig(arena=DEFAULT_ARENA, steps=DEFAULT_STEPS, seed=0)
+        base = TrainConfig.from_preset(args.preset, arena=DEFAULT_ARENA, steps=DEFAULT_STEPS)
     cfg = _apply_args(base, args)
     return cfg if seed is None else dataclasses.replace(cfg, seed=seed)
 

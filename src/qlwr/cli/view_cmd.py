@@ -38,6 +38,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
         metavar=("X_M", "Y_M", "THETA_DEG"),
         help="start pose (default: a random free pose)",
     )
+    p.add_argument(
+        "--preset",
+        default=None,
+        metavar="NAME|PATH",
+        help="robot and sensors (default: 'default'; 'thesis-literal' is the thesis' numbers)",
+    )
     p.add_argument("--size", type=int, default=600, help="arena view size in pixels")
     p.add_argument("--no-rays", action="store_true", help="start with the IR rays hidden")
     p.add_argument("--heat", action="store_true", help="start with the coverage heat shown")
@@ -89,6 +95,7 @@ def _make_app(args: argparse.Namespace):
         pose=pose,
         show_rays=not args.no_rays,
         show_heat=args.heat,
+        preset=args.preset,
     )
 
 

@@ -64,6 +64,22 @@ def _sense(pose, seg, refl, seg_aux, s_origin, s_dir, s_cone, ray_start, ray_dir
 
 
 @jit
+def _tail_box(t, max_steps, tail_steps, x, y, box):
+    """Grow ``box`` (``xmin, xmax, ymin, ymax``) by ``(x, y)`` if step ``t`` is one of
+    the last ``tail_steps`` of a run capped at ``max_steps``."""
+    if t == max_steps - tail_steps:
+        box[0] = x
+        box[1] = x
+        box[2] = y
+        box[3] = y
+    elif t > max_steps - tail_steps:
+        box[0] = min(box[0], x)
+        box[1] = max(box[1], x)
+        box[2] = min(box[2], y)
+        box[3] = max(box[3], y)
+
+
+@jit
 def _first_collision_one(
     pose, max_steps,
     seg, refl, seg_aux, grid, grid_start, grid_items, s_origin, s_dir, s_cone, ray_start,
@@ -71,16 +87,25 @@ def _first_collision_one(
     rng,
     cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean, scale, mlp_sizes, mlp_w,
     y_mean, y_scale,
-    obs, scratch,
+    obs, scratch, track,
 ):  # fmt: skip
     """Drive from ``pose`` until the first collision; the steps taken (including the
     colliding one), or ``max_steps + 1`` if none happened. ``pose`` ends where the
-    robot stopped."""
+    robot stopped. ``track`` receives the metres travelled (the sum of the straight
+    distances between consecutive positions) and, for a run that reaches the cap,
+    the largest side of the bounding box of its last ``track[1]`` positions (given
+    on entry as a step count; see :func:`_tail_box`)."""
     work = np.zeros(int(cparams[C_WORK]))
     iwork = np.zeros(int(cparams[C_IWORK]), dtype=np.int64)
+    tail = min(int(track[1]), max_steps)
+    box = np.zeros(4)
+    metres = 0.0
+    track[1] = math.nan
     _sense(pose, seg, refl, seg_aux, s_origin, s_dir, s_cone, ray_start, ray_dir, params, rng,
            obs, scratch)  # fmt: skip
     for t in range(max_steps):
+        x0 = pose[0]
+        y0 = pose[1]
         a = _policy_action(
             obs, rng, cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean, scale,
             mlp_sizes, mlp_w, y_mean, y_scale, work, iwork,
@@ -89,8 +114,14 @@ def _first_collision_one(
             pose, a, seg, refl, seg_aux, grid, grid_start, grid_items, s_origin, s_dir, s_cone,
             ray_start, ray_dir, bump_dir, params, rng, obs, scratch,
         )  # fmt: skip
+        metres += math.hypot(pose[0] - x0, pose[1] - y0)
         if hit:
+            track[0] = metres
             return t + 1
+        _tail_box(t, max_steps, tail, pose[0], pose[1], box)
+    track[0] = metres
+    if tail > 0:
+        track[1] = max(box[1] - box[0], box[3] - box[2])
     return max_steps + 1
 
 
@@ -102,7 +133,7 @@ def _first_collision_batch(
     rngs,
     cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean, scale, mlp_sizes, mlp_w,
     y_mean, y_scale,
-    obs, scratch, steps,
+    obs, scratch, track, steps,
 ):  # fmt: skip
     """:func:`_first_collision_one` for every row of ``poses``, in parallel over runs."""
     for m in prange(poses.shape[0]):
@@ -110,7 +141,7 @@ def _first_collision_batch(
             poses[m], max_steps, seg, refl, seg_aux, grid, grid_start, grid_items, s_origin,
             s_dir, s_cone, ray_start, ray_dir, bump_dir, params, rngs[m], cparams, q,
             thresholds, X, Y, offsets, groups, X_fallback, mean, scale, mlp_sizes, mlp_w,
-            y_mean, y_scale, obs[m], scratch[m],
+            y_mean, y_scale, obs[m], scratch[m], track[m],
         )  # fmt: skip
 
 
@@ -298,6 +329,19 @@ class FirstCollisions(NamedTuple):
     """True where no collision happened within ``max_steps``."""
     collision_xy: np.ndarray
     """``(n, 2)`` position of the robot after the colliding step (metres); NaN if censored."""
+    metres: np.ndarray
+    """Metres the robot's centre travelled before the first collision (or the cap): a
+    measure that turning in place cannot inflate."""
+    tail_extent_m: np.ndarray
+    """For a censored run, the largest side of the bounding box of its last
+    ``tail_steps`` positions (metres); NaN for a run that collided."""
+
+    def stalled(self, extent_m: float) -> np.ndarray:
+        """True for a run that reached the cap while its last ``tail_steps`` positions
+        stayed within ``extent_m`` (one body diameter, say): a robot turning in place
+        or shuttling on the spot, not one that avoids collisions."""
+        with np.errstate(invalid="ignore"):
+            return self.censored & (self.tail_extent_m < extent_m)
 
 
 def first_collision_runs(
@@ -306,6 +350,7 @@ def first_collision_runs(
     start_poses: Any,
     max_steps: int = 100_000,
     seed: int = 0,
+    tail_steps: int = STUCK_WINDOW_STEPS,
 ) -> FirstCollisions:
     """Time until task failure: run from every start pose until the first collision.
 
@@ -313,7 +358,9 @@ def first_collision_runs(
     repeats: the controller chooses an action on the latest observation (greedily;
     the random controller draws from the run's generator), the simulator steps.
     The run ends at the first step that collides, or after ``max_steps`` steps
-    (censored).
+    (censored). Every run also records the metres it travelled and, if censored,
+    how far it moved in its last ``tail_steps`` steps (see
+    :meth:`FirstCollisions.stalled`).
 
     Parameters
     ----------
@@ -328,19 +375,21 @@ def first_collision_runs(
         Step cap of a run.
     seed
         Seed of the runs' generators (``make_states(seed, n)``).
+    tail_steps
+        Steps at the end of a censored run whose bounding box is measured.
 
     Returns
     -------
     FirstCollisions
-        ``(steps, censored, collision_xy)``.
+        ``(steps, censored, collision_xy, metres, tail_extent_m)``.
 
     Examples
     --------
     >>> from qlwr.control import ForwardController
     >>> poses = start_poses("arena1", 4, seed=0)
-    >>> steps, censored, xy = first_collision_runs("arena1", ForwardController(), poses)
-    >>> bool(censored.any()), steps.shape
-    (False, (4,))
+    >>> res = first_collision_runs("arena1", ForwardController(), poses)
+    >>> bool(res.censored.any()), res.steps.shape, bool((res.metres > 0).all())
+    (False, (4,), True)
     """
     from qlwr.sim.rng import make_states
 
@@ -348,38 +397,52 @@ def first_collision_runs(
     spec = _check_controller(controller)
     poses = _check_poses(w, start_poses)
     cap = _check_count("max_steps", max_steps, 1)
+    tail = _check_count("tail_steps", tail_steps, 1)
     n = poses.shape[0]
     rngs = make_states(seed, n)
     obs = np.zeros((n, w.n_obs))
     scratch = w.new_scratch(n)
     steps = np.zeros(n, dtype=np.int64)
+    track = np.zeros((n, 2))
+    track[:, 1] = tail
     if n and spec is not None:
         # Run lengths are heavy-tailed: hand runs to threads one at a time.
         chunk = numba.set_parallel_chunksize(1)
         try:
             args = (*w.kernel_args(), rngs, *spec.kernel_args())
-            _first_collision_batch(poses, cap, *args, obs, scratch, steps)
+            _first_collision_batch(poses, cap, *args, obs, scratch, track, steps)
         finally:
             numba.set_parallel_chunksize(chunk)
     elif n:
         for m in range(n):
-            run = (poses[m], cap, rngs[m], obs[m], scratch[m])
+            run = (poses[m], cap, rngs[m], obs[m], scratch[m], track[m])
             steps[m] = _first_collision_python(w, controller, *run)
     censored = steps > cap
     steps[censored] = cap
     xy = poses[:, :2].copy()
     xy[censored] = np.nan
-    return FirstCollisions(steps, censored, xy)
+    return FirstCollisions(steps, censored, xy, track[:, 0].copy(), track[:, 1].copy())
 
 
-def _first_collision_python(w, controller, pose, cap, rng, obs, scratch) -> int:
+def _first_collision_python(w, controller, pose, cap, rng, obs, scratch, track) -> int:
     """The Python twin of :func:`_first_collision_one` for any callable controller."""
     args = w.kernel_args()
+    tail = min(int(track[1]), cap)
+    box = np.zeros(4)
+    metres = 0.0
+    track[1] = math.nan
     _sense(pose, *w.scan_args(), rng, obs, scratch)
     for t in range(cap):
+        x0, y0 = pose[0], pose[1]
         a = _action_of(controller, obs)
-        if K._step(pose, a, *args, rng, obs, scratch):
+        hit = K._step(pose, a, *args, rng, obs, scratch)
+        metres += math.hypot(pose[0] - x0, pose[1] - y0)
+        if hit:
+            track[0] = metres
             return t + 1
+        _tail_box(t, cap, tail, pose[0], pose[1], box)
+    track[0] = metres
+    track[1] = max(box[1] - box[0], box[3] - box[2])
     return cap + 1
 
 

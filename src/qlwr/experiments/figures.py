@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -21,13 +22,28 @@ def _plt():
     return plt
 
 
+ZORDER_FLOOR = 0.0
+ZORDER_DATA = 1.0
+"""Layer for what is drawn on the floor (a heat map's ``imshow``): above the floor,
+below the obstacles and the wall's outline, so it can never be hidden by them."""
+ZORDER_OBSTACLES = 2.0
+
+
 def draw_arena(ax, arena, fill: str = "#b4b4bc") -> None:
-    """Draw an arena's wall and obstacles on a matplotlib axis."""
+    """Draw an arena's wall and obstacles on a matplotlib axis.
+
+    The floor lies at :data:`ZORDER_FLOOR`; the obstacles and the wall's outline at
+    :data:`ZORDER_OBSTACLES`, above anything drawn at :data:`ZORDER_DATA`.
+    """
     from matplotlib.patches import Polygon
 
-    ax.add_patch(Polygon(arena.wall, closed=True, facecolor="#fbfbf7", edgecolor="k", lw=1.2))
+    ax.add_patch(Polygon(arena.wall, closed=True, facecolor="#fbfbf7", edgecolor="none",
+                         zorder=ZORDER_FLOOR))  # fmt: skip
+    ax.add_patch(Polygon(arena.wall, closed=True, fill=False, edgecolor="k", lw=1.2,
+                         zorder=ZORDER_OBSTACLES))  # fmt: skip
     for poly in arena.obstacles:
-        ax.add_patch(Polygon(poly, closed=True, facecolor=fill, edgecolor="k", lw=0.8))
+        ax.add_patch(Polygon(poly, closed=True, facecolor=fill, edgecolor="k", lw=0.8,
+                             zorder=ZORDER_OBSTACLES))  # fmt: skip
     xmin, ymin, xmax, ymax = arena.bounds
     ax.set_xlim(xmin - 0.1, xmax + 0.1)
     ax.set_ylim(ymin - 0.1, ymax + 0.1)
@@ -55,9 +71,10 @@ def fig_coverage(arena, counts: np.ndarray, extent, path: os.PathLike, title: st
     fig, ax = plt.subplots(figsize=(5.4, 5))
     draw_arena(ax, arena)
     shown = np.ma.masked_where(counts <= 0, np.log10(np.maximum(counts, 1)))
-    im = ax.imshow(shown, origin="lower", extent=tuple(extent), cmap="viridis", alpha=0.85)
-    fig.colorbar(im, ax=ax, label="log10 visits")
-    ax.set_title(title)
+    im = ax.imshow(shown, origin="lower", extent=tuple(extent), cmap="viridis",
+                   zorder=ZORDER_DATA, interpolation="nearest")  # fmt: skip
+    fig.colorbar(im, ax=ax, label="log10 visits", shrink=0.8)
+    ax.set_title(textwrap.fill(title, 48), fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -166,19 +183,27 @@ def fig_collisions(arena, points: dict[str, np.ndarray], path: os.PathLike) -> P
     return Path(path)
 
 
-def fig_survival(groups: list[ConditionGroup], path: os.PathLike, title: str) -> Path:
-    """Kaplan-Meier survival of the time to first collision, one curve per group."""
+def fig_survival(
+    groups: list[ConditionGroup], path: os.PathLike, title: str, measure: str = "steps"
+) -> Path:
+    """Kaplan-Meier survival to the first collision, one curve per group, over
+    ``measure``: ``"steps"`` (the thesis' time) or ``"metres"`` travelled (a robot
+    turning in place survives forever in steps, not in metres)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for j, g in enumerate(groups):
-        steps, cens = g.all_steps()
-        if not len(steps):
+        x, cens = g.all_steps() if measure == "steps" else g.all_metres()
+        keep = np.isfinite(x)
+        x, cens = x[keep], cens[keep]
+        if measure == "metres":
+            x = np.maximum(x, 0.01)  # a run that never moved shows at 1 cm on the log axis
+        if not len(x):
             continue
-        t, s, lo, hi = stats.kaplan_meier(steps, cens)
+        t, s, lo, hi = stats.kaplan_meier(x, cens)
         ax.step(t, s, where="post", color=f"C{j}", label=g.label)
         ax.fill_between(t, lo, hi, step="post", color=f"C{j}", alpha=0.12)
     ax.set_xscale("log")
-    ax.set_xlabel("steps")
+    ax.set_xlabel(measure)
     ax.set_ylabel("fraction of runs without a collision")
     ax.set_ylim(0, 1.02)
     ax.set_title(title)

@@ -91,6 +91,9 @@ class ProtocolConfig:
     """Neural-network approximators (4.3, 5.4)."""
     recovery_steps: int = 300_000
     """Length of each recovery/coverage run (Fig. 4-2 uses 300,000 steps)."""
+    preset: str = "default"
+    """Robot, sensors, learner and quantiser: a shipped preset name or a preset file
+    (see :mod:`qlwr.presets`); every table is trained and evaluated with it."""
 
     @classmethod
     def quick(cls) -> ProtocolConfig:
@@ -176,7 +179,7 @@ def build_conditions(
         ``(train_arena, seed) -> run folder`` of the trained Q-tables.
     """
     main = cfg.arenas[0]
-    common = {"max_steps": cfg.max_steps, "base_seed": cfg.base_seed}
+    common = {"max_steps": cfg.max_steps, "base_seed": cfg.base_seed, "preset": cfg.preset}
     planned: list[PlannedCondition] = []
     for arena in cfg.arenas:
         for name in ("random", "forward"):
@@ -215,6 +218,7 @@ def build_conditions(
                     "n_neighbors": cfg.n_neighbors,
                     "recovery_steps": cfg.recovery_steps,
                     "base_seed": cfg.base_seed,
+                    "preset": cfg.preset,
                     "seed": seed,
                     **params,
                 }
@@ -244,10 +248,11 @@ def _payload_key(payload: dict[str, Any]) -> str:
 
 
 @functools.lru_cache(maxsize=16)
-def _world(arena: str):
-    from qlwr.sim.world import World
+def _world(arena: str, preset: str | None = None):
+    """The preset's robot and sensors in ``arena`` (``None``: the default preset)."""
+    from qlwr.presets import load_preset
 
-    return World(arena)
+    return load_preset(preset).world(arena)
 
 
 @functools.lru_cache(maxsize=64)
@@ -258,13 +263,15 @@ def _controller(key: str):
     return controller_from_payload(json.loads(key))
 
 
-def start_poses(arena: str, base_seed: int, run_indices: range, radius_m: float) -> np.ndarray:
+def start_poses(
+    arena: str, base_seed: int, run_indices: range, radius_m: float, preset: str | None = None
+) -> np.ndarray:
     """Start pose of each run: drawn from ``start_seed(base_seed, i)`` for run ``i``.
 
     The pose of run ``i`` depends only on the arena, the base seed and ``i``, so every
     condition (and every chunking of the runs) starts run ``i`` from the same pose.
     """
-    world = _world(arena)
+    world = _world(arena, preset)
     poses = np.empty((len(run_indices), 3))
     for j, i in enumerate(run_indices):
         rng = np.random.default_rng(start_seed(base_seed, i))
@@ -277,15 +284,15 @@ def work_first_collision(chunk: Chunk) -> list[dict[str, Any]]:
     from qlwr.control.evaluate import first_collision_runs
 
     p = chunk.payload
-    world = _world(p["arena"])
+    world = _world(p["arena"], p.get("preset"))
     controller = _controller(_payload_key(p))
     runs = chunk.run_indices
-    poses = start_poses(p["arena"], int(p["base_seed"]), runs, world.robot.radius_m)
+    radius = world.robot.radius_m
+    poses = start_poses(p["arena"], int(p["base_seed"]), runs, radius, p.get("preset"))
     seed = start_seed(int(p["base_seed"]) + 1, chunk.first_run)
     start = time.perf_counter()
-    steps, censored, xy = first_collision_runs(
-        world, controller, poses, max_steps=int(p["max_steps"]), seed=seed
-    )
+    res = first_collision_runs(world, controller, poses, max_steps=int(p["max_steps"]), seed=seed)
+    steps, censored, xy = res.steps, res.censored, res.collision_xy
     elapsed = (time.perf_counter() - start) / max(1, len(runs))
     host = f"{socket.gethostname()}:{os.getpid()}"
     rows = []
@@ -304,6 +311,8 @@ def work_first_collision(chunk: Chunk) -> list[dict[str, Any]]:
                 "collision_y": None if cens else float(xy[j, 1]),
                 "elapsed_s": elapsed,
                 "worker": host,
+                "metres": float(res.metres[j]),
+                "tail_extent_m": None if not cens else float(res.tail_extent_m[j]),
             }
         )
     return rows
@@ -314,9 +323,10 @@ def work_recovery(chunk: Chunk) -> ChunkResult:
     from qlwr.control.evaluate import recovery_run
 
     p = chunk.payload
-    world = _world(p["arena"])
+    world = _world(p["arena"], p.get("preset"))
     controller = _controller(_payload_key(p))
-    pose = start_poses(p["arena"], int(p["base_seed"]), range(1), world.robot.radius_m)[0]
+    radius = world.robot.radius_m
+    pose = start_poses(p["arena"], int(p["base_seed"]), range(1), radius, p.get("preset"))[0]
     res = recovery_run(
         world, controller, tuple(pose), int(p["recovery_steps"]), seed=int(p["seed"])
     )

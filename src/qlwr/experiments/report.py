@@ -12,6 +12,7 @@ import numpy as np
 from qlwr.experiments import figures, stats
 from qlwr.experiments.results import ConditionGroup, find, load_groups
 from qlwr.experiments.store import ResultsStore
+from qlwr.study.acceptance import MAX_STALLED, MAX_STUCK, MIN_COVERAGE, accepted
 
 
 @dataclass
@@ -40,6 +41,7 @@ def summarize_group(g: ConditionGroup, rng) -> dict[str, Any]:
     else:
         est = lo = hi = float("nan")
     summary = stats.summarize(steps, cens) if len(steps) else {}
+    metres, _ = g.all_metres()
     return {
         "label": g.label,
         "n": len(steps),
@@ -49,21 +51,28 @@ def summarize_group(g: ConditionGroup, rng) -> dict[str, Any]:
         "hi": float(hi),
         "median": float(summary.get("median", float("nan"))),
         "censored": float(summary.get("censored_fraction", float("nan"))),
+        "metres": float(np.mean(metres)) if len(metres) else float("nan"),
+        "stalled": g.stalled_fraction(),
     }
 
 
-def paired_vs(a: ConditionGroup, b: ConditionGroup) -> dict[str, Any] | None:
-    """Paired test of ``a`` against ``b`` over runs with the same seed and run index."""
+def paired_vs(
+    a: ConditionGroup, b: ConditionGroup, measure: str = "steps"
+) -> dict[str, Any] | None:
+    """Paired test of ``a`` against ``b`` over runs with the same seed and run index,
+    on ``measure`` (``"steps"`` or ``"metres"`` to the first collision)."""
     xa, xb = [], []
     for seed in sorted(set(a.seeds) & set(b.seeds) or ({-1} & set(a.seeds))):
         ra, rb = a.seeds.get(seed), b.seeds.get(seed, b.seeds.get(-1))
         if ra is None or rb is None:
             continue
         _, ia, ib = np.intersect1d(ra.run_index, rb.run_index, return_indices=True)
-        xa.append(ra.steps[ia])
-        xb.append(rb.steps[ib])
+        xa.append(getattr(ra, measure)[ia])
+        xb.append(getattr(rb, measure)[ib])
     if not xa or sum(len(x) for x in xa) < 5:
         return None
+    if not all(np.isfinite(x).all() for x in xa + xb):
+        return None  # a store written before metres were recorded
     return stats.paired_test(np.concatenate(xa), np.concatenate(xb))
 
 
@@ -97,9 +106,9 @@ def _arena_table(groups, arena: str, train_arena: str, rng) -> tuple[list[str], 
         )
     )
     lines = [
-        "| controller | runs | seeds | mean steps | 95% CI | median | censored "
-        "| vs Q-table (paired) |",
-        "| --- | ---: | ---: | ---: | --- | ---: | ---: | --- |",
+        "| controller | runs | seeds | mean steps | 95% CI | median | censored | stalled "
+        "| mean metres | vs Q-table (paired, steps) |",
+        "| --- | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | --- |",
     ]
     for g in chosen:
         s = summarize_group(g, rng)
@@ -107,16 +116,22 @@ def _arena_table(groups, arena: str, train_arena: str, rng) -> tuple[list[str], 
         lines.append(
             f"| {s['label']} | {s['n']} | {s['seeds']} | {_fmt(s['mean'])} | "
             f"{_fmt(s['lo'])} to {_fmt(s['hi'])} | {_fmt(s['median'])} | "
-            f"{s['censored']:.0%} | {test} |"
+            f"{s['censored']:.0%} | {_pct(s['stalled'])} | {_fmt(s['metres'])} | {test} |"
         )
         rows_out.append({**s, "group": g})
     return lines, rows_out
 
 
-def _paired_text(t: dict | None) -> str:
+def _pct(x: float) -> str:
+    return "n/a" if x is None or not math.isfinite(x) else f"{x:.0%}"
+
+
+def _paired_text(t: dict | None, unit: str = "") -> str:
     if t is None:
         return "n/a"
-    return f"median diff {t['median_difference']:+,.0f}, Wilcoxon p = {t['p_value']:.2g}"
+    d = t["median_difference"]
+    diff = f"{d:+,.0f}" if abs(d) >= 100 or not unit else f"{d:+.3g}"
+    return f"median diff {diff}{unit}, Wilcoxon p = {t['p_value']:.2g}"
 
 
 def _near_corner_fraction(arena, xy: np.ndarray, dist_m: float = 0.1) -> tuple[float, float]:
@@ -149,29 +164,42 @@ def evaluate_claims(groups: list[ConditionGroup], arenas: list, main: str) -> li
     """Check each of the thesis' claims against the measurements."""
     claims: list[Claim] = []
 
-    def mean_of(g):
+    def mean_of(g, measure: str = "steps"):
         # The point estimate of summarize_group: the mean of all runs pooled (no
         # resampling needed for a verdict).
         if g is None:
             return float("nan")
-        steps, _ = g.all_steps()
-        return float(steps.mean()) if len(steps) else float("nan")
+        x, _ = g.all_steps() if measure == "steps" else g.all_metres()
+        return float(x.mean()) if len(x) else float("nan")
 
-    # 1. LWR beats the table in every arena
-    parts, ok = [], []
-    for arena in arenas:
-        table = _one(groups, controller="table", arena=arena.name, train_arena=main)
-        lwr = _lwr(groups, arena.name, main, 2.0)
-        if table is None or lwr is None:
-            continue
-        t = paired_vs(lwr, table)
-        mt, ml = mean_of(table), mean_of(lwr)
-        better = ml > mt and t is not None and t["p_value"] < 0.05 and t["median_difference"] > 0
-        ok.append(better)
-        parts.append(f"{arena.name}: LWR n=2 {_fmt(ml)} vs table {_fmt(mt)} ({_paired_text(t)})")
-    claims.append(
-        Claim("LWR (n = 2) beats the Q-table in every arena", _verdict(ok), "; ".join(parts))
-    )
+    # 1. LWR beats the table in every arena: in steps (the thesis' measure) and in
+    # metres (which a robot that stops moving cannot win). A comparison in which
+    # either controller stalls in more than MAX_STALLED of its runs cannot be judged
+    # on steps: both "survive" by not moving.
+    for measure, unit in (("steps", ""), ("metres", " m")):
+        parts, ok = [], []
+        for arena in arenas:
+            table = _one(groups, controller="table", arena=arena.name, train_arena=main)
+            lwr = _lwr(groups, arena.name, main, 2.0)
+            if table is None or lwr is None:
+                continue
+            t = paired_vs(lwr, table, measure)
+            if t is None:
+                continue
+            mt, ml = mean_of(table, measure), mean_of(lwr, measure)
+            stalls = max(table.stalled_fraction(), lwr.stalled_fraction())
+            better = ml > mt and t["p_value"] < 0.05 and t["median_difference"] > 0
+            judged = measure == "metres" or not stalls > MAX_STALLED
+            ok.append(better if judged else None)
+            note = "" if judged else f", not judged: {stalls:.0%} of runs stall"
+            parts.append(
+                f"{arena.name}: LWR n=2 {_fmt(ml)}{unit} vs table {_fmt(mt)}{unit} "
+                f"({_paired_text(t, unit)}{note})"
+            )
+        text = "LWR (n = 2) beats the Q-table in every arena"
+        if measure == "metres":
+            text += ", in metres travelled before the first collision"
+        claims.append(Claim(text, _verdict(ok), "; ".join(parts)))
 
     # 2-4: the shape of the curve over n, in the main arena
     curve = []
@@ -272,10 +300,14 @@ def evaluate_claims(groups: list[ConditionGroup], arenas: list, main: str) -> li
     return claims
 
 
-def _verdict(oks: list[bool]) -> str:
-    if not oks:
-        return "inconclusive"
-    return "reproduced" if all(oks) else "not reproduced"
+def _verdict(oks: list[bool | None]) -> str:
+    """``not reproduced`` if any part fails, ``reproduced`` if every part holds,
+    else (no parts, or parts that could not be judged) ``inconclusive``."""
+    if any(ok is False for ok in oks):
+        return "not reproduced"
+    if oks and all(ok is True for ok in oks):
+        return "reproduced"
+    return "inconclusive"
 
 
 def _recovery_lines(groups: list[ConditionGroup]) -> list[str]:
@@ -300,6 +332,83 @@ def _recovery_lines(groups: list[ConditionGroup]) -> list[str]:
             f"{avg('stuck_windows'):.1f} | {avg('coverage_fraction'):.0%} |"
         )
     return lines
+
+
+def _recovery_mean(g: ConditionGroup | None, name: str) -> float:
+    if g is None:
+        return float("nan")
+    vals = [m[name] for m in g.metrics.values() if name in m]
+    return float(np.mean(vals)) if vals else float("nan")
+
+
+def acceptance_rows(groups: list[ConditionGroup], arenas: list, main: str) -> list[dict]:
+    """Per arena, the thesis' acceptance measures (4.1) of the table and LWR n = 2."""
+    out = []
+    for arena in arenas:
+        row: dict[str, Any] = {"arena": arena.name}
+        for key, rec_kw, fc in (
+            (
+                "table",
+                {"controller": "table"},
+                _one(groups, controller="table", arena=arena.name, train_arena=main),
+            ),
+            ("lwr", {"controller": "lwr", "power": 2.0}, _lwr(groups, arena.name, main, 2.0)),
+        ):
+            rec = [
+                g for g in find(groups, arena=arena.name, **rec_kw) if g.experiment == "recovery"
+            ]
+            r = rec[0] if rec else None
+            row[key] = {
+                "coverage": _recovery_mean(r, "coverage_fraction"),
+                "stuck_fraction": _recovery_mean(r, "stuck_fraction"),
+                "collisions_per_10k": _recovery_mean(r, "collisions_per_10k"),
+                "stalled_fraction": fc.stalled_fraction() if fc is not None else float("nan"),
+            }
+        measured = all(math.isfinite(v) for k in ("table", "lwr") for v in row[k].values())
+        row["accepted"] = accepted(row["table"], row["lwr"]) if measured else None
+        out.append(row)
+    return out
+
+
+def _acceptance_lines(rows: list[dict]) -> list[str]:
+    lines = [
+        "| arena | controller | coverage | stuck windows | collisions / 10k steps "
+        "| stalled first-collision runs | accepted |",
+        "| --- | --- | ---: | ---: | ---: | ---: | --- |",
+    ]
+    for row in rows:
+        verdict = {True: "**yes**", False: "**no**", None: "n/a"}[row["accepted"]]
+        for key, label in (("table", "Q-table"), ("lwr", "LWR n=2")):
+            m = row[key]
+            lines.append(
+                f"| {row['arena']} | {label} | {_pct(m['coverage'])} | "
+                f"{_pct(m['stuck_fraction'])} | {_fmt(m['collisions_per_10k'])} | "
+                f"{_pct(m['stalled_fraction'])} | {verdict if key == 'lwr' else ''} |"
+            )
+    return lines
+
+
+def _sensitivity_lines(out: Path) -> list[str]:
+    """The sensitivity stage's table if it ran into ``out/sensitivity``, else where to get it."""
+    import json
+
+    from qlwr.study.sensitivity import SENSITIVITY_FILE, sensitivity_lines
+
+    path = out / "sensitivity" / SENSITIVITY_FILE
+    if not path.exists():
+        return [
+            "Not run here (`qlwr reproduce --sensitivity` adds it: each choice of the "
+            "configuration study put back to the thesis' value, retrained, re-judged). The "
+            "project's own measurement is in `docs/configuration.md`."
+        ]
+    results = json.loads(path.read_text())
+    return [
+        "Each variant is the preset with one group of settings as in the thesis, "
+        "retrained in arena1 and judged there (acceptance, and LWR n = 2 against the "
+        "table paired over the same start poses).",
+        "",
+        *sensitivity_lines(results),
+    ]
 
 
 def write_report(
@@ -392,6 +501,9 @@ def write_report(
     figs[f"Kaplan-Meier survival, {main}"] = figures.fig_survival(
         surv, fig_dir / "survival.png", f"time to first collision, {main}"
     ).name
+    figs[f"Kaplan-Meier survival over metres travelled, {main}"] = figures.fig_survival(
+        surv, fig_dir / "survival_metres.png", f"metres to first collision, {main}", "metres"
+    ).name
     for arena in arenas:
         pts = {}
         for name in ("table",):
@@ -405,6 +517,21 @@ def write_report(
             arena, pts, fig_dir / f"collisions_{arena.name}.png"
         ).name
 
+    acc = acceptance_rows(groups, arenas, main)
+    lines += [
+        "",
+        "## Does the learned behaviour do the task? (4.1)",
+        "",
+        "The thesis accepted a configuration only once the robot covered the reachable "
+        "area without spinning in place or advance-retreat loops. Accepted here means: "
+        f"LWR n = 2 covers at least {MIN_COVERAGE:.0%} of the reachable area (5 cm cells) "
+        f"in its recovery runs with at most {MAX_STUCK:.0%} stuck windows, and at most "
+        f"{MAX_STALLED:.0%} of the first-collision runs of the table and of LWR stall "
+        "(reach the cap while their last 2,000 steps stay within one body diameter).",
+        "",
+        *_acceptance_lines(acc),
+    ]
+    lines += ["", "## Sensitivity to the configuration", "", *_sensitivity_lines(out)]
     rec = _recovery_lines(groups)
     if rec:
         lines += [

@@ -53,13 +53,18 @@ def train_stage(
     needed = [main] + ([a for a in cfg.arenas if a != main] if cfg.train_in_each_arena else [])
     run_dirs: dict[tuple[str, int], str] = {}
     for arena in needed:
-        base = TrainConfig(arena=arena, steps=cfg.train_steps, seed=cfg.seeds[0])
+        base = TrainConfig.from_preset(
+            cfg.preset, arena=arena, steps=cfg.train_steps, seed=cfg.seeds[0]
+        )
         todo = []
         for seed in cfg.seeds:
-            d = run_dir_for(replace(base, seed=seed), runs_dir)
+            wanted = replace(base, seed=seed)
+            d = run_dir_for(wanted, runs_dir)
             run_dirs[(arena, seed)] = str(d)
             try:
-                done = load_run(d).config.steps == cfg.train_steps
+                # A finished table is reused only if every parameter matches; a table
+                # of another preset or budget is resumed (and refused if it differs).
+                done = load_run(d).config.to_dict() == wanted.to_dict()
             except (FileNotFoundError, ValueError):
                 done = False
             if not done:
@@ -94,8 +99,14 @@ def reproduce(
     cluster: str | None = None,
     resume: bool = False,
     log: Callable[[str], None] = _log,
+    sensitivity: bool = False,
 ) -> Path:
-    """Run the whole reproduction into ``out_dir``; return the report's path."""
+    """Run the whole reproduction into ``out_dir``; return the report's path.
+
+    With ``sensitivity`` a last stage retrains the variants of
+    :mod:`qlwr.study.sensitivity` (the protocol's budget, its first two seeds) into
+    ``out_dir/sensitivity`` and the report gains their verdicts.
+    """
     from qlwr.experiments.report import write_report
     from qlwr.experiments.reproduce_figures import write_run_figures
 
@@ -140,6 +151,12 @@ def reproduce(
                 resume=True,
             )
         store.set_sweep_status(SWEEP_ID, "done")
+    if sensitivity:
+        from qlwr.study.sensitivity import run_sensitivity
+
+        log("sensitivity: retraining with each study choice reverted to the thesis ...")
+        seeds = tuple(cfg.seeds[:2])
+        run_sensitivity(out / "sensitivity", cfg.train_steps, seeds, log=log, base=cfg.preset)
     log("writing the report ...")
     extra = write_run_figures(out, cfg, run_dirs)
     elapsed = time.perf_counter() - started

@@ -37,7 +37,6 @@ def write_run_figures(out: Path, cfg: ProtocolConfig, run_dirs: dict) -> dict[st
     from qlwr.learn.convergence import plot_convergence
     from qlwr.learn.trainer import load_run
     from qlwr.sim.arena import load_arena
-    from qlwr.sim.world import World
 
     fig_dir = out / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
@@ -64,7 +63,7 @@ def write_run_figures(out: Path, cfg: ProtocolConfig, run_dirs: dict) -> dict[st
     made["coverage during Q-learning (10% exploration)"] = "coverage_training.png"
 
     lwr = LWRController.from_run(run, power=2.0, degree=0)
-    world = World(arena)
+    world = run.config.world()  # the run's own robot and sensors
     pose = arena.sample_free_poses(np.random.default_rng(cfg.base_seed), 1, world.robot.radius_m)[0]
     steps = 300_000
     res = recovery_run(world, lwr, tuple(pose), steps, seed=cfg.base_seed)

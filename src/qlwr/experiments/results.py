@@ -10,6 +10,10 @@ import numpy as np
 
 from qlwr.experiments.store import ResultsStore
 
+STALL_EXTENT_M = 0.17
+"""A censored run stalled if its last 2,000 steps stayed within this (the TJ Pro's
+diameter, 2 x 8.5 cm): it turned in place or shuttled instead of avoiding walls."""
+
 
 @dataclass
 class SeedRuns:
@@ -19,6 +23,8 @@ class SeedRuns:
     steps: np.ndarray
     censored: np.ndarray
     collision_xy: np.ndarray  # (n, 2), NaN where censored
+    metres: np.ndarray  # metres travelled before the first collision (NaN if not recorded)
+    tail_extent_m: np.ndarray  # how far a censored run moved at its end (NaN otherwise)
 
 
 @dataclass
@@ -67,6 +73,30 @@ class ConditionGroup:
         s = np.concatenate([r.steps for r in self.seeds.values()])
         c = np.concatenate([r.censored for r in self.seeds.values()])
         return s, c
+
+    def _concat(self, name: str) -> np.ndarray:
+        if not self.seeds:
+            return np.zeros(0)
+        return np.concatenate([getattr(self.seeds[s], name) for s in sorted(self.seeds)])
+
+    def all_metres(self) -> tuple[np.ndarray, np.ndarray]:
+        """All runs of all seeds: ``(metres before the first collision, censored)``."""
+        return self._concat("metres").astype(np.float64), self._concat("censored").astype(bool)
+
+    def metres_by_seed(self) -> list[np.ndarray]:
+        """Metres per seed (censored runs count what they travelled up to the cap)."""
+        return [self.seeds[s].metres.astype(np.float64) for s in sorted(self.seeds)]
+
+    def stalled(self, extent_m: float = STALL_EXTENT_M) -> np.ndarray:
+        """Per run: reached the cap while its last steps stayed within ``extent_m``."""
+        censored = self._concat("censored").astype(bool)
+        with np.errstate(invalid="ignore"):
+            return censored & (self._concat("tail_extent_m") < extent_m)
+
+    def stalled_fraction(self, extent_m: float = STALL_EXTENT_M) -> float:
+        """Fraction of runs that stalled (NaN without runs)."""
+        st = self.stalled(extent_m)
+        return float(st.mean()) if len(st) else float("nan")
 
     def collisions(self) -> np.ndarray:
         """First-collision positions of all uncensored runs, ``(n, 2)``."""
@@ -127,6 +157,8 @@ def load_groups(store: ResultsStore, sweep_id: str) -> list[ConditionGroup]:
                 r["steps"].astype(np.int64),
                 r["censored"].astype(bool),
                 np.column_stack([r["collision_x"], r["collision_y"]]).astype(np.float64),
+                r["metres"].astype(np.float64),
+                r["tail_extent_m"].astype(np.float64),
             )
     for cid, m in metrics.items():
         if cid in by_cid:

@@ -41,7 +41,7 @@ from typing import Any, cast
 
 import numpy as np
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 """Stored in ``PRAGMA user_version``; bumped on every incompatible schema change."""
 
 APPLICATION_ID = 0x71_6C_77_72  # the ASCII bytes "qlwr", in ``PRAGMA application_id``
@@ -99,6 +99,8 @@ CREATE TABLE runs (
     collision_y  REAL,
     elapsed_s    REAL,
     worker       TEXT,
+    metres       REAL CHECK (metres >= 0),
+    tail_extent_m REAL CHECK (tail_extent_m >= 0),
     PRIMARY KEY (condition_id, run_index),
     FOREIGN KEY (condition_id, sweep_id) REFERENCES conditions (condition_id, sweep_id),
     CHECK ((censored = 1 AND collision_x IS NULL AND collision_y IS NULL)
@@ -128,8 +130,12 @@ RUN_COLUMNS: tuple[str, ...] = (
     "collision_y",
     "elapsed_s",
     "worker",
+    "metres",
+    "tail_extent_m",
 )
-"""Columns of the ``runs`` table, in order."""
+"""Columns of the ``runs`` table, in order. ``metres`` is the distance travelled
+before the first collision; ``tail_extent_m`` how far a censored run moved in its
+last steps (see :class:`qlwr.control.FirstCollisions`)."""
 
 ROW_REQUIRED: tuple[str, ...] = ("run_index", "start_seed", "x0", "y0", "theta0", "steps")
 ROW_OPTIONAL: tuple[str, ...] = (
@@ -139,6 +145,8 @@ ROW_OPTIONAL: tuple[str, ...] = (
     "collision_y",
     "elapsed_s",
     "worker",
+    "metres",
+    "tail_extent_m",
 )
 
 CONDITION_COLUMNS: tuple[str, ...] = (
@@ -851,6 +859,8 @@ class ResultsStore:
             "power": pa.float64(),
             **{c: pa.float64() for c in ("x0", "y0", "theta0", "collision_x", "collision_y")},
             "elapsed_s": pa.float64(),
+            "metres": pa.float64(),
+            "tail_extent_m": pa.float64(),
         }
         schema = pa.schema([(c, types.get(c, pa.string())) for c in EXPORT_COLUMNS])
         n = 0
@@ -1034,7 +1044,15 @@ def _run_values(
         cy,
         as_float("elapsed_s", nullable=True),
         None if worker is None else str(worker),
+        _non_negative(where, "metres", as_float("metres", nullable=True)),
+        _non_negative(where, "tail_extent_m", as_float("tail_extent_m", nullable=True)),
     )
+
+
+def _non_negative(where: str, key: str, value: float | None) -> float | None:
+    if value is not None and value < 0:
+        raise StoreError(f"{where}: {key} must be >= 0, got {value!r}")
+    return value
 
 
 _RUN_FIELD_TYPES: dict[str, Any] = {
@@ -1042,10 +1060,20 @@ _RUN_FIELD_TYPES: dict[str, Any] = {
     "start_seed": np.int64,
     "steps": np.int64,
     "censored": np.bool_,
-    **{c: np.float64 for c in ("x0", "y0", "theta0", "collision_x", "collision_y", "elapsed_s")},
+    **{
+        c: np.float64
+        for c in (
+            *("x0", "y0", "theta0", "collision_x", "collision_y"),
+            *("elapsed_s", "metres", "tail_extent_m"),
+        )
+    },
 }
 _TEXT_FIELDS = ("sweep_id", "condition_id", "worker")
-_NULLABLE_FLOATS = (9, 10, 11)  # collision_x, collision_y, elapsed_s in RUN_COLUMNS
+_NULLABLE_FLOATS = tuple(
+    RUN_COLUMNS.index(c)
+    for c in ("collision_x", "collision_y", "elapsed_s", "metres", "tail_extent_m")
+)
+_WORKER = RUN_COLUMNS.index("worker")
 
 
 def _runs_array(rows: Sequence[tuple[Any, ...]]) -> np.ndarray:
@@ -1064,7 +1092,7 @@ def _runs_array(rows: Sequence[tuple[Any, ...]]) -> np.ndarray:
         for i in _NULLABLE_FLOATS:
             if out[i] is None:
                 out[i] = nan
-        out[12] = out[12] or ""
+        out[_WORKER] = out[_WORKER] or ""
         return tuple(out)
 
     return np.array([clean(r) for r in rows], dtype=np.dtype(fields))

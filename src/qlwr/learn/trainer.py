@@ -126,6 +126,29 @@ class TrainConfig:
     """Size of the reservoir sample of observations for Lloyd iterations; 0: none."""
     start_pose: tuple[float, float, float] | None = None
     """Start pose ``(x_m, y_m, theta_rad)``; ``None`` draws a random free pose."""
+    preset: str = ""
+    """Name of the preset the robot, sensors, learner and quantiser came from (a
+    label in ``run.json``; the configuration itself is in the other fields)."""
+
+    @classmethod
+    def from_preset(cls, preset: Any = None, **changes: Any) -> TrainConfig:
+        """A configuration with ``preset``'s robot, sensors, learner and quantiser.
+
+        Parameters
+        ----------
+        preset
+            A :class:`~qlwr.presets.Preset`, a shipped name or a path; ``None`` is
+            the default preset.
+        **changes
+            Any other field (``arena``, ``steps``, ``seed``, ...).
+        """
+        from qlwr.presets import load_preset
+
+        p = load_preset(preset)
+        return cls(
+            robot=p.robot, sensors=p.sensors, qlearning=p.qlearning, quantizer=p.quantizer,
+            preset=p.name, **changes,
+        )  # fmt: skip
 
     def __post_init__(self) -> None:
         for name in ("steps", "history_every", "n_average", "checkpoint_every"):
@@ -166,6 +189,7 @@ class TrainConfig:
             "collision_cap": int(self.collision_cap),
             "sample_cap": int(self.sample_cap),
             "start_pose": None if self.start_pose is None else list(self.start_pose),
+            "preset": self.preset,
         }
 
     @classmethod

@@ -29,7 +29,8 @@ class DiscreteStateWrapper(gym.ObservationWrapper):
         An environment whose observations are IR readings followed by switch states,
         such as ``gymnasium.make("qlwr/TJPro-v0")``.
     quantizer
-        The state quantiser; default :class:`Quantizer` () (512 states).
+        The state quantiser; default: the env's preset's (``env.unwrapped.preset``),
+        else :class:`Quantizer` () (512 states).
 
     Examples
     --------
@@ -44,7 +45,8 @@ class DiscreteStateWrapper(gym.ObservationWrapper):
 
     def __init__(self, env: gym.Env, quantizer: Quantizer | None = None) -> None:
         super().__init__(env)
-        self.quantizer = quantizer or Quantizer()
+        preset = getattr(env.unwrapped, "preset", None)
+        self.quantizer = quantizer or (preset.quantizer if preset is not None else Quantizer())
         shape = env.observation_space.shape
         if shape != (self.quantizer.n_obs,):
             raise ValueError(

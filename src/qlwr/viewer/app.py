@@ -34,7 +34,6 @@ from qlwr.viewer.controllers import (
     Controller,
     QSource,
     controller_label,
-    find_quantizer,
     make_controller,
     q_estimates,
     quantized_state,
@@ -172,7 +171,11 @@ class ViewerApp:
         show_rays: bool = True,
         show_trail: bool = True,
         show_heat: bool = False,
+        preset: Any = None,
     ) -> None:
+        from qlwr.presets import load_preset
+
+        self.preset = load_preset(preset)
         if size_px < 100:
             raise ValueError(f"size_px: expected at least 100 pixels, got {size_px}")
         self.pg = pg = _pygame()
@@ -225,7 +228,7 @@ class ViewerApp:
             pg.Rect(self.size_px, 0, PANEL_WIDTH_PX, height)
         )
         self._font = pg.font.Font(None, 20)
-        self.quantizer = find_quantizer()
+        self.quantizer = self.preset.quantizer
 
         arena_spec = os.fspath(arena)
         self.arena_specs: list[str] = list_arenas()
@@ -280,7 +283,7 @@ class ViewerApp:
         ValueError
             If the arena cannot be loaded or ``pose`` is not free in it.
         """
-        sim = Simulator(spec, seed=self.seed)
+        sim = Simulator(spec, self.preset.robot, self.preset.sensors, seed=self.seed)
         if pose is not None:
             sim.reset(pose=pose)
         self.sim = sim

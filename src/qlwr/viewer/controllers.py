@@ -210,21 +210,6 @@ def q_estimates(
     return table, lwr
 
 
-def find_quantizer() -> Any | None:
-    """A ``qlwr.learn.quantize.Quantizer()`` if that module exists, else ``None``."""
-    try:
-        module = importlib.import_module("qlwr.learn.quantize")
-    except ImportError:
-        return None
-    cls = getattr(module, "Quantizer", None)
-    if cls is None:
-        return None
-    try:
-        return cls()
-    except (TypeError, ValueError):
-        return None
-
-
 def quantized_state(controller: Controller, obs: np.ndarray, quantizer: Any | None) -> int | None:
     """The table state of ``obs``: the controller's ``state_of``, else the quantizer's.
 

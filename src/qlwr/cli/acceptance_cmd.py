@@ -1,0 +1,61 @@
+"""``qlwr acceptance``: does a trained behaviour do its task (thesis 4.1)?"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "acceptance",
+        help="measure coverage, stuck windows and stalls of trained tables (thesis 4.1)",
+        description="For each run folder: the greedy table and LWR n = 2 (bumped states "
+        "regressed separately) drive 4 recovery runs of 300,000 steps and 100 runs to the "
+        "first collision in each arena, with the run's own robot. Prints coverage, stuck "
+        "windows, collisions per 10,000 steps and stalled runs, and whether the study's "
+        "bar is met; --json writes every number.",
+    )
+    p.add_argument("run_dirs", nargs="+", type=Path, help="trained run folders")
+    p.add_argument(
+        "--arena", action="append", metavar="A", help="arenas (default: arena1 arena2 arena3)"
+    )
+    p.add_argument("--recovery-steps", type=int, default=300_000, help="steps per recovery run")
+    p.add_argument("--json", type=Path, metavar="FILE", help="write the measures to FILE")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from qlwr.learn.trainer import load_run
+    from qlwr.sim.world import World
+    from qlwr.study.acceptance import AcceptanceBudget, measure
+
+    budget = AcceptanceBudget(recovery_steps=args.recovery_steps)
+    runs = [(d, load_run(d)) for d in args.run_dirs]  # every folder is read before any work
+    arenas = args.arena or ["arena1", "arena2", "arena3"]
+    worlds = {a: World(a) for a in arenas}  # bad arena names fail here, before any work
+    out = []
+    print(
+        "| run | arena | controller | coverage | stuck | collisions/10k | stalled | "
+        "first collision: steps, metres | accepted |"
+    )
+    print("| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | --- |")
+    for d, r in runs:
+        for arena in arenas:
+            w = World(worlds[arena].arena, r.config.robot, r.config.sensors)
+            acc = measure(r, w, budget)
+            out.append({"run_dir": str(d), "preset": r.config.preset, **acc.to_dict()})
+            for name, m in (("table", acc.table), ("LWR n=2", acc.lwr)):
+                verdict = ("yes" if acc.accepted else "no") if name != "table" else ""
+                print(
+                    f"| {d.name} | {arena} | {name} | {m['coverage']:.0%} | "
+                    f"{m['stuck_fraction']:.0%} | {m['collisions_per_10k']:.1f} | "
+                    f"{m['stalled_fraction']:.0%} | {m['first_collision_steps']:,.0f}, "
+                    f"{m['first_collision_metres']:.1f} m | {verdict} |",
+                    flush=True,
+                )
+    if args.json:
+        args.json.write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
+        print(f"wrote {args.json}")
+    return 0

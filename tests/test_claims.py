@@ -1,0 +1,95 @@
+"""The verdict on "LWR beats the table", in steps and in metres, both ways."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from qlwr.experiments.report import _verdict, acceptance_rows, evaluate_claims
+from qlwr.experiments.results import ConditionGroup, SeedRuns
+from qlwr.sim.arena import load_arena
+
+N = 60
+ARENA = load_arena("arena1")
+
+
+def group(controller, steps, metres, stalled=0.0, power=None, seed=0, metrics=None):
+    """A condition whose runs take ``steps`` and travel ``metres`` (arrays or scalars);
+    the first ``stalled`` share of its runs reach the cap without moving."""
+    rng = np.random.default_rng(seed)
+    steps = np.asarray(steps, dtype=np.int64) + rng.integers(0, 5, N)
+    metres = np.asarray(metres, dtype=np.float64) + rng.uniform(0, 0.01, N)
+    censored = np.zeros(N, bool)
+    tail = np.full(N, np.nan)
+    k = int(stalled * N)
+    censored[:k] = True
+    steps[:k] = 20_000
+    tail[:k] = 0.0
+    xy = np.where(censored[:, None], np.nan, 1.0)
+    runs = SeedRuns(np.arange(N), steps, censored, xy, metres, tail)
+    kernel = "inverse_distance" if controller == "lwr" else None
+    return ConditionGroup(
+        controller,
+        "arena1",
+        "arena1",
+        power,
+        0 if power else None,
+        kernel,
+        {},
+        {0: runs},
+        {0: metrics} if metrics else {},
+    )
+
+
+def claim(groups, measure):
+    text = "LWR (n = 2) beats the Q-table in every arena"
+    if measure == "metres":
+        text += ", in metres travelled before the first collision"
+    return next(c for c in evaluate_claims(groups, [ARENA], "arena1") if c.text == text)
+
+
+def test_lwr_better_in_both_measures():
+    groups = [group("table", 3000, 20.0), group("lwr", 5000, 35.0, power=2.0, seed=1)]
+    assert claim(groups, "steps").verdict == "reproduced"
+    assert claim(groups, "metres").verdict == "reproduced"
+
+
+def test_table_better_is_not_reproduced():
+    groups = [group("table", 5000, 35.0), group("lwr", 3000, 20.0, power=2.0, seed=1)]
+    assert claim(groups, "steps").verdict == "not reproduced"
+    assert claim(groups, "metres").verdict == "not reproduced"
+
+
+def test_stalling_wins_steps_but_is_not_judged_on_them():
+    # LWR "survives" longer by stopping in half of its runs, and travels less
+    groups = [group("table", 3000, 20.0), group("lwr", 3000, 8.0, stalled=0.5, power=2.0)]
+    steps = claim(groups, "steps")
+    assert steps.verdict == "inconclusive" and "stall" in steps.evidence
+    assert claim(groups, "metres").verdict == "not reproduced"
+
+
+def test_verdict_rules():
+    assert _verdict([]) == "inconclusive"
+    assert _verdict([True, None]) == "inconclusive"
+    assert _verdict([True, True]) == "reproduced"
+    assert _verdict([True, None, False]) == "not reproduced"
+
+
+@pytest.mark.parametrize(
+    ("coverage", "stuck", "stalled", "ok"),
+    [(0.9, 0.0, 0.0, True), (0.5, 0.0, 0.0, False), (0.9, 0.3, 0.0, False), (0.9, 0.0, 0.4, False)],
+)
+def test_acceptance_rows(coverage, stuck, stalled, ok):
+    rec = {"coverage_fraction": coverage, "stuck_fraction": stuck, "collisions_per_10k": 5.0}
+    good = {"coverage_fraction": 0.9, "stuck_fraction": 0.0, "collisions_per_10k": 5.0}
+    groups = [
+        group("table", 3000, 20.0),
+        group("lwr", 3000, 20.0, stalled=stalled, power=2.0),
+        group("table", 0, 0.0, metrics=good),
+        group("lwr", 0, 0.0, power=2.0, metrics=rec),
+    ]
+    for g in groups[2:]:
+        g.params = {"experiment": "recovery"}
+    (row,) = acceptance_rows(groups, [ARENA], "arena1")
+    assert row["accepted"] is ok
+    assert row["lwr"]["coverage"] == coverage and row["table"]["coverage"] == 0.9
