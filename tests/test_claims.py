@@ -60,12 +60,14 @@ def test_table_better_is_not_reproduced():
     assert claim(groups, "metres").verdict == "not reproduced"
 
 
-def test_stalling_wins_steps_but_is_not_judged_on_them():
-    # LWR "survives" longer by stopping in half of its runs, and travels less
-    groups = [group("table", 3000, 20.0), group("lwr", 3000, 8.0, stalled=0.5, power=2.0)]
-    steps = claim(groups, "steps")
-    assert steps.verdict == "inconclusive" and "stall" in steps.evidence
-    assert claim(groups, "metres").verdict == "not reproduced"
+@pytest.mark.parametrize("lwr_metres", [8.0, 60.0])
+def test_a_stalling_comparison_is_not_judged(lwr_metres):
+    # LWR "survives" longer by stopping in half of its runs; spinning travels nothing,
+    # an advance-retreat loop travels a lot: neither measure can be trusted then
+    groups = [group("table", 3000, 20.0), group("lwr", 3000, lwr_metres, stalled=0.5, power=2.0)]
+    for measure in ("steps", "metres"):
+        c = claim(groups, measure)
+        assert c.verdict == "inconclusive" and "stall" in c.evidence
 
 
 def test_verdict_rules():

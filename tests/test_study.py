@@ -187,7 +187,7 @@ def test_lwr_wins_verdicts():
     assert lwr_wins(_result(900, 880, 5, 0.4), "metres") == "no (no difference)"
     stalled = _result(900, 500, 300, 0.001, stalled=0.5)
     assert lwr_wins(stalled, "steps") == "not judged (stalls)"
-    assert lwr_wins(stalled, "metres") == "yes"
+    assert lwr_wins(stalled, "metres") == "not judged (stalls)"
 
 
 def test_sensitivity_variants_and_a_small_run(tmp_path):

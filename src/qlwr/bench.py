@@ -76,11 +76,17 @@ def bench_batched(world: World, scale: float = 1.0) -> float:
 
 
 def run_benchmarks(
-    arena: str = "arena1", names: list[str] | None = None, scale: float = 1.0
+    arena: str = "arena1",
+    names: list[str] | None = None,
+    scale: float = 1.0,
+    preset: str | None = None,
 ) -> dict[str, float]:
-    """Run the named benchmarks (all by default) on ``arena``; return the results."""
+    """Run the named benchmarks (all by default) on ``arena`` with the robot and sensors
+    of ``preset`` (default: the ``default`` preset); return the results."""
+    from qlwr.presets import load_preset
+
     _load_optional_benchmarks()
-    world = World(arena)
+    world = load_preset(preset).world(arena)
     results: dict[str, float] = {
         "rays_per_step": float(world.sensors.n_rays),
         "segments": float(world.arena.n_segments),

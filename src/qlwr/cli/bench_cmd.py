@@ -19,6 +19,12 @@ TARGETS = {
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="measure steps/s of the simulator, trainer and controllers")
     p.add_argument("--arena", default="arena1", help="arena name or path (default: arena1)")
+    p.add_argument(
+        "--preset",
+        default=None,
+        metavar="NAME|PATH",
+        help="robot and sensors (default: 'default'; 'thesis-literal' for the thesis')",
+    )
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.add_argument("--only", nargs="+", metavar="NAME", help="run only these benchmarks")
     p.add_argument("--scale", type=float, default=1.0, help="fraction of the default work")
@@ -28,12 +34,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from qlwr.bench import run_benchmarks
 
-    results = run_benchmarks(args.arena, args.only, args.scale)
+    results = run_benchmarks(args.arena, args.only, args.scale, args.preset)
     if args.json:
         print(json.dumps(results, indent=2))
         return 0
-    print(f"qlwr bench on {args.arena}: {platform.processor() or platform.machine()}, "
-          f"{os.cpu_count()} cores")  # fmt: skip
+    preset = args.preset or "default"
+    print(f"qlwr bench on {args.arena}, preset {preset}: "
+          f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores")  # fmt: skip
     for key, value in results.items():
         target = TARGETS.get(key)
         verdict = (

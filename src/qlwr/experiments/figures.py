@@ -37,13 +37,18 @@ def draw_arena(ax, arena, fill: str = "#b4b4bc") -> None:
     """
     from matplotlib.patches import Polygon
 
-    ax.add_patch(Polygon(arena.wall, closed=True, facecolor="#fbfbf7", edgecolor="none",
-                         zorder=ZORDER_FLOOR))  # fmt: skip
-    ax.add_patch(Polygon(arena.wall, closed=True, fill=False, edgecolor="k", lw=1.2,
-                         zorder=ZORDER_OBSTACLES))  # fmt: skip
+    ax.add_patch(
+        Polygon(arena.wall, closed=True, facecolor="#fbfbf7", edgecolor="none", zorder=ZORDER_FLOOR)
+    )
+    ax.add_patch(
+        Polygon(arena.wall, closed=True, fill=False, edgecolor="k", lw=1.2, zorder=ZORDER_OBSTACLES)
+    )
     for poly in arena.obstacles:
-        ax.add_patch(Polygon(poly, closed=True, facecolor=fill, edgecolor="k", lw=0.8,
-                             zorder=ZORDER_OBSTACLES))  # fmt: skip
+        ax.add_patch(
+            Polygon(
+                poly, closed=True, facecolor=fill, edgecolor="k", lw=0.8, zorder=ZORDER_OBSTACLES
+            )
+        )
     xmin, ymin, xmax, ymax = arena.bounds
     ax.set_xlim(xmin - 0.1, xmax + 0.1)
     ax.set_ylim(ymin - 0.1, ymax + 0.1)
@@ -71,8 +76,14 @@ def fig_coverage(arena, counts: np.ndarray, extent, path: os.PathLike, title: st
     fig, ax = plt.subplots(figsize=(5.4, 5))
     draw_arena(ax, arena)
     shown = np.ma.masked_where(counts <= 0, np.log10(np.maximum(counts, 1)))
-    im = ax.imshow(shown, origin="lower", extent=tuple(extent), cmap="viridis",
-                   zorder=ZORDER_DATA, interpolation="nearest")  # fmt: skip
+    im = ax.imshow(
+        shown,
+        origin="lower",
+        extent=tuple(extent),
+        cmap="viridis",
+        zorder=ZORDER_DATA,
+        interpolation="nearest",
+    )
     fig.colorbar(im, ax=ax, label="log10 visits", shrink=0.8)
     ax.set_title(textwrap.fill(title, 48), fontsize=9)
     fig.tight_layout()
@@ -235,6 +246,42 @@ def fig_boundary(
     ax.set_ylabel("Q-value")
     ax.set_title("boundary smoothing: the table steps, LWR blends neighbouring states")
     ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def fig_switch_points(result: dict, path: os.PathLike) -> Path:
+    """Where each controller's greedy action leaves forward, per line through input
+    space (one marker per controller and line; the thresholds as dotted lines)."""
+    plt = _plt()
+    points = result["switch_points"]
+    lines = list(points)
+    names = list(next(iter(points.values())))
+    fig, ax = plt.subplots(figsize=(8, 0.45 * len(lines) + 1.8))
+    for j, name in enumerate(names):
+        ys = np.arange(len(lines)) + (j - (len(names) - 1) / 2) * 0.09
+        xs = np.array([points[line][name] for line in lines], dtype=float)
+        marker = "s" if name == "table" else "o"
+        ax.scatter(
+            xs,
+            ys,
+            marker=marker,
+            s=36 if name == "table" else 22,
+            color=f"C{j}",
+            label=name,
+            zorder=3,
+            edgecolor="k",
+            linewidth=0.3,
+        )
+    for t in result["thresholds"][0]:
+        ax.axvline(t, color="grey", lw=0.8, ls=":")
+    ax.set_yticks(np.arange(len(lines)), lines, fontsize=8)
+    ax.set_xlim(0, 255)
+    ax.invert_yaxis()
+    ax.set_xlabel("reading (IR counts) at which the greedy action stops being forward")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -98,9 +98,13 @@ class ProtocolConfig:
     @classmethod
     def quick(cls) -> ProtocolConfig:
         """The same pipeline on a budget that runs in a few minutes on two cores."""
+        # 40 M updates: the default preset's tables stall in a quarter of their runs
+        # after 20 M and pass the acceptance bar after 40 M (docs/configuration.md); the
+        # control tables learned in arena2 and arena3 are left to the full protocol.
         return cls(
             seeds=(0, 1),
-            train_steps=20_000_000,
+            train_steps=40_000_000,
+            train_in_each_arena=False,
             runs=60,
             max_steps=20_000,
             chunk_size=30,

@@ -173,9 +173,10 @@ def evaluate_claims(groups: list[ConditionGroup], arenas: list, main: str) -> li
         return float(x.mean()) if len(x) else float("nan")
 
     # 1. LWR beats the table in every arena: in steps (the thesis' measure) and in
-    # metres (which a robot that stops moving cannot win). A comparison in which
-    # either controller stalls in more than MAX_STALLED of its runs cannot be judged
-    # on steps: both "survive" by not moving.
+    # metres (which a robot turning in place cannot win). A comparison in which either
+    # controller stalls in more than MAX_STALLED of its runs is judged on neither: in
+    # steps both "survive" by not moving, and an advance-retreat loop piles up metres
+    # (a centimetre forward, a centimetre back) while going nowhere.
     for measure, unit in (("steps", ""), ("metres", " m")):
         parts, ok = [], []
         for arena in arenas:
@@ -189,7 +190,7 @@ def evaluate_claims(groups: list[ConditionGroup], arenas: list, main: str) -> li
             mt, ml = mean_of(table, measure), mean_of(lwr, measure)
             stalls = max(table.stalled_fraction(), lwr.stalled_fraction())
             better = ml > mt and t["p_value"] < 0.05 and t["median_difference"] > 0
-            judged = measure == "metres" or not stalls > MAX_STALLED
+            judged = not stalls > MAX_STALLED
             ok.append(better if judged else None)
             note = "" if judged else f", not judged: {stalls:.0%} of runs stall"
             parts.append(
@@ -411,6 +412,89 @@ def _sensitivity_lines(out: Path) -> list[str]:
     ]
 
 
+def _mechanism(out: Path) -> dict[str, Any] | None:
+    import json
+
+    from qlwr.study.mechanism import MECHANISM_FILE
+
+    path = out / MECHANISM_FILE
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def mechanism_claim(result: dict[str, Any]) -> Claim:
+    """ "LWR turns away earlier than the table" (5.6), from the switch points."""
+    from qlwr.study.mechanism import earlier_than_table
+
+    lwr = "LWR n=2 (centroids)"
+    oks = earlier_than_table(result, lwr)
+    parts = [
+        f"{line}: LWR {_fmt(row[lwr])} vs table {_fmt(row['table'])}"
+        for line, row in result["switch_points"].items()
+    ]
+    n_yes = sum(ok is True for ok in oks)
+    n_judged = sum(ok is not None for ok in oks)
+    t, w = result["turns"]["table"], result["turns"][lwr]
+    behaviour = (
+        f"in runs, median larger front reading when turning away: LWR "
+        f"{_fmt(w['median_front_reading_at_turn'])} vs table "
+        f"{_fmt(t['median_front_reading_at_turn'])}, gap to the wall "
+        f"{_fmt(100 * w['median_gap_at_turn_m'])} vs {_fmt(100 * t['median_gap_at_turn_m'])} cm"
+    )
+    return Claim(
+        "LWR turns away earlier than the table (boundary smoothing, 5.6): the reading at "
+        "which the greedy action leaves forward, along lines through input space",
+        _verdict(oks),
+        f"earlier on {n_yes} of {n_judged} lines; " + "; ".join(parts) + f"; {behaviour}",
+    )
+
+
+def _mechanism_lines(result: dict[str, Any]) -> list[str]:
+    names = list(next(iter(result["switch_points"].values())))
+    thr = ", ".join(f"{v:g}" for v in result["thresholds"][0])
+    lines = [
+        "The reading (IR counts) at which the greedy action first stops being forward, "
+        "along lines through input space (the named readings rise together from 0 to 255, "
+        f"the others stay at 0 unless a wall alongside reads 60, no switch pressed; "
+        f"thresholds {thr}). n/a: forward never wins, or never loses.",
+        "",
+        "| line | " + " | ".join(names) + " |",
+        "| --- | " + " | ".join("---:" for _ in names) + " |",
+    ]
+    for line, row in result["switch_points"].items():
+        lines.append(f"| {line} | " + " | ".join(_fmt(row[n]) for n in names) + " |")
+    lines += [
+        "",
+        f"The same controllers to the first collision ({result['runs']} start poses, cap "
+        f"{result['max_steps']:,} steps, one table):",
+        "",
+        "| controller | mean steps | mean metres | stalled |",
+        "| --- | ---: | ---: | ---: |",
+    ]
+    for name, r in result["first_collision"].items():
+        lines.append(
+            f"| {name} | {_fmt(r['mean_steps'])} | {_fmt(r['mean_metres'])} | "
+            f"{_pct(r['stalled_fraction'])} |"
+        )
+    lines += [
+        "",
+        "Where the robot actually turns (runs through collisions): the larger front "
+        "reading and the gap between body and wall at each step that turns after driving "
+        "forward, and at the step before each collision.",
+        "",
+        "| controller | turns | median front reading at turn | median gap at turn (cm) "
+        "| collisions | median front reading before collision | median gap before (cm) |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for name, t in result["turns"].items():
+        lines.append(
+            f"| {name} | {_fmt(t['turns'])} | {_fmt(t['median_front_reading_at_turn'])} | "
+            f"{_fmt(100 * t['median_gap_at_turn_m'])} | {_fmt(t['collisions'])} | "
+            f"{_fmt(t['median_front_reading_before_collision'])} | "
+            f"{_fmt(100 * t['median_gap_before_collision_m'])} |"
+        )
+    return lines
+
+
 def write_report(
     store_path: str | Path,
     sweep_id: str,
@@ -456,6 +540,9 @@ def write_report(
     ]
     lines += [f"> {n}" for n in notes or []]
     claims = evaluate_claims(groups, arenas, main)
+    mechanism = _mechanism(out)
+    if mechanism is not None:
+        claims.append(mechanism_claim(mechanism))
     lines += [
         "",
         "## The thesis' claims",
@@ -531,6 +618,12 @@ def write_report(
         "",
         *_acceptance_lines(acc),
     ]
+    if mechanism is not None:
+        lines += ["", "## The thesis' mechanism (5.6): where the greedy action leaves forward"]
+        lines += ["", *_mechanism_lines(mechanism)]
+        figs["greedy action along both front readings, table and LWR (Fig. 5-10)"] = (
+            figures.fig_switch_points(mechanism, fig_dir / "switch_points.png").name
+        )
     lines += ["", "## Sensitivity to the configuration", "", *_sensitivity_lines(out)]
     rec = _recovery_lines(groups)
     if rec:

@@ -93,6 +93,31 @@ def train_stage(
     return run_dirs
 
 
+def mechanism_stage(
+    out: Path, cfg: ProtocolConfig, run_dirs: dict, log: Callable[[str], None] = _log
+) -> Path:
+    """Switch points, turn moments and sample-point variants (5.6) of the first table
+    of the main arena, into ``out/mechanism.json`` (kept if already there)."""
+    import json
+
+    from qlwr.learn.trainer import load_run
+    from qlwr.study.mechanism import MECHANISM_FILE, measure_mechanism
+
+    path = out / MECHANISM_FILE
+    if path.exists():
+        log("mechanism: already measured")
+        return path
+    log("mechanism: switch points, turn moments, sample-point variants ...")
+    run = load_run(run_dirs[(cfg.arenas[0], cfg.seeds[0])])
+    result = measure_mechanism(
+        run, n_runs=min(cfg.runs, 100), max_steps=cfg.max_steps, seed=cfg.base_seed
+    )
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
+    tmp.replace(path)
+    return path
+
+
 def reproduce(
     out_dir: str | Path,
     cfg: ProtocolConfig,
@@ -151,6 +176,7 @@ def reproduce(
                 resume=True,
             )
         store.set_sweep_status(SWEEP_ID, "done")
+    mechanism_stage(out, cfg, run_dirs, log)
     if sensitivity:
         from qlwr.study.sensitivity import run_sensitivity
 

@@ -40,7 +40,7 @@ def variants(default: Preset | None = None, literal: Preset | None = None) -> di
     d = default or load_preset("default")
     lit = literal or load_preset("thesis-literal")
     r = d.robot
-    return {
+    out = {
         d.name: d,
         "5 mm steps": _with(d, "5 mm steps", robot=replace(r, control_period_s=0.05)),
         "3.8-degree turns": _with(
@@ -64,6 +64,9 @@ def variants(default: Preset | None = None, literal: Preset | None = None) -> di
         ),
         "thesis-literal": lit,
     }
+    # A choice the base already shares with the thesis has no variant of its own.
+    same = lambda p: {**p.to_dict(), "name": "", "description": ""}  # noqa: E731
+    return {k: p for k, p in out.items() if k in (d.name, "thesis-literal") or same(p) != same(d)}
 
 
 def measure_variant(runs: list[Any], budget: AcceptanceBudget) -> dict[str, Any]:
@@ -89,7 +92,7 @@ def lwr_wins(result: dict[str, Any], measure_name: str, stall_limit: float = 0.0
     """The verdict on "LWR beats the table" for one variant, as in the report."""
     r = result[f"lwr_vs_table_{measure_name}"]
     stalls = max(result["table"]["stalled_fraction"], result["lwr"]["stalled_fraction"])
-    if measure_name == "steps" and stalls > stall_limit:
+    if stalls > stall_limit:  # see qlwr.experiments.report: neither measure holds then
         return "not judged (stalls)"
     better = r["lwr_mean"] > r["table_mean"] and r["median_difference"] > 0
     if better and r["p_value"] < 0.05:
@@ -124,7 +127,12 @@ def run_sensitivity(
     path = out_dir / SENSITIVITY_FILE
     results: dict[str, Any] = json.loads(path.read_text()) if path.exists() else {}
     for name, preset in chosen.items():
-        key = {"train_steps": train_steps, "seeds": list(seeds), "budget": vars(budget)}
+        key = {
+            "train_steps": train_steps,
+            "seeds": list(seeds),
+            "budget": vars(budget),
+            "preset": preset.to_dict(),
+        }
         if name in results and results[name].get("key") == key:
             log(f"sensitivity: {name}: already measured")
             continue
