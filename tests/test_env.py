@@ -111,3 +111,28 @@ def test_bad_action_and_render_mode():
         env.step(7)
     with pytest.raises(ValueError, match="render_mode"):
         TJProEnv("arena1", render_mode="video")
+
+
+@pytest.mark.parametrize("action", [1.5, -0.5, 4, -1, "1", [1], np.float64(2.0), np.bool_(1)])
+def test_step_refuses_what_the_action_space_refuses(action):
+    env = TJProEnv("arena1")
+    env.reset(seed=0)
+    assert not env.action_space.contains(action)
+    with pytest.raises(ValueError, match=r"action: expected an integer in 0\.\.3"):
+        env.step(action)
+
+
+@pytest.mark.parametrize("action", [1, np.int64(2), np.int8(0), np.array(3)])
+def test_step_takes_python_and_numpy_integers(action):
+    env = TJProEnv("arena1")
+    env.reset(seed=0)
+    assert env.action_space.contains(action)
+    env.step(action)
+
+
+def test_reset_refuses_unknown_options_and_malformed_poses():
+    env = TJProEnv("arena1")
+    with pytest.raises(ValueError, match=r"unknown key\(s\) \['poze'\]"):
+        env.reset(seed=0, options={"poze": (1.0, 1.0, 0.0)})
+    with pytest.raises(ValueError, match=r"expected three numbers \(x_m, y_m, theta_rad\)"):
+        env.reset(seed=0, options={"pose": (1.0, 1.0)})

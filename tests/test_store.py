@@ -410,3 +410,18 @@ def test_merge_from_another_machine(store: ResultsStore, cids: list[str], tmp_pa
         other.create_sweep(SWEEP, {"something": "else"}, "v")
     with pytest.raises(StoreError, match="different configuration"):
         store.merge_from(tmp_path / "different.sqlite")
+
+
+def test_report_never_writes_to_the_store_it_reads(tmp_path, capsys):
+    from qlwr.cli import main
+
+    empty = tmp_path / "results.sqlite"
+    empty.write_bytes(b"")
+    assert main(["report", str(empty)]) == 2
+    assert "empty file" in capsys.readouterr().err
+    assert empty.read_bytes() == b"" and sorted(p.name for p in tmp_path.iterdir()) == [
+        "results.sqlite"
+    ]
+    with pytest.raises(StoreError, match="no such file"):
+        ResultsStore(tmp_path / "missing.sqlite", readonly=True)
+    assert not (tmp_path / "missing.sqlite").exists()

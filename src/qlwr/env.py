@@ -36,6 +36,10 @@ DEFAULT_REWARDS: dict[str, float] = {
 """The thesis' reinforcement schedule (4.1)."""
 
 
+RESET_OPTIONS = frozenset({"pose"})
+"""The keys ``reset(options=...)`` understands."""
+
+
 def reward_vector(rewards: dict[str, float] | None = None) -> np.ndarray:
     """Rewards as a float64 array: forward, left, right, back up, collision."""
     r = dict(DEFAULT_REWARDS)
@@ -135,6 +139,11 @@ class TJProEnv(gym.Env):
         super().reset(seed=seed)
         # Noise inside the kernels comes from a generator seeded from np_random.
         self._kernel_rng = make_state(int(self.np_random.integers(2**63)))
+        unknown = sorted(set(options or {}) - RESET_OPTIONS)
+        if unknown:
+            raise ValueError(
+                f"options: unknown key(s) {unknown}; expected some of {sorted(RESET_OPTIONS)}"
+            )
         pose = (options or {}).get("pose")
         r = self.world.robot.radius_m
         seg = self.arena.segments
@@ -142,7 +151,12 @@ class TJProEnv(gym.Env):
             poses = self.arena.sample_free_poses(self.np_random, 1, r)
             self._pose[:] = poses[0]
         else:
-            x, y, theta = (float(v) for v in pose)
+            try:
+                x, y, theta = (float(v) for v in pose)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"options['pose']: expected three numbers (x_m, y_m, theta_rad), got {pose!r}"
+                ) from None
             if not (np.isfinite([x, y, theta]).all() and K._is_free(x, y, r, seg)):
                 raise ValueError(
                     f"options['pose']: ({x}, {y}, {theta}) is not a free pose in arena "
@@ -163,7 +177,15 @@ class TJProEnv(gym.Env):
 
     def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Apply one action; the episode never terminates by itself."""
-        a = int(action)
+        # Exactly what Discrete(4).contains accepts (tested against it): Python and
+        # NumPy integers and 0-d integer arrays (a bool is a Python int); never a float,
+        # which int() would silently truncate.
+        integral = isinstance(action, (int, np.integer)) or (
+            isinstance(action, np.ndarray)
+            and action.shape == ()
+            and np.issubdtype(action.dtype, np.integer)
+        )
+        a = int(action) if integral else -1
         if not 0 <= a < N_ACTIONS:
             raise ValueError(f"action: expected an integer in 0..{N_ACTIONS - 1}, got {action!r}")
         c = K._step(self._pose, a, *self._args, self._kernel_rng, self._obs, self._scratch)

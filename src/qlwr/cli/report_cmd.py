@@ -23,7 +23,7 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.store.exists():
         raise FileNotFoundError(f"{args.store}: no such results store")
-    with ResultsStore(args.store) as store:
+    with ResultsStore(args.store, readonly=True) as store:
         sweeps = store.sweeps()
         if not sweeps:
             raise ValueError(f"{args.store}: holds no sweep")

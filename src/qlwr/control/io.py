@@ -75,6 +75,10 @@ class ControllerFileError(ValueError):
         self.problem = problem
         super().__init__(f"{self.path}: {problem}")
 
+    def __reduce__(self):
+        # Rebuilt from its parts, so that it crosses a process boundary as itself.
+        return (type(self), (self.path, self.problem))
+
 
 # --------------------------------------------------------------------------- JSON helpers
 def _to_json(value: Any) -> Any:

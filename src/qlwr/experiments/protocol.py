@@ -112,7 +112,8 @@ class ProtocolConfig:
             degrees=(0, 1),
             gaussian_bandwidths=(10.0,),
             nn_sizes=("rule_of_thumb",),
-            recovery_steps=50_000,
+            # the acceptance bar is defined on 300,000-step runs (Fig. 4-2)
+            recovery_steps=300_000,
         )
 
     def to_dict(self) -> dict[str, Any]:

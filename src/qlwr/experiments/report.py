@@ -481,14 +481,22 @@ def _mechanism_lines(result: dict[str, Any]) -> list[str]:
         "reading and the gap between body and wall at each step that turns after driving "
         "forward, and at the step before each collision.",
         "",
-        "| controller | turns | median front reading at turn | median gap at turn (cm) "
-        "| collisions | median front reading before collision | median gap before (cm) |",
+        "| controller | turns | front reading at turn: median (quartiles) | gap at turn (cm): "
+        "median (quartiles) | collisions | median front reading before collision "
+        "| median gap before (cm) |",
         "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for name, t in result["turns"].items():
+        reading = (
+            f"{_fmt(t['median_front_reading_at_turn'])} ({_fmt(t['q25_front_reading_at_turn'])}"
+            f" to {_fmt(t['q75_front_reading_at_turn'])})"
+        )
+        gap = (
+            f"{_fmt(100 * t['median_gap_at_turn_m'])} ({_fmt(100 * t['q25_gap_at_turn_m'])} to "
+            f"{_fmt(100 * t['q75_gap_at_turn_m'])})"
+        )
         lines.append(
-            f"| {name} | {_fmt(t['turns'])} | {_fmt(t['median_front_reading_at_turn'])} | "
-            f"{_fmt(100 * t['median_gap_at_turn_m'])} | {_fmt(t['collisions'])} | "
+            f"| {name} | {_fmt(t['turns'])} | {reading} | {gap} | {_fmt(t['collisions'])} | "
             f"{_fmt(t['median_front_reading_before_collision'])} | "
             f"{_fmt(100 * t['median_gap_before_collision_m'])} |"
         )
@@ -508,7 +516,7 @@ def write_report(
     out = Path(out_dir)
     fig_dir = out / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
-    with ResultsStore(store_path) as store:
+    with ResultsStore(store_path, readonly=True) as store:
         sweep = store.sweep(sweep_id)
         groups = load_groups(store, sweep_id)
     config = sweep.get("config", {})

@@ -328,14 +328,28 @@ class ResultsStore:
     [10, 11]
     """
 
-    def __init__(self, path: str | os.PathLike[str], *, timeout_s: float = 30.0) -> None:
+    def __init__(
+        self, path: str | os.PathLike[str], *, timeout_s: float = 30.0, readonly: bool = False
+    ) -> None:
         self.path = Path(path)
+        self.readonly = bool(readonly)
         _check_sqlite_header(self.path)
         if not self.path.parent.is_dir():
             raise StoreError(f"{self.path}: directory {self.path.parent} does not exist")
+        if self.readonly and not (self.path.is_file() and self.path.stat().st_size):
+            what = "an empty file" if self.path.is_file() else "no such file"
+            raise StoreError(
+                f"{self.path}: {what}; expected a results store written by qlwr reproduce or "
+                "qlwr evaluate (it was opened read-only and left as it is)"
+            )
+        target = f"file:{self.path.resolve()}?mode=ro" if self.readonly else str(self.path)
         try:
             self._conn = sqlite3.connect(
-                str(self.path), timeout=timeout_s, isolation_level=None, check_same_thread=True
+                target,
+                timeout=timeout_s,
+                isolation_level=None,
+                check_same_thread=True,
+                uri=self.readonly,
             )
         except sqlite3.Error as exc:
             raise StoreError(f"{self.path}: cannot open as a results store: {exc}") from None
@@ -349,7 +363,7 @@ class ResultsStore:
         conn = self._conn
         try:
             app_id, version, n_objects = self._identity()
-            if (app_id, version, n_objects) == (0, 0, 0):
+            if (app_id, version, n_objects) == (0, 0, 0) and not self.readonly:
                 self._create_schema()
                 app_id, version, _ = self._identity()
         except sqlite3.DatabaseError as exc:
@@ -373,8 +387,9 @@ class ResultsStore:
         conn.execute(f"PRAGMA busy_timeout = {int(timeout_s * 1000)}")
         # WAL lets readers (a report, a progress watcher) work during writes. A store on
         # read-only media keeps its journal mode and can still be read.
-        with contextlib.suppress(sqlite3.OperationalError):
-            conn.execute("PRAGMA journal_mode = WAL")
+        if not self.readonly:
+            with contextlib.suppress(sqlite3.OperationalError):
+                conn.execute("PRAGMA journal_mode = WAL")
 
     def _identity(self) -> tuple[int, int, int]:
         conn = self._conn

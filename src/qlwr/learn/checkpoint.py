@@ -55,6 +55,10 @@ class CheckpointError(ValueError):
         self.problem = problem
         super().__init__(f"{self.path}: {problem}")
 
+    def __reduce__(self):
+        # Rebuilt from its parts, so that it crosses a process boundary as itself.
+        return (type(self), (self.path, self.problem))
+
 
 def _digest(arr: np.ndarray) -> str:
     return hashlib.sha256(np.ascontiguousarray(arr).tobytes()).hexdigest()

@@ -102,6 +102,10 @@ class ArenaError(ValueError):
         self.expected = expected
         super().__init__(f"{where}: {field}: {problem}; expected {expected}")
 
+    def __reduce__(self):
+        # Rebuilt from its parts, so that it crosses a process boundary as itself.
+        return (type(self), (self.where, self.field, self.problem, self.expected))
+
 
 # --------------------------------------------------------------------------------------
 # Geometry kernels (vectorised numpy, no assumption about slopes or orientation)

@@ -131,18 +131,22 @@ class TurnMoments:
     """The gap at the step before each collision (m)."""
 
     def summary(self) -> dict[str, float]:
-        """Medians and counts."""
+        """Counts, medians and quartiles."""
 
-        def med(a: np.ndarray) -> float:
-            return float(np.median(a)) if len(a) else float("nan")
+        def q(a: np.ndarray, p: float) -> float:
+            return float(np.percentile(a, p)) if len(a) else float("nan")
 
         return {
             "turns": float(len(self.front_reading)),
-            "median_front_reading_at_turn": med(self.front_reading),
-            "median_gap_at_turn_m": med(self.gap_m),
+            "median_front_reading_at_turn": q(self.front_reading, 50),
+            "q25_front_reading_at_turn": q(self.front_reading, 25),
+            "q75_front_reading_at_turn": q(self.front_reading, 75),
+            "median_gap_at_turn_m": q(self.gap_m, 50),
+            "q25_gap_at_turn_m": q(self.gap_m, 25),
+            "q75_gap_at_turn_m": q(self.gap_m, 75),
             "collisions": float(len(self.pre_collision_reading)),
-            "median_front_reading_before_collision": med(self.pre_collision_reading),
-            "median_gap_before_collision_m": med(self.pre_collision_gap_m),
+            "median_front_reading_before_collision": q(self.pre_collision_reading, 50),
+            "median_gap_before_collision_m": q(self.pre_collision_gap_m, 50),
         }
 
 
