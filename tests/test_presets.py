@@ -116,3 +116,12 @@ def test_cli_refuses_a_bad_preset_before_any_work(tmp_path, capsys):
     assert not out.exists()
     assert main(["reproduce", "--quick", "--preset", "nope", "--out", str(out)]) == 2
     assert not out.exists()
+
+
+def test_evaluate_refuses_a_bad_preset_before_any_work(tmp_path, capsys):
+    exp = tmp_path / "exp.toml"
+    exp.write_text('[protocol]\npreset = "nope"\ntrain_steps = 100000\n')
+    out = tmp_path / "out"
+    assert main(["evaluate", str(exp), "--out", str(out)]) == 2
+    assert "thesis-literal" in capsys.readouterr().err
+    assert not out.exists()

@@ -629,7 +629,7 @@ def write_report(
     if mechanism is not None:
         lines += ["", "## The thesis' mechanism (5.6): where the greedy action leaves forward"]
         lines += ["", *_mechanism_lines(mechanism)]
-        figs["greedy action along both front readings, table and LWR (Fig. 5-10)"] = (
+        figs["where the greedy action leaves forward, per line, table and LWR (5.6)"] = (
             figures.fig_switch_points(mechanism, fig_dir / "switch_points.png").name
         )
     lines += ["", "## Sensitivity to the configuration", "", *_sensitivity_lines(out)]

@@ -134,7 +134,9 @@ def reproduce(
     """
     from qlwr.experiments.report import write_report
     from qlwr.experiments.reproduce_figures import write_run_figures
+    from qlwr.presets import load_preset
 
+    load_preset(cfg.preset)  # a bad preset is refused before anything is written
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     store_path = out / STORE_FILE
