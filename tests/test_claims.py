@@ -13,9 +13,21 @@ N = 60
 ARENA = load_arena("arena1")
 
 
-def group(controller, steps, metres, stalled=0.0, power=None, seed=0, metrics=None):
-    """A condition whose runs take ``steps`` and travel ``metres`` (arrays or scalars);
-    the first ``stalled`` share of its runs reach the cap without moving."""
+def group(
+    controller,
+    steps,
+    metres,
+    stalled=0.0,
+    power=None,
+    seed=0,
+    metrics=None,
+    arena="arena1",
+    xy=None,
+    params=None,
+):
+    """A condition whose runs take ``steps`` and travel ``metres`` (arrays or scalars)
+    and end at ``xy``; the first ``stalled`` share of its runs reach the cap without
+    moving."""
     rng = np.random.default_rng(seed)
     steps = np.asarray(steps, dtype=np.int64) + rng.integers(0, 5, N)
     metres = np.asarray(metres, dtype=np.float64) + rng.uniform(0, 0.01, N)
@@ -25,17 +37,19 @@ def group(controller, steps, metres, stalled=0.0, power=None, seed=0, metrics=No
     censored[:k] = True
     steps[:k] = 20_000
     tail[:k] = 0.0
-    xy = np.where(censored[:, None], np.nan, 1.0)
-    runs = SeedRuns(np.arange(N), steps, censored, xy, metres, tail)
+    where = np.ones((N, 2)) if xy is None else np.asarray(xy, dtype=float)
+    where = np.where(censored[:, None], np.nan, where)
+    runs = SeedRuns(np.arange(N), steps, censored, where, metres, tail)
     kernel = "inverse_distance" if controller == "lwr" else None
+    train = None if controller in ("random", "forward") else "arena1"
     return ConditionGroup(
         controller,
-        "arena1",
-        "arena1",
+        arena,
+        train,
         power,
         0 if power else None,
         kernel,
-        {},
+        dict(params or {}),
         {0: runs},
         {0: metrics} if metrics else {},
     )
@@ -95,3 +109,64 @@ def test_acceptance_rows(coverage, stuck, stalled, ok):
     (row,) = acceptance_rows(groups, [ARENA], "arena1")
     assert row["accepted"] is ok
     assert row["lwr"]["coverage"] == coverage and row["table"]["coverage"] == 0.9
+
+
+def named(groups, start, arenas=(ARENA,)):
+    claims = evaluate_claims(groups, list(arenas), "arena1")
+    return next(c for c in claims if c.text.startswith(start))
+
+
+def curve(means, table=3000):
+    powers = (0.5, 1.0, 2.0, 3.0, 6.0)
+    pairs = enumerate(zip(powers, means, strict=True))
+    lwr = [group("lwr", m, 20.0, power=n, seed=i) for i, (n, m) in pairs]
+    return [group("table", table, 20.0), *lwr]
+
+
+@pytest.mark.parametrize(
+    ("means", "verdict"),
+    [
+        ((2000, 4000, 6000, 5000, 3100), "reproduced"),
+        ((6000, 4000, 3000, 3500, 9000), "not reproduced"),
+    ],
+)
+def test_the_power_curve_claims_both_ways(means, verdict):
+    groups = curve(means)
+    assert named(groups, "the best power n lies").verdict == verdict
+    assert named(groups, "n above 3 tends").verdict == verdict
+    assert named(groups, "n below 1 degrades").verdict == verdict
+
+
+@pytest.mark.parametrize(
+    ("nn", "rnd", "verdict"),
+    [(400, 3000, "reproduced"), (8000, 3000, "not reproduced"), (400, 20, "not reproduced")],
+)
+def test_nn_hundreds_random_thousands(nn, rnd, verdict):
+    groups = [
+        group("nn", nn, 1.0, params={"size": "rule_of_thumb"}),
+        group("random", rnd, 1.0, seed=1),
+    ]
+    assert named(groups, "the neural network manages").verdict == verdict
+
+
+def test_collisions_at_corners_both_ways():
+    wall = np.asarray(ARENA.wall, dtype=float)
+    inward = wall.mean(axis=0) - wall[0]
+    inward /= np.linalg.norm(inward)
+    near = wall[0] + 0.1 * inward
+    mid = 0.5 * (wall[0] + wall[1]) + 0.1 * inward
+    at_corner = group("table", 3000, 20.0, xy=np.tile(near, (N, 1)))
+    mid_wall = group("table", 3000, 20.0, xy=np.tile(mid, (N, 1)))
+    assert named([at_corner], "collisions happen at corners").verdict == "reproduced"
+    assert named([mid_wall], "collisions happen at corners").verdict == "not reproduced"
+
+
+@pytest.mark.parametrize(("other", "verdict"), [(5000, "reproduced"), (1000, "not reproduced")])
+def test_other_arenas_do_no_worse_both_ways(other, verdict):
+    arena2 = load_arena("arena2")
+    groups = [
+        group("lwr", 3000, 20.0, power=2.0),
+        group("lwr", other, 20.0, power=2.0, arena="arena2", seed=1),
+    ]
+    found = named(groups, "the other arenas do no worse", arenas=(ARENA, arena2))
+    assert found.verdict == verdict

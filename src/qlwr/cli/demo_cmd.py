@@ -13,16 +13,21 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--arena", default="arena1", help="arena name or path")
     p.add_argument("--steps", type=int, default=2_000_000, help="random steps to time")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--preset", default=None, metavar="NAME|PATH", help="robot and sensors")
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     from qlwr.cli.arenas_cmd import draw_png
+    from qlwr.presets import load_preset
     from qlwr.sim.robot import ACTION_NAMES
     from qlwr.sim.simulator import Simulator
 
+    if args.steps < 1:
+        raise ValueError(f"--steps: expected an integer >= 1, got {args.steps}")
+    preset = load_preset(args.preset)
     print("compiling kernels (cached after the first run) ...", flush=True)
-    sim = Simulator(args.arena, seed=args.seed)
+    sim = Simulator(args.arena, preset.robot, preset.sensors, seed=args.seed)
     names = sim.world.sensors.observation_names
     print(f"arena {sim.arena.name}: {sim.arena.n_segments} segments, "
           f"{sim.world.sensors.n_rays} IR rays per step")  # fmt: skip

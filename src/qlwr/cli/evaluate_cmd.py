@@ -35,6 +35,11 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--powers", type=_floats, help="LWR powers, e.g. 1,2,3")
     p.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
     p.add_argument(
+        "--full",
+        action="store_true",
+        help="with no experiment settings, run the thesis-scale default protocol (hours)",
+    )
+    p.add_argument(
         "--cluster",
         default=None,
         metavar="SPEC",
@@ -95,6 +100,12 @@ def run(args: argparse.Namespace) -> int:
         "powers": args.powers,
     }
     values.update({k: v for k, v in flags.items() if v is not None})
+    if not values and not args.full:
+        where = f"experiment file {args.experiment}" if args.experiment else "qlwr evaluate"
+        raise ValueError(
+            f"{where}: no [protocol] settings; that would run the thesis-scale default "
+            "(5 seeds x 650 M updates, hours); set some fields, or pass --full to mean it"
+        )
     cfg = ProtocolConfig.from_dict(values)
     report = reproduce(args.out, cfg, cluster=args.cluster, resume=args.resume)
     print(f"results: {args.out / 'results.sqlite'}; report: {report}", file=sys.stderr)

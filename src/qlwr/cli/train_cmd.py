@@ -302,8 +302,6 @@ def _parallel(args: argparse.Namespace) -> int:
     from qlwr.learn.parallel import train_many
     from qlwr.learn.trainer import METHOD
 
-    if args.seeds < 1:
-        raise ValueError(f"--seeds: expected >= 1, got {args.seeds}")
     first = args.seed if args.seed is not None else 0
     arena = Path(args.arena or DEFAULT_ARENA).stem
     configs = []
@@ -353,9 +351,37 @@ def _parallel(args: argparse.Namespace) -> int:
     return 0
 
 
+_LOWEST = {
+    "steps": 1,
+    "seed": 0,
+    "seeds": 1,
+    "workers": 1,
+    "history_every": 1,
+    "checkpoint_every": 1,
+    "collision_cap": 0,
+    "sample_cap": 0,
+    "lloyd_iters": 0,
+}
+
+
+def _check_options(args: argparse.Namespace) -> None:
+    """Every numeric option in range, named as typed, before anything runs."""
+    for name, low in _LOWEST.items():
+        value = getattr(args, name, None)
+        if value is not None and value < low:
+            flag = "--" + name.replace("_", "-")
+            raise ValueError(f"{flag}: expected an integer >= {low}, got {value}")
+    cell = getattr(args, "coverage_cell", None)
+    if cell is not None and not (math.isfinite(cell) and cell >= 0):
+        raise ValueError(f"--coverage-cell: expected metres >= 0 (0 turns it off), got {cell}")
+
+
 def run(args: argparse.Namespace) -> int:
-    if args.lloyd_iters < 0:
-        raise ValueError(f"--lloyd-iters: expected >= 0, got {args.lloyd_iters}")
+    from qlwr.sim.arena import load_arena
+
+    _check_options(args)
+    if args.arena is not None:
+        load_arena(args.arena)  # a bad arena is named here, not by a worker later
     if args.seeds is not None:
         return _parallel(args)
     return _single(args)

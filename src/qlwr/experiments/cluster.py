@@ -71,6 +71,33 @@ def parse_spec(spec: str | None, *, dask: bool = False) -> str:
     )
 
 
+def check_cluster(spec: str | None, timeout_s: float = 30.0) -> None:
+    """Refuse a bad ``--cluster`` before any work: the spec must parse, and a remote
+    scheduler must accept a connection within ``timeout_s``.
+
+    Raises
+    ------
+    ValueError
+        Naming the spec or the address and what was expected.
+    """
+    import socket
+
+    if spec in (None, "", "processes"):
+        return
+    kind = parse_spec("local-cluster" if spec == "local" else spec)
+    if kind != "remote":
+        return
+    host, _, port = spec.split("://", 1)[1].rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        raise ValueError(
+            f"--cluster {spec!r}: no scheduler answers at {host}:{port} within "
+            f"{timeout_s:g} s ({exc}); start one with `dask scheduler` or check the address"
+        ) from None
+
+
 @contextlib.contextmanager
 def get_executor(
     spec: str | None = None,

@@ -95,6 +95,73 @@ class ProtocolConfig:
     """Robot, sensors, learner and quantiser: a shipped preset name or a preset file
     (see :mod:`qlwr.presets`); every table is trained and evaluated with it."""
 
+    def __post_init__(self) -> None:
+        """Check every field before anything is trained, stored or connected."""
+
+        def fail(name: str, expected: str) -> None:
+            raise ValueError(f"protocol.{name}: expected {expected}, got {getattr(self, name)!r}")
+
+        def is_int(v: Any) -> bool:
+            return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+        def is_num(v: Any) -> bool:
+            return (is_int(v) or isinstance(v, float)) and math.isfinite(v)
+
+        for name, low in (
+            ("train_steps", 1),
+            ("runs", 1),
+            ("max_steps", 1),
+            ("chunk_size", 1),
+            ("n_neighbors", 1),
+            ("knn_k", 1),
+            ("recovery_steps", 0),
+            ("base_seed", 0),
+        ):
+            if not is_int(getattr(self, name)) or getattr(self, name) < low:
+                fail(name, f"an integer >= {low}")
+        for name in (
+            "arenas",
+            "seeds",
+            "powers",
+            "degrees",
+            "control_powers",
+            "gaussian_bandwidths",
+            "nn_sizes",
+        ):
+            if not isinstance(getattr(self, name), tuple):
+                fail(name, "a list")
+        if not self.arenas or not all(isinstance(a, str) and a for a in self.arenas):
+            fail("arenas", "a non-empty list of arena names or paths")
+        if not self.seeds or not all(is_int(v) and v >= 0 for v in self.seeds):
+            fail("seeds", "a non-empty list of integers >= 0")
+        if len(set(self.seeds)) != len(self.seeds):
+            fail("seeds", "distinct seeds")
+        if not self.powers or not all(is_num(v) and v > 0 for v in self.powers):
+            fail("powers", "a non-empty list of numbers > 0")
+        if not all(is_num(v) and v > 0 for v in self.control_powers):
+            fail("control_powers", "numbers > 0")
+        if not all(is_num(v) and v > 0 for v in self.gaussian_bandwidths):
+            fail("gaussian_bandwidths", "numbers > 0 (IR counts)")
+        if not self.degrees or not all(is_int(v) and v in (0, 1) for v in self.degrees):
+            fail("degrees", "a non-empty list of 0 and/or 1")
+        if not all(v in ("rule_of_thumb", "oversized") for v in self.nn_sizes):
+            fail("nn_sizes", "'rule_of_thumb' and/or 'oversized'")
+        if not (is_num(self.kernel_bandwidth) and self.kernel_bandwidth > 0):
+            fail("kernel_bandwidth", "a number > 0")
+        if not isinstance(self.train_in_each_arena, bool):
+            fail("train_in_each_arena", "true or false")
+        if not (isinstance(self.preset, str) and self.preset):
+            fail("preset", "a preset name or path")
+
+    def check_inputs(self) -> None:
+        """Load every arena and the preset: what the work will read, read first."""
+        from qlwr.presets import load_preset
+        from qlwr.sim.arena import load_arena
+
+        load_preset(self.preset)
+        for arena in self.arenas:
+            load_arena(arena)
+
     @classmethod
     def quick(cls) -> ProtocolConfig:
         """The same pipeline on a budget that runs in a few minutes on two cores."""

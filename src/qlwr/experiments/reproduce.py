@@ -132,11 +132,14 @@ def reproduce(
     :mod:`qlwr.study.sensitivity` (the protocol's budget, its first two seeds) into
     ``out_dir/sensitivity`` and the report gains their verdicts.
     """
+    from qlwr.experiments.cluster import check_cluster
     from qlwr.experiments.report import write_report
     from qlwr.experiments.reproduce_figures import write_run_figures
-    from qlwr.presets import load_preset
 
-    load_preset(cfg.preset)  # a bad preset is refused before anything is written
+    # Everything the work will need is checked before anything is written: the
+    # arenas, the preset and the cluster.
+    cfg.check_inputs()
+    check_cluster(cluster)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     store_path = out / STORE_FILE

@@ -1,0 +1,46 @@
+"""docs/bad-input.md stays true: every row fails as it says, and leaves nothing behind."""
+
+from __future__ import annotations
+
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+
+from qlwr.cli import main
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "bad-input.md"
+ROW = re.compile(r"^\| `(qlwr [^`]+)` \| `([^`]+)` \|$")
+FIXTURES = {
+    "empty.toml": "",
+    "negative.toml": "[protocol]\nruns = -5\n",
+    "fraction.toml": "[protocol]\nruns = 4.7\n",
+    "no-seeds.toml": "[protocol]\nseeds = []\n",
+    "bad-arena.toml": '[protocol]\narenas = ["nope"]\n',
+    "bad-preset.toml": '[protocol]\npreset = "nope"\n',
+    "wall.toml": "[wall]\nvertices = [[0, 0], [1, 0]]\n",
+    "zero.sqlite": "",
+    "damaged.sqlite": "not a database, just some text\n" * 4,
+}
+
+
+def rows() -> list[tuple[str, str]]:
+    found = [m.groups() for line in DOC.read_text().splitlines() if (m := ROW.match(line))]
+    assert len(found) >= 15, "the table of docs/bad-input.md was not found"
+    return found
+
+
+@pytest.mark.parametrize(("command", "message"), rows())
+def test_documented_bad_input(command, message, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    for name, text in FIXTURES.items():
+        (tmp_path / name).write_text(text)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    argv = shlex.split(command)[1:]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err, err
+    assert len(err.strip().splitlines()) == 1, err
+    after = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert after == before  # nothing written, nothing changed
