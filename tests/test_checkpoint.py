@@ -10,6 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from qlwr._workers import LOCK_FILE
 from qlwr.learn import checkpoint as ck
 from qlwr.learn.checkpoint import CheckpointError, load_npz, save_npz
 from qlwr.learn.trainer import CHECKPOINT_FILE, TrainConfig, Trainer, open_run
@@ -259,12 +260,17 @@ def test_corrupt_checkpoint_stops_resume_and_is_not_overwritten(tmp_path):
     data = path.read_bytes()
     bad = data[: len(data) - 100]
     path.write_bytes(bad)
-    listing = {p.name: p.stat().st_mtime_ns for p in run.iterdir()}
+
+    # The folder lock records its holder on every attempt; every run file stays as it was.
+    def listing():
+        return {p.name: p.stat().st_mtime_ns for p in run.iterdir() if p.name != LOCK_FILE}
+
+    before = listing()
     with pytest.raises(CheckpointError) as info:
         open_run(replace(cfg, steps=40_000), run, resume=True)
     assert str(path) in str(info.value)
     assert path.read_bytes() == bad
-    assert {p.name: p.stat().st_mtime_ns for p in run.iterdir()} == listing
+    assert listing() == before
 
 
 def test_checkpoint_holds_every_stream_and_counter(tmp_path):

@@ -12,6 +12,7 @@ from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
+from qlwr._workers import FolderLock
 from qlwr.experiments.protocol import (
     ProtocolConfig,
     build_conditions,
@@ -133,21 +134,35 @@ def reproduce(
     ``out_dir/sensitivity`` and the report gains their verdicts.
     """
     from qlwr.experiments.cluster import check_cluster
-    from qlwr.experiments.report import write_report
-    from qlwr.experiments.reproduce_figures import write_run_figures
 
     # Everything the work will need is checked before anything is written: the
     # arenas, the preset and the cluster.
     cfg.check_inputs()
     check_cluster(cluster)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     store_path = out / STORE_FILE
     if store_path.exists() and not resume:
         raise ValueError(
             f"{store_path}: already holds a reproduction; pass --resume to continue it "
             "or choose another --out"
         )
+    # One reproduction per folder at a time; the OS frees the lock if this one dies.
+    with FolderLock(out, "qlwr reproduce"):
+        return _reproduce(out, cfg, cluster, resume, log, sensitivity)
+
+
+def _reproduce(
+    out: Path,
+    cfg: ProtocolConfig,
+    cluster: str | None,
+    resume: bool,
+    log: Callable[[str], None],
+    sensitivity: bool,
+) -> Path:
+    from qlwr.experiments.report import write_report
+    from qlwr.experiments.reproduce_figures import write_run_figures
+
+    store_path = out / STORE_FILE
     started = time.perf_counter()
     run_dirs = train_stage(cfg, out / "runs", log)
     with ResultsStore(store_path) as store:

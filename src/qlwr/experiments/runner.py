@@ -22,7 +22,6 @@ import dataclasses
 import itertools
 import multiprocessing
 import os
-import signal
 import socket
 import sqlite3
 import subprocess
@@ -43,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from qlwr._workers import worker_initializer
 from qlwr.experiments.store import ResultsStore, StoreError, canonical_json
 
 MP_START_METHOD = "spawn"
@@ -280,8 +280,9 @@ def code_version() -> str:
 
 
 def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C is handled by the driver, which stops the workers."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    """Worker initializer: Ctrl-C is handled by the driver, which stops the workers,
+    and a worker whose driver died (``kill -9``) stops itself within a second."""
+    worker_initializer(ignore_sigint=True)
 
 
 def make_process_pool(max_workers: int | None = None) -> ProcessPoolExecutor:

@@ -19,6 +19,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from qlwr._workers import worker_initializer
 from qlwr.learn.trainer import Progress, TrainConfig, open_run
 
 _REPORT_EVERY_S = 0.5  # seconds between progress messages from one worker
@@ -29,8 +30,19 @@ def run_dir_for(config: TrainConfig, out_dir: os.PathLike[str] | str) -> Path:
     return Path(out_dir) / config.run_name
 
 
-def _train_one(config_dict: dict[str, Any], run_dir: str, resume: bool, report) -> dict:
+_REPORT: Any = None  # a worker's progress queue (set by _init_worker)
+
+
+def _init_worker(report) -> None:
+    """Pool initializer: keep the progress queue; die with the parent."""
+    global _REPORT
+    _REPORT = report
+    worker_initializer()
+
+
+def _train_one(config_dict: dict[str, Any], run_dir: str, resume: bool) -> dict:
     """Worker: train one seed to the end; top level so that ``spawn`` can import it."""
+    report = _REPORT
     config = TrainConfig.from_dict(config_dict)
     trainer = open_run(config, run_dir, resume)
     last = [0.0]
@@ -112,12 +124,17 @@ def train_many(
     latest: dict[int, Progress] = {}
     results: dict[int, dict] = {}
     errors: dict[int, BaseException] = {}
-    with ctx.Manager() as manager, ProcessPoolExecutor(n_workers, mp_context=ctx) as pool:
-        report = manager.Queue()
+    # The progress queue reaches the workers through the initializer (no manager
+    # process that could outlive a killed parent).
+    report = ctx.Queue()
+    pool = ProcessPoolExecutor(
+        n_workers, mp_context=ctx, initializer=_init_worker, initargs=(report,)
+    )
+    with pool:
         futures = {}
         for cfg in configs:
             run_dir = str(run_dir_for(cfg, out_dir))
-            futures[pool.submit(_train_one, cfg.to_dict(), run_dir, resume, report)] = cfg.seed
+            futures[pool.submit(_train_one, cfg.to_dict(), run_dir, resume)] = cfg.seed
         pending = set(futures)
         while pending:
             done, pending = wait(pending, timeout=_REPORT_EVERY_S, return_when=FIRST_COMPLETED)

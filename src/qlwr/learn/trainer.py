@@ -39,6 +39,10 @@ Run folder (all ``.npz`` load with ``allow_pickle=False`` and carry checksums):
     The convergence curve with the Kearns-Singh estimate.
 ``checkpoint.npz``
     Everything needed to resume.
+``.qlwr.lock``
+    An OS file lock held while a process trains in the folder (with its PID); a
+    second ``qlwr train --resume`` on the folder is refused, and the OS frees the
+    lock when its holder dies.
 """
 
 from __future__ import annotations
@@ -61,6 +65,7 @@ from typing import Any
 
 import numpy as np
 
+from qlwr._workers import FolderLock
 from qlwr.learn.checkpoint import (
     CheckpointError,
     atomic_write_text,
@@ -400,6 +405,7 @@ class Trainer:
         self._n_saved = 0
         self._segments: list[dict[str, Any]] = []
         self._created = _now()
+        self._lock: FolderLock | None = None
 
     # ------------------------------------------------------------------ state
     @property
@@ -447,8 +453,18 @@ class Trainer:
         target = cfg.steps if until is None else int(until)
         if not 0 <= target <= cfg.steps:
             raise ValueError(f"until: expected a step in 0..{cfg.steps}, got {until}")
-        if self.out_dir is not None:
-            self.out_dir.mkdir(parents=True, exist_ok=True)
+        if self.out_dir is not None and self._lock is None:
+            # One writer per run folder; the OS releases the lock if this process dies.
+            self._lock = FolderLock(self.out_dir, "qlwr train")
+        try:
+            return self._run(target, progress)
+        finally:
+            if self._lock is not None:
+                self._lock.release()
+                self._lock = None
+
+    def _run(self, target: int, progress: Callable[[Progress], None] | None) -> TrainResult:
+        cfg = self.config
         self.learner.warmup()  # compile time is not training time
         run_step, run_t0 = self.step, time.perf_counter()
         started, start_step, t0 = _now(), run_step, run_t0
@@ -750,8 +766,22 @@ def open_run(config: TrainConfig, run_dir: os.PathLike[str] | str, resume: bool)
         differ from the checkpoint's.
     CheckpointError
         If the checkpoint is corrupt (nothing is overwritten).
+    qlwr._workers.FolderLockedError
+        If another live process trains in the folder (the message names its PID).
+        The returned trainer holds the folder until its :meth:`Trainer.run` ends.
     """
     d = Path(run_dir)
+    lock = FolderLock(d, "qlwr train")  # taken before the checkpoint is read
+    try:
+        trainer = _open_locked(config, d, resume)
+    except BaseException:
+        lock.release()
+        raise
+    trainer._lock = lock
+    return trainer
+
+
+def _open_locked(config: TrainConfig, d: Path, resume: bool) -> Trainer:
     ckpt = d / CHECKPOINT_FILE
     if not ckpt.exists():
         if not resume and (d / RUN_FILE).exists():

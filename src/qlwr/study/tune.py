@@ -30,12 +30,12 @@ from __future__ import annotations
 import math
 import os
 import sqlite3
-import threading
 import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from qlwr._workers import exit_with_parent
 from qlwr.presets import Preset, load_preset
 from qlwr.sim.sensors import IRSensor
 from qlwr.study.acceptance import AcceptanceBudget, measure, score
@@ -188,18 +188,6 @@ def objective(
     return _objective
 
 
-def _exit_with_parent(parent: int) -> None:
-    """Stop this worker within a second of its parent's death (no orphan writers)."""
-
-    def watch() -> None:
-        while True:
-            if os.getppid() != parent:
-                os._exit(1)
-            time.sleep(1.0)
-
-    threading.Thread(target=watch, daemon=True).start()
-
-
 def worker(path: str, job: dict[str, Any], n_trials: int, seed: int, parent: int) -> None:
     """One search process: ``n_trials`` trials on the shared study.
 
@@ -209,7 +197,7 @@ def worker(path: str, job: dict[str, Any], n_trials: int, seed: int, parent: int
 
     from qlwr.presets import preset_from_record
 
-    _exit_with_parent(parent)
+    exit_with_parent(parent)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = open_study(path, seed=seed)
     budget = AcceptanceBudget(**job["budget"])
