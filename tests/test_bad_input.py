@@ -44,3 +44,25 @@ def test_documented_bad_input(command, message, tmp_path, monkeypatch, capsys):
     assert len(err.strip().splitlines()) == 1, err
     after = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
     assert after == before  # nothing written, nothing changed
+
+
+def test_readers_never_write(tmp_path, monkeypatch):
+    """load_run, load_controller, qlwr view --controller and qlwr report only read."""
+    from qlwr.control import load_controller
+    from qlwr.learn.trainer import load_run
+
+    run = tmp_path / "run"
+    assert main(["train", "--steps", "100k", "--out", str(run), "--quiet"]) == 0
+
+    def snapshot():
+        return {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in run.iterdir()}
+
+    before = snapshot()
+    load_run(run)
+    for spec in (f"table:{run}", f"lwr:{run}", f"lwr:{run}?power=1"):
+        load_controller(spec)
+    monkeypatch.chdir(tmp_path)
+    argv = ["view", "--headless", "--steps", "50", "--controller", f"lwr:{run}", "--run", str(run)]
+    assert main(argv) == 0
+    assert snapshot() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no stray output either
