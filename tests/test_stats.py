@@ -309,3 +309,22 @@ def test_logrank_matches_brute_force(seed: int) -> None:
     res = logrank_test(ta, ca, tb, cb)
     assert res["statistic"] ** 2 == pytest.approx(logrank_brute(ta, ca, tb, cb), rel=1e-9)
     assert res["p_value"] == pytest.approx(sps.chi2.sf(res["statistic"] ** 2, 1), rel=1e-9)
+
+
+@pytest.mark.parametrize("conf_type", ["log-log", "plain"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_kaplan_meier_equals_the_numpy_twin(seed, conf_type):
+    from reference import stats as ref
+
+    rng = np.random.default_rng(seed)
+    t = rng.integers(1, 60, 300).astype(float)
+    c = rng.random(300) < 0.35
+    c[t == t.max()] = False  # the curve reaches 0 in one case, not in the others
+    if seed == 2:
+        c[:] = rng.random(300) < 0.9
+    got = kaplan_meier(t, c, conf_type=conf_type)
+    want = ref.kaplan_meier(t, c, conf_type=conf_type)
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_allclose(g, w, rtol=1e-12, atol=1e-12)
+    all_censored = kaplan_meier(t, np.ones_like(c))
+    assert all(len(a) == 0 for a in all_censored)

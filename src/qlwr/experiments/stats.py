@@ -19,6 +19,7 @@ are then biased low, so the report uses survival methods:
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -175,22 +176,14 @@ def _survival_input(steps: Any, censored: Any) -> tuple[np.ndarray, np.ndarray]:
     return t, c
 
 
-def _risk_table(t: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Distinct event times, number at risk just before each, and events at each."""
-    events = t[~c]
-    times, d = np.unique(events, return_counts=True)
-    order = np.sort(t)
-    at_risk = len(t) - np.searchsorted(order, times, side="left")
-    return times, at_risk, d
-
-
 def kaplan_meier(
     steps: np.ndarray | Sequence[float],
     censored: np.ndarray | Sequence[bool],
     ci: float = 0.95,
     conf_type: str = "log-log",
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Kaplan-Meier (product-limit) survival curve with Greenwood confidence bands.
+    """Kaplan-Meier (product-limit) survival curve with Greenwood confidence bands
+    (``scipy.stats.ecdf`` on ``scipy.stats.CensoredData``).
 
     ``S(t) = prod over event times t_i <= t of (1 - d_i / n_i)`` where ``d_i`` runs
     fail (collide) at ``t_i`` and ``n_i`` runs are still going just before it (a run
@@ -228,20 +221,19 @@ def kaplan_meier(
     if conf_type not in ("log-log", "plain"):
         raise ValueError(f"conf_type: expected 'log-log' or 'plain', got {conf_type!r}")
     t, c = _survival_input(steps, censored)
-    times, n, d = _risk_table(t, c)
-    survival = np.cumprod(1.0 - d / n)
-    z = sps.norm.ppf(0.5 + ci / 2.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        greenwood = np.cumsum(d / (n * (n - d)))  # inf once every remaining run failed
-        if conf_type == "plain":
-            half = z * survival * np.sqrt(greenwood)
-            lower = np.clip(survival - half, 0.0, 1.0)
-            upper = np.clip(survival + half, 0.0, 1.0)
-        else:
-            log_s = np.log(survival)
-            se = np.sqrt(greenwood) / np.abs(log_s)
-            lower = survival ** np.exp(z * se)
-            upper = survival ** np.exp(-z * se)
+    if c.all():
+        empty = np.zeros(0)
+        return empty, empty.copy(), empty.copy(), empty.copy()
+    res = sps.ecdf(sps.CensoredData(uncensored=t[~c], right=t[c])).sf
+    # scipy lists censoring times as well; the curve only steps at collisions.
+    steps_at = np.isin(res.quantiles, t[~c])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # bands are NaN where S = 0
+        band = res.confidence_interval(ci, method="linear" if conf_type == "plain" else "log-log")
+    times = res.quantiles[steps_at].astype(np.float64)
+    survival = res.probabilities[steps_at].astype(np.float64)
+    lower = band.low.probabilities[steps_at].astype(np.float64)
+    upper = band.high.probabilities[steps_at].astype(np.float64)
     dead = survival <= 0.0
     lower[dead] = upper[dead] = 0.0
     return times, survival, lower, upper
