@@ -24,6 +24,15 @@ COMMANDS = (
 )
 
 
+def check_lowest(args: argparse.Namespace, lowest: dict[str, int]) -> None:
+    """Refuse a numeric option below its lowest value, naming it as typed."""
+    for name, low in lowest.items():
+        value = getattr(args, name, None)
+        if value is not None and value < low:
+            flag = "--" + name.replace("_", "-")
+            raise ValueError(f"{flag}: expected an integer >= {low:,}, got {value:,}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every available subcommand."""
     from qlwr import __version__

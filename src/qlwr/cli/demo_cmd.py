@@ -18,13 +18,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    from qlwr.cli import check_lowest
     from qlwr.cli.arenas_cmd import draw_png
     from qlwr.presets import load_preset
     from qlwr.sim.robot import ACTION_NAMES
     from qlwr.sim.simulator import Simulator
 
-    if args.steps < 1:
-        raise ValueError(f"--steps: expected an integer >= 1, got {args.steps}")
+    check_lowest(args, {"steps": 1})
     preset = load_preset(args.preset)
     print("compiling kernels (cached after the first run) ...", flush=True)
     sim = Simulator(args.arena, preset.robot, preset.sensors, seed=args.seed)

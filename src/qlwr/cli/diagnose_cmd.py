@@ -30,14 +30,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    from qlwr.cli import check_lowest
     from qlwr.control import load_controller
     from qlwr.learn.trainer import load_run
     from qlwr.study.diagnose import diagnose, write_diagnosis
 
-    if args.runs < 1:
-        raise ValueError(f"--runs: expected an integer >= 1, got {args.runs}")
-    if args.steps < 2000:
-        raise ValueError(f"--steps: expected at least 2000 (the examined tail), got {args.steps}")
+    check_lowest(args, {"runs": 1, "steps": 2000})  # 2,000 steps: the examined tail
     run_ = load_run(args.run_dir)
     specs = args.controller or ["table", "lwr"]
     controllers = [

@@ -27,12 +27,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    from qlwr.cli import check_lowest
     from qlwr.study.sensitivity import run_sensitivity, sensitivity_lines, variants
 
-    if args.seeds < 1:
-        raise ValueError(f"--seeds: expected an integer >= 1, got {args.seeds}")
-    if args.steps < 50_000:
-        raise ValueError(f"--steps: expected at least 50,000, got {args.steps:,}")
+    check_lowest(args, {"seeds": 1, "steps": 50_000})
     if args.variant:
         unknown = sorted(set(args.variant) - set(variants()))
         if unknown:

@@ -366,11 +366,9 @@ _LOWEST = {
 
 def _check_options(args: argparse.Namespace) -> None:
     """Every numeric option in range, named as typed, before anything runs."""
-    for name, low in _LOWEST.items():
-        value = getattr(args, name, None)
-        if value is not None and value < low:
-            flag = "--" + name.replace("_", "-")
-            raise ValueError(f"{flag}: expected an integer >= {low}, got {value}")
+    from qlwr.cli import check_lowest
+
+    check_lowest(args, _LOWEST)
     cell = getattr(args, "coverage_cell", None)
     if cell is not None and not (math.isfinite(cell) and cell >= 0):
         raise ValueError(f"--coverage-cell: expected metres >= 0 (0 turns it off), got {cell}")

@@ -36,14 +36,11 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    from qlwr.cli import check_lowest
     from qlwr.presets import load_preset
     from qlwr.study.tune import best_preset, check_study_file, tune
 
-    for name in ("trials", "workers"):
-        if getattr(args, name) < (0 if name == "trials" else 1):
-            raise ValueError(f"--{name}: expected an integer >= 1, got {getattr(args, name)}")
-    if args.train_steps < 50_000:
-        raise ValueError(f"--train-steps: expected at least 50,000, got {args.train_steps:,}")
+    check_lowest(args, {"trials": 1, "workers": 1, "train_steps": 50_000})
     load_preset(args.base)
     check_study_file(args.study)
     study = tune(
