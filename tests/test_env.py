@@ -8,7 +8,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import qlwr  # noqa: F401  (registers the env)
-from qlwr.env import DEFAULT_REWARDS, TJProEnv
+from qlwr.env import TJProEnv
+from qlwr.learn.rewards import DEFAULT_REWARDS
 from qlwr.sim.robot import RobotConfig
 from qlwr.sim.sensors import SensorConfig
 

@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from qlwr.learn.rewards import R_COLLISION, reward_vector
 from qlwr.sim import kernels as K
 from qlwr.sim.arena import Arena
 from qlwr.sim.rng import make_state
@@ -27,31 +28,8 @@ from qlwr.sim.robot import N_ACTIONS, RobotConfig
 from qlwr.sim.sensors import SensorConfig
 from qlwr.sim.world import World
 
-DEFAULT_REWARDS: dict[str, float] = {
-    "collision": -20.0,
-    "forward": 5.0,
-    "turn": 2.0,
-    "backup": 1.0,
-}
-"""The thesis' reinforcement schedule (4.1)."""
-
-
 RESET_OPTIONS = frozenset({"pose"})
 """The keys ``reset(options=...)`` understands."""
-
-
-def reward_vector(rewards: dict[str, float] | None = None) -> np.ndarray:
-    """Rewards as a float64 array: forward, left, right, back up, collision."""
-    r = dict(DEFAULT_REWARDS)
-    if rewards:
-        unknown = set(rewards) - set(DEFAULT_REWARDS)
-        if unknown:
-            raise ValueError(
-                f"rewards: unknown keys {sorted(unknown)}; "
-                f"expected some of {sorted(DEFAULT_REWARDS)}"
-            )
-        r.update({k: float(v) for k, v in rewards.items()})
-    return np.array([r["forward"], r["turn"], r["turn"], r["backup"], r["collision"]])
 
 
 class TJProEnv(gym.Env):
@@ -190,7 +168,7 @@ class TJProEnv(gym.Env):
             raise ValueError(f"action: expected an integer in 0..{N_ACTIONS - 1}, got {action!r}")
         c = K._step(self._pose, a, *self._args, self._kernel_rng, self._obs, self._scratch)
         self.collided = c == 1
-        reward = float(self._rewards[4] if c else self._rewards[a])
+        reward = float(self._rewards[R_COLLISION] if c else self._rewards[a])
         if self.render_mode is not None:
             self._trail.append((self._pose[0], self._pose[1]))
             if self.render_mode == "human":

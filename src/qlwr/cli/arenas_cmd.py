@@ -39,18 +39,9 @@ def run(args: argparse.Namespace) -> int:
             f"  sharpest corners (deg): {', '.join(f'{a:.0f}' for a in sorted(angles[:, 2])[:5])}"
         )
     if args.png:
-        draw_png(arena, args.png, rays=args.rays, seed=args.seed)
+        from qlwr.presets import load_preset
+        from qlwr.sim.draw import draw_png
+
+        draw_png(load_preset().world(arena), args.png, rays=args.rays, seed=args.seed)
         print(f"  wrote {args.png}")
     return 0
-
-
-def draw_png(arena, path: Path, rays: bool = True, seed: int = 0) -> None:
-    """Draw ``arena`` with a robot at a random free pose (and its rays) to ``path``."""
-    from qlwr.sim.draw import Renderer
-    from qlwr.sim.simulator import Simulator
-
-    sim = Simulator(arena, seed=seed)
-    renderer = Renderer(sim.world)
-    renderer.draw(sim.pose_array, sim.rays() if rays else None, sim.obs_array)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    renderer.save_png(path)

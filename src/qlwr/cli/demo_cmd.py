@@ -19,8 +19,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     from qlwr.cli import check_lowest
-    from qlwr.cli.arenas_cmd import draw_png
     from qlwr.presets import load_preset
+    from qlwr.sim.draw import draw_png
     from qlwr.sim.robot import ACTION_NAMES
     from qlwr.sim.simulator import Simulator
 
@@ -46,6 +46,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"{args.steps:,} random steps in {dt:.2f} s: {args.steps / dt:,.0f} steps/s, "
           f"{collisions:,} collisions")  # fmt: skip
     png = args.out / f"{sim.arena.name}.png"
-    draw_png(sim.arena, png, rays=True, seed=args.seed)
+    draw_png(sim.world, png, rays=True, seed=args.seed)
     print(f"wrote {png}")
     return 0

@@ -31,12 +31,12 @@ def boundary_line(run, lwr, n_points: int = 241):
 
 def write_run_figures(out: Path, cfg: ProtocolConfig, run_dirs: dict) -> dict[str, str]:
     """Draw the run-based figures into ``out/figures``; returns ``{title: file name}``."""
-    from qlwr.cli.arenas_cmd import draw_png
     from qlwr.control import LWRController
     from qlwr.control.evaluate import recovery_run
     from qlwr.learn.convergence import plot_convergence
     from qlwr.learn.trainer import load_run
     from qlwr.sim.arena import load_arena
+    from qlwr.sim.draw import draw_png
 
     fig_dir = out / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
@@ -44,7 +44,7 @@ def write_run_figures(out: Path, cfg: ProtocolConfig, run_dirs: dict) -> dict[st
     arena = load_arena(main)
     run = load_run(run_dirs[(main, cfg.seeds[0])])
     made: dict[str, str] = {}
-    draw_png(arena, fig_dir / "ir_rays.png", rays=True, seed=3)
+    draw_png(run.config.world(), fig_dir / "ir_rays.png", rays=True, seed=3)
     made["the IR rays: 9-ray front fans, 3-ray side fans (Fig. 3-2)"] = "ir_rays.png"
     plot_convergence(
         run.history,

@@ -36,8 +36,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from qlwr._numba import jit
-from qlwr.env import DEFAULT_REWARDS, reward_vector
 from qlwr.learn.quantize import Quantizer, _state_of
+from qlwr.learn.rewards import DEFAULT_REWARDS, R_COLLISION, reward_vector
 from qlwr.sim import kernels as K
 from qlwr.sim.rng import _randint, _uniform, make_states
 from qlwr.sim.robot import N_ACTIONS
@@ -233,7 +233,7 @@ def _train_chunk(
     alpha = learn[L_ALPHA]
     gamma = learn[L_GAMMA]
     epsilon = learn[L_EPSILON]
-    r_collision = rewards[4]
+    r_collision = rewards[R_COLLISION]
     x0 = cov_geom[0]
     y0 = cov_geom[1]
     cell = cov_geom[2]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -274,3 +275,17 @@ class Renderer:
         if self.window is not None:
             self.pg.display.quit()
             self.window = None
+
+
+def draw_png(world: World, path: str | os.PathLike, rays: bool = True, seed: int = 0) -> Path:
+    """Draw ``world``'s arena with its robot at a random free pose (drawn from
+    ``seed``) and, with ``rays``, the IR rays of that pose, to the PNG ``path``."""
+    from qlwr.sim.simulator import Simulator
+
+    sim = Simulator(world, seed=seed)
+    renderer = Renderer(sim.world)
+    renderer.draw(sim.pose_array, sim.rays() if rays else None, sim.obs_array)
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    renderer.save_png(out)
+    return out
