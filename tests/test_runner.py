@@ -372,9 +372,14 @@ def test_ctrl_c_on_a_driver_process(tmp_path: Path, pool: Any) -> None:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and proc.poll() is None:
             if path.exists():
-                with ResultsStore(path) as watch:
-                    if len(watch.done_chunks(SWEEP)) >= 3:
-                        break
+                # A watcher only reads; while the driver is still creating the store
+                # it is not one yet, so look again.
+                try:
+                    with ResultsStore(path, readonly=True) as watch:
+                        if len(watch.done_chunks(SWEEP)) >= 3:
+                            break
+                except StoreError:
+                    pass
             time.sleep(0.05)
         assert proc.poll() is None, "the sweep ended before it could be interrupted"
         children = psutil.Process(proc.pid).children(recursive=True)
