@@ -120,8 +120,7 @@ def _first_collision_one(
             return t + 1
         _tail_box(t, max_steps, tail, pose[0], pose[1], box)
     track[0] = metres
-    if tail > 0:
-        track[1] = max(box[1] - box[0], box[3] - box[2])
+    track[1] = max(box[1] - box[0], box[3] - box[2])
     return max_steps + 1
 
 
@@ -340,8 +339,14 @@ class FirstCollisions(NamedTuple):
         """True for a run that reached the cap while its last ``tail_steps`` positions
         stayed within ``extent_m`` (one body diameter, say): a robot turning in place
         or shuttling on the spot, not one that avoids collisions."""
-        with np.errstate(invalid="ignore"):
-            return self.censored & (self.tail_extent_m < extent_m)
+        return stalled_runs(self.censored, self.tail_extent_m, extent_m)
+
+
+def stalled_runs(censored: np.ndarray, tail_extent_m: np.ndarray, extent_m: float) -> np.ndarray:
+    """The stall rule: censored, and the last steps stayed within ``extent_m``
+    (``tail_extent_m`` is NaN for runs that collided)."""
+    with np.errstate(invalid="ignore"):
+        return np.asarray(censored, dtype=bool) & (np.asarray(tail_extent_m) < extent_m)
 
 
 def first_collision_runs(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,7 +13,7 @@ import numpy as np
 from qlwr.experiments import figures, stats
 from qlwr.experiments.results import ConditionGroup, find, load_groups
 from qlwr.experiments.store import ResultsStore
-from qlwr.study.acceptance import MAX_STALLED, MAX_STUCK, MIN_COVERAGE, accepted
+from qlwr.study.acceptance import MAX_STALLED, MAX_STUCK, MIN_COVERAGE, accepted, judged_better
 
 
 @dataclass
@@ -189,10 +190,9 @@ def evaluate_claims(groups: list[ConditionGroup], arenas: list, main: str) -> li
                 continue
             mt, ml = mean_of(table, measure), mean_of(lwr, measure)
             stalls = max(table.stalled_fraction(), lwr.stalled_fraction())
-            better = ml > mt and t["p_value"] < 0.05 and t["median_difference"] > 0
-            judged = not stalls > MAX_STALLED
-            ok.append(better if judged else None)
-            note = "" if judged else f", not judged: {stalls:.0%} of runs stall"
+            better = judged_better(ml, mt, t, stalls)
+            ok.append(better)
+            note = "" if better is not None else f", not judged: {stalls:.0%} of runs stall"
             parts.append(
                 f"{arena.name}: LWR n=2 {_fmt(ml)}{unit} vs table {_fmt(mt)}{unit} "
                 f"({_paired_text(t, unit)}{note})"
@@ -322,14 +322,9 @@ def _recovery_lines(groups: list[ConditionGroup]) -> list[str]:
     ]
     rec.sort(key=lambda g: (g.arena, g.controller))
     for g in rec:
-        ms = list(g.metrics.values())
-
-        def avg(name, ms=ms):
-            vals = [m[name] for m in ms if name in m]
-            return float(np.mean(vals)) if vals else float("nan")
-
+        avg = functools.partial(_recovery_mean, g)
         lines.append(
-            f"| {g.arena} | {g.label} | {len(ms)} | {avg('collisions_per_10k'):.1f} | "
+            f"| {g.arena} | {g.label} | {len(g.metrics)} | {avg('collisions_per_10k'):.1f} | "
             f"{avg('stuck_windows'):.1f} | {avg('coverage_fraction'):.0%} |"
         )
     return lines

@@ -101,6 +101,7 @@ def mechanism_stage(
     of the main arena, into ``out/mechanism.json`` (kept if already there)."""
     import json
 
+    from qlwr.learn.checkpoint import atomic_write_text
     from qlwr.learn.trainer import load_run
     from qlwr.study.mechanism import MECHANISM_FILE, measure_mechanism
 
@@ -113,9 +114,7 @@ def mechanism_stage(
     result = measure_mechanism(
         run, n_runs=min(cfg.runs, 100), max_steps=cfg.max_steps, seed=cfg.base_seed
     )
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
-    tmp.replace(path)
+    atomic_write_text(path, json.dumps(result, indent=1) + "\n")
     return path
 
 

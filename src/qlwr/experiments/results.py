@@ -89,9 +89,9 @@ class ConditionGroup:
 
     def stalled(self, extent_m: float = STALL_EXTENT_M) -> np.ndarray:
         """Per run: reached the cap while its last steps stayed within ``extent_m``."""
-        censored = self._concat("censored").astype(bool)
-        with np.errstate(invalid="ignore"):
-            return censored & (self._concat("tail_extent_m") < extent_m)
+        from qlwr.control.evaluate import stalled_runs
+
+        return stalled_runs(self._concat("censored"), self._concat("tail_extent_m"), extent_m)
 
     def stalled_fraction(self, extent_m: float = STALL_EXTENT_M) -> float:
         """Fraction of runs that stalled (NaN without runs)."""

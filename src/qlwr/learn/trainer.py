@@ -99,6 +99,17 @@ def sensors_from_dict(data: dict[str, Any]) -> SensorConfig:
     return SensorConfig(**d)
 
 
+def parts_from_dict(data: dict[str, Any]) -> dict[str, Any]:
+    """``robot``, ``sensors``, ``qlearning`` and ``quantizer`` rebuilt from the plain data
+    of a ``TrainConfig`` or a :class:`~qlwr.presets.Preset` (``to_dict``)."""
+    return {
+        "robot": RobotConfig(**data["robot"]),
+        "sensors": sensors_from_dict(data["sensors"]),
+        "qlearning": QLearningConfig.from_dict(data["qlearning"]),
+        "quantizer": Quantizer.from_dict(data["quantizer"]),
+    }
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """Everything that determines a training run (saved in ``run.json``)."""
@@ -200,12 +211,7 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
         """Rebuild from :meth:`to_dict` output."""
-        d = dict(data)
-        d["qlearning"] = QLearningConfig.from_dict(d["qlearning"])
-        d["quantizer"] = Quantizer.from_dict(d["quantizer"])
-        d["robot"] = RobotConfig(**d["robot"])
-        d["sensors"] = sensors_from_dict(d["sensors"])
-        return cls(**d)
+        return cls(**{**data, **parts_from_dict(data)})
 
 
 # --------------------------------------------------------------------------- results

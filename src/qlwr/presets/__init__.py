@@ -360,16 +360,13 @@ def load_preset(name_or_path: str | os.PathLike[str] | Preset | None = None) -> 
 
 def preset_from_record(data: dict[str, Any]) -> Preset:
     """Rebuild a :class:`Preset` from its :meth:`Preset.to_dict` (as in ``run.json``)."""
-    from qlwr.learn.trainer import sensors_from_dict
+    from qlwr.learn.trainer import parts_from_dict
 
     return Preset(
         name=data["name"],
         description=data.get("description", ""),
-        robot=RobotConfig(**data["robot"]),
-        sensors=sensors_from_dict(data["sensors"]),
-        qlearning=QLearningConfig.from_dict(data["qlearning"]),
-        quantizer=Quantizer.from_dict(data["quantizer"]),
         source="run.json",
+        **parts_from_dict(data),
     )
 
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from qlwr.experiments.stats import paired_test
 from qlwr.presets import Preset, load_preset
-from qlwr.study.acceptance import AcceptanceBudget, measure
+from qlwr.study.acceptance import AcceptanceBudget, judged_better, measure
 
 SENSITIVITY_FILE = "sensitivity.json"
 
@@ -88,14 +88,15 @@ def measure_variant(runs: list[Any], budget: AcceptanceBudget) -> dict[str, Any]
     return out
 
 
-def lwr_wins(result: dict[str, Any], measure_name: str, stall_limit: float = 0.05) -> str:
-    """The verdict on "LWR beats the table" for one variant, as in the report."""
+def lwr_wins(result: dict[str, Any], measure_name: str) -> str:
+    """The verdict on "LWR beats the table" for one variant, by the report's rule
+    (:func:`qlwr.study.acceptance.judged_better`), telling a loss from a tie."""
     r = result[f"lwr_vs_table_{measure_name}"]
     stalls = max(result["table"]["stalled_fraction"], result["lwr"]["stalled_fraction"])
-    if stalls > stall_limit:  # see qlwr.experiments.report: neither measure holds then
+    better = judged_better(r["lwr_mean"], r["table_mean"], r, stalls)
+    if better is None:
         return "not judged (stalls)"
-    better = r["lwr_mean"] > r["table_mean"] and r["median_difference"] > 0
-    if better and r["p_value"] < 0.05:
+    if better:
         return "yes"
     worse = r["lwr_mean"] < r["table_mean"] and r["median_difference"] < 0
     return "no (table better)" if worse and r["p_value"] < 0.05 else "no (no difference)"
@@ -113,6 +114,7 @@ def run_sensitivity(
 ) -> dict[str, Any]:
     """Train (or reuse) and measure every variant of ``base`` (default: the ``default``
     preset); write and return ``sensitivity.json``."""
+    from qlwr.learn.checkpoint import atomic_write_text
     from qlwr.learn.parallel import train_many
     from qlwr.learn.trainer import TrainConfig, load_run
 
@@ -146,7 +148,8 @@ def run_sensitivity(
         runs = [load_run(folder / c.run_name) for c in configs]
         log(f"sensitivity: {name}: measuring ...")
         results[name] = {"key": key, "preset": preset.to_dict(), **measure_variant(runs, budget)}
-        path.write_text(json.dumps(results, indent=1) + "\n", encoding="utf-8")
+        # What resumes the study: written whole or not at all.
+        atomic_write_text(path, json.dumps(results, indent=1) + "\n")
     return results
 
 

@@ -147,14 +147,11 @@ def run_trial(
     from qlwr.learn.trainer import TrainConfig, Trainer
 
     every = 50_000
-    cfg = TrainConfig(
+    cfg = TrainConfig.from_preset(
+        preset,
         arena="arena1",
         steps=train_steps,
         seed=seed,
-        qlearning=preset.qlearning,
-        quantizer=preset.quantizer,
-        robot=preset.robot,
-        sensors=preset.sensors,
         history_every=every,
         checkpoint_every=every * max(1, train_steps // every),
     )
