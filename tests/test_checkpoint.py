@@ -10,6 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from qlwr._files import seal
 from qlwr._workers import LOCK_FILE
 from qlwr.learn import checkpoint as ck
 from qlwr.learn.checkpoint import CheckpointError, load_npz, save_npz
@@ -79,7 +80,7 @@ def rewrite(path, mutate):
     with zipfile.ZipFile(path, "w") as z:
         for n, b in members.items():
             z.writestr(n, b)
-    path.write_bytes(ck._seal(path.read_bytes()))
+    path.write_bytes(seal(path.read_bytes()))
 
 
 def test_unsealed_archives_are_rejected(good):
@@ -138,7 +139,7 @@ def test_missing_meta_and_wrong_kind(tmp_path, good):
     np.savez(plain, q=np.zeros(3))
     with pytest.raises(CheckpointError, match="no checksum"):
         load_npz(plain)
-    plain.write_bytes(ck._seal(plain.read_bytes()))
+    plain.write_bytes(seal(plain.read_bytes()))
     with pytest.raises(CheckpointError, match="no __meta__ member"):
         load_npz(plain)
     with pytest.raises(FileNotFoundError):

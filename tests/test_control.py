@@ -85,7 +85,7 @@ def kernel_policy(controller, obs, seed=0):
     actions = np.zeros(len(obs), dtype=np.int64)
     q = np.zeros((len(obs), 4))
     spec = controller.kernel_spec()
-    _policy_actions(obs, make_state(seed), *spec.kernel_args(), actions, q)
+    _policy_actions(obs, make_state(seed), spec, actions, q)
     return actions, q
 
 
@@ -240,9 +240,9 @@ def test_ties_go_to_the_lowest_action():
 def test_specs_share_one_type_signature(controllers):
     specs = [c.kernel_spec() for c in controllers.values()]
     specs += [RandomController(0).kernel_spec(), ForwardController().kernel_spec()]
-    sigs = {tuple(numba.typeof(a) for a in s.kernel_args()) for s in specs}
+    sigs = {numba.typeof(s) for s in specs}
     assert len(sigs) == 1
-    assert all(len(s.kernel_args()) == 14 for s in specs)
+    assert all(len(s) == 14 for s in specs)
 
 
 def test_rule_of_thumb_network_is_small(controllers, run):

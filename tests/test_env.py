@@ -30,8 +30,12 @@ def test_check_env_passes(render_mode):
 
 
 def _rollout(seed: int, n: int = 400):
-    env = gym.make("qlwr/TJPro-v0", arena="arena1", robot=RobotConfig(motion_noise=0.05),
-                   sensors=SensorConfig(ir_noise=2.0))  # fmt: skip
+    env = gym.make(
+        "qlwr/TJPro-v0",
+        arena="arena1",
+        robot=RobotConfig(motion_noise=0.05),
+        sensors=SensorConfig(ir_noise=2.0),
+    )
     obs, info = env.reset(seed=seed)
     rng = np.random.default_rng(123)
     out = [obs]
@@ -59,7 +63,7 @@ def test_reset_with_pose_places_robot_and_rejects_bad_pose():
     free = arena.sample_free_poses(np.random.default_rng(0), 1, 0.085)[0]
     _, info = env.reset(seed=0, options={"pose": tuple(free)})
     np.testing.assert_allclose(info["pose"][:2], free[:2])
-    with pytest.raises(ValueError, match="not a free pose"):
+    with pytest.raises(ValueError, match="not free in arena"):
         env.reset(options={"pose": (-10.0, -10.0, 0.0)})
 
 

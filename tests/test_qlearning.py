@@ -19,7 +19,7 @@ from qlwr.learn.qlearning import (
 )
 from qlwr.learn.quantize import Quantizer
 from qlwr.learn.wrappers import DiscreteStateWrapper
-from qlwr.sim.rng import _randint, _uniform, make_state
+from qlwr.sim.rng import make_state, rand_int, rand_uniform
 from qlwr.sim.robot import RobotConfig
 from qlwr.sim.sensors import SensorConfig
 from qlwr.sim.world import World
@@ -139,7 +139,7 @@ def test_fused_kernel_agrees_with_python_q_learning_over_the_wrapped_env():
     q = np.zeros((env.observation_space.n, env.action_space.n))
     rewards = []
     for _ in range(1500):
-        a = _randint(agent_rng, 4) if _uniform(agent_rng) < eps else int(np.argmax(q[s]))
+        a = rand_int(agent_rng, 4) if rand_uniform(agent_rng) < eps else int(np.argmax(q[s]))
         s2, r, terminated, truncated, info = env.step(a)
         assert not (terminated or truncated)
         q[s, a] += alpha * (r + gamma * q[s2].max() - q[s, a])

@@ -138,7 +138,7 @@ def test_wrapper_maps_env_observations():
     q = env.quantizer
     for a in [0] * 50 + [1] * 10 + [3] * 5:
         state, _, terminated, truncated, _ = env.step(a)
-        assert state == q.encode(raw._obs)
+        assert state == q.encode(raw._robot.obs)
         assert not terminated and not truncated
 
 

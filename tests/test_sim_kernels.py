@@ -125,8 +125,7 @@ def test_contact_time_face_endpoint_and_tangent():
 def _move_both(world, pose, dist):
     bumps = np.zeros(world.sensors.n_bump)
     p = np.array(pose, dtype=np.float64)
-    a = world.kernel_args()
-    c = K._move(p, dist, 0.0, a[0], a[3], a[4], a[5], a[12], a[11], bumps)
+    c = K._move(world.arrays, p, dist, 0.0, bumps)
     want_pose, want_c, want_b = ref.move(
         pose, dist, world.arena.segments, world.params, np.radians(world.sensors.bump_angles_deg)
     )
@@ -201,7 +200,7 @@ def _scan(world, pose):
     out = np.zeros(world.n_obs)
     scratch = world.new_scratch()
     rng = np.zeros(4, dtype=np.uint64)
-    K._ir_scan(*pose, *world.scan_args(), rng, out, scratch)
+    K._ir_scan(world.arrays, np.asarray(pose, dtype=np.float64), rng, out, scratch)
     return out[: world.sensors.n_ir], scratch[: world.sensors.n_rays].copy()
 
 
@@ -265,21 +264,24 @@ def test_step_against_reference(name):
     world = World(load_arena(name))
     rng = np.random.default_rng(6)
     r = world.robot.radius_m
-    a = world.kernel_args()
     poses = world.arena.sample_free_poses(rng, 30, r)
-    kstate = np.zeros(4, dtype=np.uint64)
-    scratch = world.new_scratch()
+    robot = world.new_robot(np.zeros(4, dtype=np.uint64))
+    p, obs = robot.pose, robot.obs
     for pose in poses:
-        p = pose.copy()
+        p[:] = pose
         want_pose = tuple(pose)
         for _ in range(25):
             action = int(rng.integers(4))
-            obs = np.zeros(world.n_obs)
-            c = K._step(p, action, *a, kstate, obs, scratch)
+            obs[:] = 0.0
+            c = K.step_robot(world.arrays, robot, action)
             want_pose, want_obs, want_c = ref.step(
-                want_pose, action, world.arena.segments, world.arena.reflectivity,
-                world.params, world.sensors,
-            )  # fmt: skip
+                want_pose,
+                action,
+                world.arena.segments,
+                world.arena.reflectivity,
+                world.params,
+                world.sensors,
+            )
             assert bool(c) == want_c
             np.testing.assert_allclose(p, want_pose, atol=1e-7)
             np.testing.assert_array_equal(obs, want_obs)
@@ -303,16 +305,14 @@ def test_is_free_against_reference(name):
 def test_cached_candidate_lists_never_change_readings(name):
     """Scans reusing the candidate lists along a random walk equal fresh full scans."""
     world = World(load_arena(name), RobotConfig(forward_m=0.01, turn_rad=0.05))
-    a = world.kernel_args()
     rng = np.random.default_rng(8)
-    kstate = np.zeros(4, dtype=np.uint64)
-    scratch = world.new_scratch()
-    pose = world.arena.sample_free_poses(rng, 1, world.robot.radius_m)[0]
-    obs = np.zeros(world.n_obs)
+    robot = world.new_robot(np.zeros(4, dtype=np.uint64))
+    robot.pose[:] = world.arena.sample_free_poses(rng, 1, world.robot.radius_m)[0]
+    pose, obs, scratch = robot.pose, robot.obs, robot.scratch
     rebuilt = 0
     for _ in range(3000):
         before = scratch[2 * world.sensors.n_rays : 2 * world.sensors.n_rays + 3].copy()
-        K._step(pose, int(rng.integers(4)), *a, kstate, obs, scratch)
+        K.step_robot(world.arrays, robot, int(rng.integers(4)))
         after = scratch[2 * world.sensors.n_rays : 2 * world.sensors.n_rays + 3]
         rebuilt += not np.array_equal(before, after)
         fresh, fresh_t = _scan(world, pose)

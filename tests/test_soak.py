@@ -70,8 +70,13 @@ def test_soak_deep_in_acute_corners(name):
 
 @pytest.mark.parametrize("name", ARENAS)
 def test_soak_with_long_steps_noise_and_bias(name):
-    robot = RobotConfig(forward_m=0.06, backup_m=0.04, motion_noise=0.3, turn_noise_rad=0.05,
-                        arc_curvature_per_m=1.5)  # fmt: skip
+    robot = RobotConfig(
+        forward_m=0.06,
+        backup_m=0.04,
+        motion_noise=0.3,
+        turn_noise_rad=0.05,
+        arc_curvature_per_m=1.5,
+    )
     world = World(load_arena(name), robot)
     res = soak(world, 100_000, forward_prob=0.5, seed=2)
     assert res.violations == 0 and res.collisions > 100

@@ -233,14 +233,58 @@ def test_bootstrap_details() -> None:
     t = np.minimum(rng.exponential(50, (3, 40)), 80)
     seeds = [np.column_stack([ti, ti >= 80]) for ti in t]
     est, lo, hi = bootstrap_ci(
-        seeds, stat=lambda a: restricted_mean(a[:, 0], a[:, 1].astype(bool), 80), rng=0,
+        seeds,
+        stat=lambda a: restricted_mean(a[:, 0], a[:, 1].astype(bool), 80),
+        rng=0,
         n_boot=200,
-    )  # fmt: skip
+    )
     assert est == pytest.approx(t.mean()) and lo < est < hi
     with pytest.raises(ValueError, match="at least one"):
         bootstrap_ci([np.array([])])
     with pytest.raises(ValueError, match="ci"):
         bootstrap_ci_flat([1.0, 2.0], ci=95)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_flat_bootstrap_equals_the_loop_twin(seed: int) -> None:
+    """scipy.stats.bootstrap draws the same resamples as the plain loop (one
+    ``integers(0, n, (n_boot, n))`` from the same generator, in the same order), so the
+    estimate and the generator's state afterwards are identical. The endpoints are not
+    always bit-identical: scipy.stats.quantile and numpy.quantile interpolate between
+    the same two order statistics with different rounding, a few units in the last
+    place apart."""
+    from reference import stats as ref
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 300))
+    values = rng.exponential(400.0, n)
+    if seed % 2:
+        values = np.round(values)  # ties, like step counts
+    stat = (np.mean, np.median, lambda a: float(np.quantile(a, 0.25)))[seed % 3]
+    n_boot, ci = int(rng.integers(50, 1500)), (0.5, 0.9, 0.95)[seed % 3]
+    mine, twin = np.random.default_rng(seed), np.random.default_rng(seed)
+    got = bootstrap_ci_flat(values, stat=stat, n_boot=n_boot, ci=ci, rng=mine)
+    want = ref.bootstrap_ci_flat(values, stat=stat, n_boot=n_boot, ci=ci, rng=twin)
+    assert got[0] == want[0]
+    np.testing.assert_allclose(got[1:], want[1:], rtol=1e-13, atol=0.0)
+    assert mine.integers(0, 2**62) == twin.integers(0, 2**62)  # the same draws consumed
+
+
+def test_flat_bootstrap_resamples_rows_whole() -> None:
+    from reference import stats as ref
+
+    rng = np.random.default_rng(4)
+    t = np.minimum(rng.exponential(50, 41), 80)
+    runs = np.column_stack([t, t >= 80])
+
+    def rmst(a: np.ndarray) -> float:
+        return restricted_mean(a[:, 0], a[:, 1].astype(bool), 80)
+
+    got = bootstrap_ci_flat(runs, stat=rmst, n_boot=300, rng=1)
+    want = ref.bootstrap_ci_flat(runs, stat=rmst, n_boot=300, rng=1)
+    assert got[0] == want[0] == pytest.approx(t.mean())
+    np.testing.assert_allclose(got[1:], want[1:], rtol=1e-13, atol=0.0)
+    assert bootstrap_ci_flat([5.0], rng=0) == (5.0, 5.0, 5.0)  # one sample: no spread
 
 
 # --------------------------------------------------------------------------------------

@@ -86,8 +86,11 @@ def test_new_store_has_schema_and_pragmas(tmp_path: Path) -> None:
         assert tables == {"sweeps", "conditions", "runs", "chunks", "metrics"}
         cols = [r[1] for r in s._conn.execute("PRAGMA table_info(runs)")]
         assert tuple(cols) == RUN_COLUMNS
-        pk = [r[1] for r in sorted(s._conn.execute("PRAGMA table_info(runs)"), key=lambda r: r[5])
-              if r[5]]  # fmt: skip
+        pk = [
+            r[1]
+            for r in sorted(s._conn.execute("PRAGMA table_info(runs)"), key=lambda r: r[5])
+            if r[5]
+        ]
         assert pk == ["condition_id", "run_index"]
         assert s._conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
         assert s._conn.execute("PRAGMA foreign_keys").fetchone()[0] == 1
@@ -307,10 +310,15 @@ def test_unknown_condition_and_wrong_sweep(store: ResultsStore, cids: list[str])
 
 def test_numpy_values_are_accepted(store: ResultsStore, cids: list[str]) -> None:
     rows = [
-        {**_row(i), "run_index": np.int64(i), "steps": np.int32(5), "x0": np.float32(0.5),
-         "censored": np.bool_(False)}
+        {
+            **_row(i),
+            "run_index": np.int64(i),
+            "steps": np.int32(5),
+            "x0": np.float32(0.5),
+            "censored": np.bool_(False),
+        }
         for i in range(2)
-    ]  # fmt: skip
+    ]
     assert store.write_chunk(SWEEP, "np/0", rows, condition_id=cids[0])
     assert store.runs(SWEEP)["steps"].tolist() == [5, 5]
 
@@ -321,9 +329,13 @@ def test_metrics(store: ResultsStore, cids: list[str]) -> None:
         store.write_metrics(cids[0], {"stuck": 1})
     store.write_metrics(cids[0], {"stuck": 1}, replace=True)
     assert store.write_chunk(
-        SWEEP, f"{cids[1]}/recovery", [], condition_id=cids[1], first_run=0,
+        SWEEP,
+        f"{cids[1]}/recovery",
+        [],
+        condition_id=cids[1],
+        first_run=0,
         metrics={"collisions_per_10k": 1.25},
-    )  # fmt: skip
+    )
     assert store.metrics(SWEEP) == {
         cids[0]: {"collisions_per_10k": 3.5, "coverage": None, "stuck": 1.0},
         cids[1]: {"collisions_per_10k": 1.25},
@@ -357,7 +369,7 @@ def test_export_csv_round_trip(store: ResultsStore, cids: list[str], tmp_path: P
     assert {r["train_seed"] for r in table} == {"0", "1"}
     assert {r["controller"] for r in table} == {"lwr"}
     assert store.export_csv(tmp_path / "none.csv", "missing-sweep") == 0
-    assert not list(tmp_path.glob(".*.tmp"))
+    assert not list(tmp_path.glob(".*.tmp-*"))
 
 
 def test_export_parquet_round_trip(store: ResultsStore, cids: list[str], tmp_path: Path) -> None:

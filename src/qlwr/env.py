@@ -21,7 +21,7 @@ import numpy as np
 from gymnasium import spaces
 
 from qlwr.learn.rewards import R_COLLISION, reward_vector
-from qlwr.sim import kernels as K
+from qlwr.sim import place, step_robot
 from qlwr.sim.arena import Arena
 from qlwr.sim.rng import make_state
 from qlwr.sim.robot import N_ACTIONS, RobotConfig
@@ -79,7 +79,6 @@ class TJProEnv(gym.Env):
         p = load_preset(preset)
         self.preset = p
         self.world = World(arena, robot or p.robot, sensors or p.sensors)
-        self._args = self.world.kernel_args()
         self._rewards = reward_vector({**p.qlearning.rewards, **(rewards or {})})
         sensors = self.world.sensors
         high = np.concatenate(
@@ -88,11 +87,8 @@ class TJProEnv(gym.Env):
         self.observation_space = spaces.Box(0.0, high, dtype=np.float32)
         self.action_space = spaces.Discrete(N_ACTIONS)
         self.render_mode = render_mode
-        self._pose = np.zeros(3)
-        self._obs = np.zeros(self.world.n_obs)
-        self._scan_args = self.world.scan_args()
-        self._scratch = self.world.new_scratch()
-        self._kernel_rng = make_state(0)
+        # Noise inside the kernels comes from a stream reseeded from np_random on reset.
+        self._robot = self.world.new_robot(make_state(0))
         self._renderer = None
         self._trail: list[tuple[float, float]] = []
         self.collided = False
@@ -105,7 +101,7 @@ class TJProEnv(gym.Env):
     @property
     def pose(self) -> tuple[float, float, float]:
         """The robot's pose ``(x_m, y_m, theta_rad)``."""
-        return float(self._pose[0]), float(self._pose[1]), float(self._pose[2])
+        return float(self._robot.pose[0]), float(self._robot.pose[1]), float(self._robot.pose[2])
 
     def _info(self) -> dict[str, Any]:
         return {"pose": self.pose, "collided": self.collided}
@@ -115,43 +111,21 @@ class TJProEnv(gym.Env):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start at a random free pose, or at ``options["pose"] = (x, y, theta)``."""
         super().reset(seed=seed)
-        # Noise inside the kernels comes from a generator seeded from np_random.
-        self._kernel_rng = make_state(int(self.np_random.integers(2**63)))
+        self._robot.rng[:] = make_state(int(self.np_random.integers(2**63)))
         unknown = sorted(set(options or {}) - RESET_OPTIONS)
         if unknown:
             raise ValueError(
                 f"options: unknown key(s) {unknown}; expected some of {sorted(RESET_OPTIONS)}"
             )
         pose = (options or {}).get("pose")
-        r = self.world.robot.radius_m
-        seg = self.arena.segments
         if pose is None:
-            poses = self.arena.sample_free_poses(self.np_random, 1, r)
-            self._pose[:] = poses[0]
-        else:
-            try:
-                x, y, theta = (float(v) for v in pose)
-            except (TypeError, ValueError):
-                raise ValueError(
-                    f"options['pose']: expected three numbers (x_m, y_m, theta_rad), got {pose!r}"
-                ) from None
-            if not (np.isfinite([x, y, theta]).all() and K._is_free(x, y, r, seg)):
-                raise ValueError(
-                    f"options['pose']: ({x}, {y}, {theta}) is not a free pose in arena "
-                    f"{self.arena.name}; the body (radius {r} m) must be inside the wall and "
-                    "clear of obstacles"
-                )
-            self._pose[:] = x, y, K._wrap_angle(theta)
-        self._obs[:] = 0.0
-        K._ir_scan(
-            self._pose[0], self._pose[1], self._pose[2], *self._scan_args, self._kernel_rng,
-            self._obs, self._scratch,
-        )  # fmt: skip
+            pose = self.arena.sample_free_poses(self.np_random, 1, self.world.robot.radius_m)[0]
+        place(self.world, self._robot, pose, name="options['pose']")
         self.collided = False
-        self._trail = [(self._pose[0], self._pose[1])]
+        self._trail = [(self._robot.pose[0], self._robot.pose[1])]
         if self.render_mode == "human":
             self.render()
-        return self._obs.astype(np.float32), self._info()
+        return self._robot.obs.astype(np.float32), self._info()
 
     def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Apply one action; the episode never terminates by itself."""
@@ -166,20 +140,22 @@ class TJProEnv(gym.Env):
         a = int(action) if integral else -1
         if not 0 <= a < N_ACTIONS:
             raise ValueError(f"action: expected an integer in 0..{N_ACTIONS - 1}, got {action!r}")
-        c = K._step(self._pose, a, *self._args, self._kernel_rng, self._obs, self._scratch)
+        c = step_robot(self.world.arrays, self._robot, a)
         self.collided = c == 1
         reward = float(self._rewards[R_COLLISION] if c else self._rewards[a])
         if self.render_mode is not None:
-            self._trail.append((self._pose[0], self._pose[1]))
+            self._trail.append((self._robot.pose[0], self._robot.pose[1]))
             if self.render_mode == "human":
                 self.render()
-        return self._obs.astype(np.float32), reward, False, False, self._info()
+        return self._robot.obs.astype(np.float32), reward, False, False, self._info()
 
     def ray_segments(self) -> np.ndarray:
         """The latest scan's IR rays as ``(R, 4)`` segments, for drawing."""
         from qlwr.sim.draw import ray_segments
 
-        return ray_segments(self.world, self._pose, self._scratch[: self.world.sensors.n_rays])
+        return ray_segments(
+            self.world, self._robot.pose, self._robot.scratch[: self.world.sensors.n_rays]
+        )
 
     def render(self):
         """Draw the arena, robot, rays and trail (see :mod:`qlwr.sim.draw`)."""
@@ -191,7 +167,7 @@ class TJProEnv(gym.Env):
         if self._renderer is None:
             self._renderer = Renderer(self.world, window=self.render_mode == "human")
         frame = self._renderer.draw(
-            self._pose, self.ray_segments(), self._obs, trail=self._trail[-2000:]
+            self._robot.pose, self.ray_segments(), self._robot.obs, trail=self._trail[-2000:]
         )
         if self.render_mode == "human":
             self._renderer.present(self.metadata["render_fps"])

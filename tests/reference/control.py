@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from qlwr.approx import KNNRegressor, LWRRegressor, MLPApproximator, NadarayaWatsonRegressor
-from qlwr.sim.rng import _randint
+from qlwr.sim.rng import rand_int
 from qlwr.sim.simulator import Simulator
 
 from reference import approx as ref_approx
@@ -91,7 +91,7 @@ def policy(controller, obs, rng) -> tuple[int, np.ndarray | None]:
     """
     kind = controller.kind
     if kind == "random":
-        return _randint(rng, controller.n_actions), None
+        return rand_int(rng, controller.n_actions), None
     if kind == "forward":
         return 0, None
     qz = controller.quantizer

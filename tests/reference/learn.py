@@ -3,7 +3,7 @@
 Slow and obvious on purpose: the quantiser with NumPy comparisons, and the training
 loop as a plain Python loop over :class:`qlwr.sim.simulator.Simulator`, one step at a
 time, drawing from the same xoshiro streams as the fused kernel (through the
-numba-callable ``_uniform``/``_randint``, which are tested in the simulator's tests).
+numba-callable ``rand_uniform``/``rand_int``, which are tested in the simulator's tests).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 from qlwr.learn.qlearning import N_STREAMS, RNG_AGENT, RNG_PLACE, RNG_SAMPLE, RNG_SIM
 from qlwr.learn.quantize import Quantizer
 from qlwr.sim import kernels as K
-from qlwr.sim.rng import _randint, _uniform, make_states
+from qlwr.sim.rng import make_states, rand_int, rand_uniform
 from qlwr.sim.simulator import Simulator
 
 
@@ -50,7 +50,7 @@ class Reservoir:
         self.w = 0.0
 
     def _skip(self, rng) -> int:
-        u = 1.0 - _uniform(rng)
+        u = 1.0 - rand_uniform(rng)
         return int(min(math.floor(math.log(u) / math.log(1.0 - self.w)), float(2**62)))
 
     def offer(self, obs, s, rng) -> None:
@@ -60,15 +60,15 @@ class Reservoir:
         if i < k:
             slot = i
         elif i == self.next:
-            slot = _randint(rng, k)
+            slot = rand_int(rng, k)
         if slot is not None:
             self.obs[slot] = obs
             self.state[slot] = s
             if i + 1 == k:
-                self.w = math.exp(math.log(1.0 - _uniform(rng)) / k)
+                self.w = math.exp(math.log(1.0 - rand_uniform(rng)) / k)
                 self.next = i + 1 + self._skip(rng)
             elif i >= k:
-                self.w *= math.exp(math.log(1.0 - _uniform(rng)) / k)
+                self.w *= math.exp(math.log(1.0 - rand_uniform(rng)) / k)
                 self.next = i + 1 + self._skip(rng)
         self.seen = i + 1
 
@@ -101,7 +101,7 @@ def train(
     sim = Simulator(world, seed=0)
     sim.rng_state[:] = rng[RNG_SIM]
     sim.place(*pose)
-    obs = sim.obs_array.copy()
+    obs = sim.robot.obs.copy()
     s = state_of(obs, quantizer)
 
     rewards = config.reward_vector()
@@ -120,8 +120,8 @@ def train(
     reservoir = Reservoir(sample_cap, quantizer.n_ir)
     agent = rng[RNG_AGENT]
     for t in range(1, n_steps + 1):
-        if _uniform(agent) < config.epsilon:
-            a = _randint(agent, 4)
+        if rand_uniform(agent) < config.epsilon:
+            a = rand_int(agent, 4)
         else:
             a = greedy(q[s])
         obs, collided = sim.step(a)
@@ -149,7 +149,7 @@ def train(
         "visits": visits,
         "coverage": coverage,
         "collisions": kept.reshape(-1, 3),
-        "pose": sim.pose_array.copy(),
+        "pose": sim.robot.pose.copy(),
         "rng": rng,
         "state": s,
         "step": n_steps,
@@ -157,3 +157,127 @@ def train(
         "samples_obs": reservoir.obs[:n_kept],
         "samples_state": reservoir.state[:n_kept],
     }
+
+
+def train_sarsa(
+    world, quantizer: Quantizer, config, lam: float, cutoff: float, seed: int, n_steps: int
+) -> dict:
+    """SARSA(lambda) with replacing traces as a Python loop over the simulator.
+
+    The live traces are a dict in first-mark order (a pair that drops out and is marked
+    again goes to the end), the order the kernel keeps its list in. Returns ``q``,
+    ``trace`` (``(S, A)``), ``live`` (flat indices in order), ``action``, ``pose``,
+    ``rng``, ``visits``, ``n_collisions``.
+    """
+    rng = make_states(seed, N_STREAMS)
+    pose = np.zeros(3)
+    seg = world.arena.segments
+    assert K._sample_free_pose(rng[RNG_PLACE], world.bounds_array, world.robot.radius_m, seg, pose)
+    sim = Simulator(world, seed=0)
+    sim.rng_state[:] = rng[RNG_SIM]
+    sim.place(*pose)
+    rewards = config.reward_vector()
+    n_actions = 4
+    q = np.full((quantizer.n_states, n_actions), float(config.q_init))
+    visits = np.zeros(quantizer.n_states, dtype=np.int64)
+    traces: dict[tuple[int, int], float] = {}
+    agent = rng[RNG_AGENT]
+    decay = config.gamma * lam
+
+    def choose(state: int) -> int:
+        if rand_uniform(agent) < config.epsilon:
+            return rand_int(agent, n_actions)
+        return greedy(q[state])
+
+    s = state_of(sim.observation, quantizer)
+    a = choose(s)
+    n_collisions = 0
+    for _ in range(n_steps):
+        obs, collided = sim.step(a)
+        reward = rewards[4] if collided else rewards[a]
+        s2 = state_of(obs, quantizer)
+        a2 = choose(s2)
+        delta = reward + config.gamma * q[s2, a2] - q[s, a]
+        for b in range(n_actions):
+            if b != a:
+                traces.pop((s, b), None)
+        traces.setdefault((s, a), 0.0)
+        traces[(s, a)] = 1.0
+        for pair in list(traces):
+            q[pair] += config.alpha * delta * traces[pair]
+            e = traces[pair] * decay
+            if e >= cutoff:
+                traces[pair] = e
+            else:
+                del traces[pair]
+        visits[s2] += 1
+        n_collisions += int(collided)
+        s, a = s2, a2
+    trace = np.zeros_like(q)
+    for pair, e in traces.items():
+        trace[pair] = e
+    rng[RNG_SIM] = sim.rng_state
+    return {
+        "q": q,
+        "trace": trace,
+        "live": [st * n_actions + ac for st, ac in traces],
+        "action": a,
+        "pose": sim.robot.pose.copy(),
+        "rng": rng,
+        "visits": visits,
+        "n_collisions": n_collisions,
+    }
+
+
+def train_online_lwr(
+    world, quantizer: Quantizer, config, seed: int, n_steps: int, refit_every: int, mode: str
+) -> dict:
+    """Online LWR as a Python loop: Q-learning whose greedy action (and in ``"target"``
+    mode whose bootstrap target) comes from ``LWRRegressor.predict`` over the table,
+    refitted every ``refit_every`` steps. Returns ``q``, ``pose``, ``rng``, ``visits``."""
+    from qlwr.approx import LWRRegressor
+
+    rng = make_states(seed, N_STREAMS)
+    pose = np.zeros(3)
+    seg = world.arena.segments
+    assert K._sample_free_pose(rng[RNG_PLACE], world.bounds_array, world.robot.radius_m, seg, pose)
+    sim = Simulator(world, seed=0)
+    sim.rng_state[:] = rng[RNG_SIM]
+    sim.place(*pose)
+    rewards = config.reward_vector()
+    n_ir = quantizer.n_ir
+    q = np.zeros((quantizer.n_states, 4))
+    ir_sum = np.zeros((quantizer.n_states, n_ir))
+    visits = np.zeros(quantizer.n_states, dtype=np.int64)
+    agent = rng[RNG_AGENT]
+    est = None
+
+    def lwr_q(obs: np.ndarray) -> np.ndarray:
+        code = state_of(obs, quantizer) // quantizer.n_ir_states
+        return est.predict(np.append(obs[:n_ir], code)[None, :])[0]
+
+    obs = sim.observation
+    s = state_of(obs, quantizer)
+    for t in range(n_steps):
+        if t and t % refit_every == 0:
+            seen = np.flatnonzero(visits > 0)
+            x = np.column_stack([ir_sum[seen] / visits[seen, None], seen // quantizer.n_ir_states])
+            k = min(10, len(seen))
+            est = LWRRegressor(n_neighbors=k, power=2.0, group_column=n_ir, group_scale=np.inf)
+            est.fit(x, q[seen])
+        if rand_uniform(agent) < config.epsilon:
+            a = rand_int(agent, 4)
+        elif est is None:
+            a = greedy(q[s])
+        else:
+            a = greedy(lwr_q(obs))
+        obs, collided = sim.step(a)
+        reward = rewards[4] if collided else rewards[a]
+        s2 = state_of(obs, quantizer)
+        target = lwr_q(obs).max() if (est is not None and mode == "target") else q[s2].max()
+        q[s, a] = q[s, a] + config.alpha * (reward + config.gamma * target - q[s, a])
+        ir_sum[s2] += obs[:n_ir]
+        visits[s2] += 1
+        s = s2
+    rng[RNG_SIM] = sim.rng_state
+    return {"q": q, "pose": sim.robot.pose.copy(), "rng": rng, "visits": visits}

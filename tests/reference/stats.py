@@ -27,3 +27,18 @@ def kaplan_meier(t, c, ci=0.95, conf_type="log-log"):
     dead = survival <= 0.0
     lower[dead] = upper[dead] = 0.0
     return times, survival, lower, upper
+
+
+def bootstrap_ci_flat(values, stat=np.mean, n_boot=2000, ci=0.95, rng=None):
+    """The percentile bootstrap as a plain loop: one resample of ``len(values)`` rows
+    at a time, the interval from ``np.quantile``; the twin of
+    ``qlwr.experiments.stats.bootstrap_ci_flat`` (scipy.stats.bootstrap)."""
+    values = np.asarray(values)
+    n = len(values)
+    gen = np.random.default_rng(rng)
+    boot = np.empty(n_boot)
+    for b in range(n_boot):
+        boot[b] = stat(values[gen.integers(0, n, n)])
+    alpha = 1.0 - ci
+    low, high = np.quantile(boot, [alpha / 2.0, 1.0 - alpha / 2.0])
+    return float(stat(values)), float(low), float(high)

@@ -13,12 +13,12 @@ from typing import Any
 
 import numpy as np
 
-from qlwr.approx import _kernels as K
+from qlwr.approx import _kernels as ak
 from qlwr.approx.lwr import _check_real, _SamplePointRegressor
 
 __all__ = ["NadarayaWatsonRegressor"]
 
-_NW_KERNELS = {"gaussian": K.KERNEL_GAUSSIAN, "inverse_distance": K.KERNEL_INVERSE_DISTANCE}
+_NW_KERNELS = {"gaussian": ak.KERNEL_GAUSSIAN, "inverse_distance": ak.KERNEL_INVERSE_DISTANCE}
 
 
 class NadarayaWatsonRegressor(_SamplePointRegressor):
@@ -83,19 +83,19 @@ class NadarayaWatsonRegressor(_SamplePointRegressor):
 
     def _kernel_spec(self) -> tuple[int, float]:
         kid = _NW_KERNELS[self.kernel]
-        if kid == K.KERNEL_GAUSSIAN:
+        if kid == ak.KERNEL_GAUSSIAN:
             return kid, float(self.bandwidth)
         return kid, float(self.power)
 
     def _predict_block(self, X: np.ndarray, Y: np.ndarray, Q: np.ndarray, out: np.ndarray) -> None:
         kid, param = self._kernel_spec()
-        K._nw_predict_batch(X, Y, Q, kid, param, out)
+        ak._nw_predict_batch(X, Y, Q, kid, param, out)
 
     def _predict_one_block(
         self, X: np.ndarray, Y: np.ndarray, q: np.ndarray, out: np.ndarray
     ) -> None:
         kid, param = self._kernel_spec()
-        K._nw_predict_one(X, Y, q, kid, param, out)
+        ak._nw_predict_one(X, Y, q, kid, param, out)
 
     def _export_params(self) -> dict[str, Any]:
         return {

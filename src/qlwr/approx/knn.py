@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from qlwr.approx import _kernels as K
+from qlwr.approx import _kernels as ak
 from qlwr.approx.lwr import _check_int, _check_real, _SamplePointRegressor
 
 __all__ = ["KNNRegressor"]
@@ -76,12 +76,12 @@ class KNNRegressor(_SamplePointRegressor):
         return float(self.group_scale)
 
     def _predict_block(self, X: np.ndarray, Y: np.ndarray, Q: np.ndarray, out: np.ndarray) -> None:
-        K._knn_mean_batch(X, Y, Q, min(int(self.n_neighbors), X.shape[0]), out)
+        ak._knn_mean_batch(X, Y, Q, min(int(self.n_neighbors), X.shape[0]), out)
 
     def _predict_one_block(
         self, X: np.ndarray, Y: np.ndarray, q: np.ndarray, out: np.ndarray
     ) -> None:
-        K._knn_mean_one(X, Y, q, min(int(self.n_neighbors), X.shape[0]), out)
+        ak._knn_mean_one(X, Y, q, min(int(self.n_neighbors), X.shape[0]), out)
 
     def _export_params(self) -> dict[str, Any]:
         return {"n_neighbors": int(self.n_neighbors), "group_scale": float(self.group_scale)}

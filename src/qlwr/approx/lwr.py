@@ -24,7 +24,7 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.exceptions import NotFittedError
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from qlwr.approx import _kernels as K
+from qlwr.approx import _kernels as ak
 from qlwr.approx.weights import KERNEL_IDS
 
 __all__ = ["LWRRegressor", "knn_indices"]
@@ -101,7 +101,7 @@ def knn_indices(X: np.ndarray, query: np.ndarray, k: int) -> tuple[np.ndarray, n
         raise ValueError(f"k={k} is larger than the number of samples, n_samples={X.shape[0]}")
     idx = np.empty(k, dtype=np.int64)
     dist = np.empty(k)
-    K._knn_indices(X, query, k, idx, dist)
+    ak._knn_indices(X, query, k, idx, dist)
     return idx, dist
 
 
@@ -560,7 +560,7 @@ class LWRRegressor(_SamplePointRegressor):
         if callable(self.kernel):
             return -1, np.nan
         kid = KERNEL_IDS[self.kernel]
-        if kid == K.KERNEL_INVERSE_DISTANCE:
+        if kid == ak.KERNEL_INVERSE_DISTANCE:
             return kid, float(self.power)
         if self.bandwidth is None:
             return kid, -1.0
@@ -572,10 +572,10 @@ class LWRRegressor(_SamplePointRegressor):
         degree, ridge = int(self.degree), float(self.ridge)
         if kid < 0:
             self._predict_callable(X, Y, Q, k, out)
-        elif kid == K.KERNEL_INVERSE_DISTANCE:
-            K._lwr_predict_batch(X, Y, Q, k, param, degree, ridge, out)
+        elif kid == ak.KERNEL_INVERSE_DISTANCE:
+            ak._lwr_predict_batch(X, Y, Q, k, param, degree, ridge, out)
         else:
-            K._lwr_kernel_predict_batch(X, Y, Q, k, kid, param, degree, ridge, out)
+            ak._lwr_kernel_predict_batch(X, Y, Q, k, kid, param, degree, ridge, out)
 
     def _predict_one_block(
         self, X: np.ndarray, Y: np.ndarray, q: np.ndarray, out: np.ndarray
@@ -585,10 +585,10 @@ class LWRRegressor(_SamplePointRegressor):
             self._predict_block(X, Y, q[None, :], out[None, :])
             return
         k = min(int(self.n_neighbors), X.shape[0])
-        if kid == K.KERNEL_INVERSE_DISTANCE:
-            K._lwr_predict_one(X, Y, q, k, param, int(self.degree), float(self.ridge), out)
+        if kid == ak.KERNEL_INVERSE_DISTANCE:
+            ak._lwr_predict_one(X, Y, q, k, param, int(self.degree), float(self.ridge), out)
         else:
-            K._lwr_kernel_predict_one(
+            ak._lwr_kernel_predict_one(
                 X, Y, q, k, kid, param, int(self.degree), float(self.ridge), out
             )
 
@@ -597,19 +597,19 @@ class LWRRegressor(_SamplePointRegressor):
     ) -> None:
         idx = np.empty((Q.shape[0], k), dtype=np.int64)
         dist = np.empty((Q.shape[0], k))
-        K._knn_indices_batch(X, Q, k, idx, dist)
+        ak._knn_indices_batch(X, Q, k, idx, dist)
         with np.errstate(all="ignore"):
             w = np.asarray(self.kernel(dist.copy()), dtype=np.float64)
         if w.shape != dist.shape:
             raise ValueError(
                 f"kernel callable returned shape {w.shape} for distances of shape {dist.shape}"
             )
-        coincide = dist[:, :1] < K.ZERO_DISTANCE
+        coincide = dist[:, :1] < ak.ZERO_DISTANCE
         bad = ~(np.isfinite(w) & (w >= 0.0))
         if (bad & ~coincide).any():
             raise ValueError("kernel callable returned negative, NaN or infinite weights")
         w = np.ascontiguousarray(np.where(bad, 0.0, w))
-        K._lwr_combine_batch(X, Y, Q, idx, dist, w, int(self.degree), float(self.ridge), out)
+        ak._lwr_combine_batch(X, Y, Q, idx, dist, w, int(self.degree), float(self.ridge), out)
 
     def _export_params(self) -> dict[str, Any]:
         if callable(self.kernel):

@@ -39,8 +39,10 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(results, indent=2))
         return 0
     preset = args.preset or "default"
-    print(f"qlwr bench on {args.arena}, preset {preset}: "
-          f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores")  # fmt: skip
+    print(
+        f"qlwr bench on {args.arena}, preset {preset}: "
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"
+    )
     for key, value in results.items():
         target = TARGETS.get(key)
         verdict = (

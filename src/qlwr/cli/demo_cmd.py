@@ -29,22 +29,29 @@ def run(args: argparse.Namespace) -> int:
     print("compiling kernels (cached after the first run) ...", flush=True)
     sim = Simulator(args.arena, preset.robot, preset.sensors, seed=args.seed)
     names = sim.world.sensors.observation_names
-    print(f"arena {sim.arena.name}: {sim.arena.n_segments} segments, "
-          f"{sim.world.sensors.n_rays} IR rays per step")  # fmt: skip
+    print(
+        f"arena {sim.arena.name}: {sim.arena.n_segments} segments, "
+        f"{sim.world.sensors.n_rays} IR rays per step"
+    )
     print(f"{'step':>5s} {'action':>8s} " + " ".join(f"{n[:10]:>10s}" for n in names) + "  pose")
     actions = [0] * 12 + [1] * 4 + [0] * 8 + [3] * 3 + [2] * 3
     for i, a in enumerate(actions):
         obs, collided = sim.step(a)
         x, y, th = sim.pose
         flag = " COLLISION" if collided else ""
-        print(f"{i:5d} {ACTION_NAMES[a]:>8s} " + " ".join(f"{v:10.0f}" for v in obs)
-              + f"  ({x:.3f}, {y:.3f}, {th:+.2f}){flag}")  # fmt: skip
+        print(
+            f"{i:5d} {ACTION_NAMES[a]:>8s} "
+            + " ".join(f"{v:10.0f}" for v in obs)
+            + f"  ({x:.3f}, {y:.3f}, {th:+.2f}){flag}"
+        )
     sim.run_random(1000)
     start = time.perf_counter()
     collisions = sim.run_random(args.steps)
     dt = time.perf_counter() - start
-    print(f"{args.steps:,} random steps in {dt:.2f} s: {args.steps / dt:,.0f} steps/s, "
-          f"{collisions:,} collisions")  # fmt: skip
+    print(
+        f"{args.steps:,} random steps in {dt:.2f} s: {args.steps / dt:,.0f} steps/s, "
+        f"{collisions:,} collisions"
+    )
     png = args.out / f"{sim.arena.name}.png"
     draw_png(sim.world, png, rays=True, seed=args.seed)
     print(f"wrote {png}")

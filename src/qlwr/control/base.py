@@ -115,7 +115,6 @@ class KernelController(Controller):
 
     def __init__(self, spec: ControllerSpec, n_obs: int | None = None, seed: Any = None) -> None:
         self._spec = spec
-        self._args = spec.kernel_args()
         self._work, self._iwork = spec.new_work()
         self.n_obs = n_obs
         self.rng_state = make_state(seed)
@@ -140,7 +139,7 @@ class KernelController(Controller):
 
     def _run(self, obs: Any) -> int:
         x = self._obs(obs)
-        return int(_policy_action(x, self.rng_state, *self._args, self._work, self._iwork))
+        return int(_policy_action(x, self.rng_state, self._spec, self._work, self._iwork))
 
     def __call__(self, obs: np.ndarray) -> int:
         """Return the action (``0..3``) to take on observation ``obs``.

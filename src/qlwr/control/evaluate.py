@@ -33,10 +33,18 @@ from numba import prange
 
 from qlwr._numba import jit, jit_parallel
 from qlwr.control.policy import C_IWORK, C_WORK, _policy_action
-from qlwr.sim import kernels as K
-from qlwr.sim.arena import Arena
+from qlwr.sim import (
+    Arena,
+    RobotState,
+    World,
+    check_pose,
+    check_poses,
+    robot_at,
+    sense,
+    sense_robot,
+    step_robot,
+)
 from qlwr.sim.robot import N_ACTIONS, RobotConfig
-from qlwr.sim.world import World
 
 STUCK_WINDOW_STEPS = 2000
 """Steps per stuck-detection window (100 s of robot time at the 50 ms control period)."""
@@ -52,17 +60,6 @@ T_STORED = 1
 
 
 # --------------------------------------------------------------------------- kernels
-@jit
-def _sense(pose, seg, refl, seg_aux, s_origin, s_dir, s_cone, ray_start, ray_dir, params, rng,
-           obs, scratch):  # fmt: skip
-    """Release the switches and read the IR sensors at ``pose`` (the start of a run)."""
-    n_ir = s_origin.shape[0]
-    for j in range(n_ir, obs.shape[0]):
-        obs[j] = 0.0
-    K._ir_scan(pose[0], pose[1], pose[2], seg, refl, seg_aux, s_origin, s_dir, s_cone,
-               ray_start, ray_dir, params, rng, obs, scratch)  # fmt: skip
-
-
 @jit
 def _tail_box(t, max_steps, tail_steps, x, y, box):
     """Grow ``box`` (``xmin, xmax, ymin, ymax``) by ``(x, y)`` if step ``t`` is one of
@@ -80,40 +77,26 @@ def _tail_box(t, max_steps, tail_steps, x, y, box):
 
 
 @jit
-def _first_collision_one(
-    pose, max_steps,
-    seg, refl, seg_aux, grid, grid_start, grid_items, s_origin, s_dir, s_cone, ray_start,
-    ray_dir, bump_dir, params,
-    rng,
-    cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean, scale, mlp_sizes, mlp_w,
-    y_mean, y_scale,
-    obs, scratch, track,
-):  # fmt: skip
-    """Drive from ``pose`` until the first collision; the steps taken (including the
-    colliding one), or ``max_steps + 1`` if none happened. ``pose`` ends where the
-    robot stopped. ``track`` receives the metres travelled (the sum of the straight
-    distances between consecutive positions) and, for a run that reaches the cap,
-    the largest side of the bounding box of its last ``track[1]`` positions (given
-    on entry as a step count; see :func:`_tail_box`)."""
-    work = np.zeros(int(cparams[C_WORK]))
-    iwork = np.zeros(int(cparams[C_IWORK]), dtype=np.int64)
+def _first_collision_one(world, robot, max_steps, spec, track):
+    """Drive ``robot`` from where it stands until the first collision; the steps taken
+    (including the colliding one), or ``max_steps + 1`` if none happened. The robot
+    ends where it stopped. ``track`` receives the metres travelled (the sum of the
+    straight distances between consecutive positions) and, for a run that reaches
+    the cap, the largest side of the bounding box of its last ``track[1]`` positions
+    (given on entry as a step count; see :func:`_tail_box`)."""
+    work = np.zeros(int(spec.cparams[C_WORK]))
+    iwork = np.zeros(int(spec.cparams[C_IWORK]), dtype=np.int64)
+    pose = robot.pose
     tail = min(int(track[1]), max_steps)
     box = np.zeros(4)
     metres = 0.0
     track[1] = math.nan
-    _sense(pose, seg, refl, seg_aux, s_origin, s_dir, s_cone, ray_start, ray_dir, params, rng,
-           obs, scratch)  # fmt: skip
+    sense_robot(world, robot)
     for t in range(max_steps):
         x0 = pose[0]
         y0 = pose[1]
-        a = _policy_action(
-            obs, rng, cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean, scale,
-            mlp_sizes, mlp_w, y_mean, y_scale, work, iwork,
-        )  # fmt: skip
-        hit = K._step(
-            pose, a, seg, refl, seg_aux, grid, grid_start, grid_items, s_origin, s_dir, s_cone,
-            ray_start, ray_dir, bump_dir, params, rng, obs, scratch,
-        )  # fmt: skip
+        a = _policy_action(robot.obs, robot.rng, spec, work, iwork)
+        hit = step_robot(world, robot, a)
         metres += math.hypot(pose[0] - x0, pose[1] - y0)
         if hit:
             track[0] = metres
@@ -125,33 +108,45 @@ def _first_collision_one(
 
 
 @jit_parallel
-def _first_collision_batch(
-    poses, max_steps,
-    seg, refl, seg_aux, grid, grid_start, grid_items, s_origin, s_dir, s_cone, ray_start,
-    ray_dir, bump_dir, params,
-    rngs,
-    cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean, scale, mlp_sizes, mlp_w,
-    y_mean, y_scale,
-    obs, scratch, track, steps,
-):  # fmt: skip
-    """:func:`_first_collision_one` for every row of ``poses``, in parallel over runs."""
-    for m in prange(poses.shape[0]):
-        steps[m] = _first_collision_one(
-            poses[m], max_steps, seg, refl, seg_aux, grid, grid_start, grid_items, s_origin,
-            s_dir, s_cone, ray_start, ray_dir, bump_dir, params, rngs[m], cparams, q,
-            thresholds, X, Y, offsets, groups, X_fallback, mean, scale, mlp_sizes, mlp_w,
-            y_mean, y_scale, obs[m], scratch[m], track[m],
-        )  # fmt: skip
+def _first_collision_batch(world, robots, max_steps, spec, track, steps):
+    """:func:`_first_collision_one` for every robot of the batch, in parallel over runs."""
+    for m in prange(robots.pose.shape[0]):
+        steps[m] = _first_collision_one(world, robot_at(robots, m), max_steps, spec, track[m])
+
+
+class RecoveryTrack(NamedTuple):
+    """What a recovery run records as it goes, as the one value :func:`_track` updates."""
+
+    cov: np.ndarray
+    """``x0, y0, cell`` of the coverage grid (metres)."""
+    counts: np.ndarray
+    """``(ny, nx)`` steps that ended in each cell."""
+    window_steps: int
+    """Steps per stuck-detection window."""
+    box: np.ndarray
+    """The running ``xmin, xmax, ymin, ymax`` of the current window."""
+    extents: np.ndarray
+    """Largest side of each full window's bounding box."""
+    coll_xy: np.ndarray
+    """``(cap, 2)`` positions of the first collisions."""
+    tally: np.ndarray
+    """int64 ``T_COLLISIONS``, ``T_STORED``."""
 
 
 @jit
-def _track(t, x, y, hit, cov, counts, window_steps, box, extents, coll_xy, tally):
+def _track(t, x, y, hit, rec):
     """Book-keeping of step ``t`` of a recovery run, the robot now at ``(x, y)``.
 
-    ``cov`` is ``x0, y0, cell`` of the coverage grid ``counts`` (ny x nx); ``box``
-    the running ``xmin, xmax, ymin, ymax`` of the current stuck window, whose
-    largest side is written to ``extents[t // window_steps]`` at its last step.
+    ``rec`` is a :class:`RecoveryTrack`; the window's box is written as its largest
+    side to ``rec.extents[t // window_steps]`` at the window's last step.
     """
+    cov = rec.cov
+    counts = rec.counts
+    window_steps = rec.window_steps
+    box = rec.box
+    extents = rec.extents
+    coll_xy = rec.coll_xy
+    tally = rec.tally
     nx = counts.shape[1]
     ny = counts.shape[0]
     ix = min(max(math.floor((x - cov[0]) / cov[2]), 0), nx - 1)
@@ -182,41 +177,24 @@ def _track(t, x, y, hit, cov, counts, window_steps, box, extents, coll_xy, tally
 
 
 @jit
-def _track_chunk(t0, xy, hits, n, cov, counts, window_steps, box, extents, coll_xy, tally):
+def _track_chunk(t0, xy, hits, n, rec):
     """:func:`_track` for the first ``n`` steps of a chunk starting at step ``t0``."""
     for i in range(n):
-        _track(t0 + i, xy[i, 0], xy[i, 1], hits[i], cov, counts, window_steps, box, extents,
-               coll_xy, tally)  # fmt: skip
+        _track(t0 + i, xy[i, 0], xy[i, 1], hits[i], rec)
 
 
 @jit
-def _recovery(
-    pose, n_steps,
-    seg, refl, seg_aux, grid, grid_start, grid_items, s_origin, s_dir, s_cone, ray_start,
-    ray_dir, bump_dir, params,
-    rng,
-    cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean, scale, mlp_sizes, mlp_w,
-    y_mean, y_scale,
-    obs, scratch, cov, counts, window_steps, extents, coll_xy, tally,
-):  # fmt: skip
-    """Drive one robot for ``n_steps`` from ``pose`` with the controller, tracking
-    coverage, collisions and stuck windows (see :func:`_track`)."""
-    work = np.zeros(int(cparams[C_WORK]))
-    iwork = np.zeros(int(cparams[C_IWORK]), dtype=np.int64)
-    box = np.zeros(4)
-    _sense(pose, seg, refl, seg_aux, s_origin, s_dir, s_cone, ray_start, ray_dir, params, rng,
-           obs, scratch)  # fmt: skip
+def _recovery(world, robot, n_steps, spec, rec):
+    """Drive ``robot`` for ``n_steps`` from where it stands with the controller,
+    tracking coverage, collisions and stuck windows into ``rec`` (see :func:`_track`)."""
+    work = np.zeros(int(spec.cparams[C_WORK]))
+    iwork = np.zeros(int(spec.cparams[C_IWORK]), dtype=np.int64)
+    pose = robot.pose
+    sense_robot(world, robot)
     for t in range(n_steps):
-        a = _policy_action(
-            obs, rng, cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean, scale,
-            mlp_sizes, mlp_w, y_mean, y_scale, work, iwork,
-        )  # fmt: skip
-        hit = K._step(
-            pose, a, seg, refl, seg_aux, grid, grid_start, grid_items, s_origin, s_dir, s_cone,
-            ray_start, ray_dir, bump_dir, params, rng, obs, scratch,
-        )  # fmt: skip
-        _track(t, pose[0], pose[1], hit, cov, counts, window_steps, box, extents, coll_xy,
-               tally)  # fmt: skip
+        a = _policy_action(robot.obs, robot.rng, spec, work, iwork)
+        hit = step_robot(world, robot, a)
+        _track(t, pose[0], pose[1], hit, rec)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -233,28 +211,6 @@ def _check_controller(controller: Any) -> Any:
             f"controller: expected a callable obs -> action, got {type(controller).__name__}"
         )
     return spec
-
-
-def _check_poses(world: World, poses: Any) -> np.ndarray:
-    p = np.array(poses, dtype=np.float64, order="C")
-    if p.ndim == 1 and p.shape == (3,):
-        p = p[None, :]
-    if p.ndim != 2 or p.shape[1] != 3:
-        raise ValueError(
-            f"start_poses: expected shape (n, 3), rows x_m, y_m, theta_rad; got {p.shape}"
-        )
-    if not np.isfinite(p).all():
-        raise ValueError("start_poses: expected finite values")
-    r = world.robot.radius_m
-    seg = world.arena.segments
-    for m in range(p.shape[0]):
-        if not K._is_free(p[m, 0], p[m, 1], r, seg):
-            raise ValueError(
-                f"start_poses[{m}]: ({p[m, 0]:.3f}, {p[m, 1]:.3f}) is not free in arena "
-                f"{world.arena.name} for a robot of radius {r} m"
-            )
-    p[:, 2] = (p[:, 2] + np.pi) % (2.0 * np.pi) - np.pi
-    return p
 
 
 def _check_count(name: str, value: Any, low: int) -> int:
@@ -400,13 +356,12 @@ def first_collision_runs(
 
     w = _as_world(world)
     spec = _check_controller(controller)
-    poses = _check_poses(w, start_poses)
+    poses = check_poses(w, start_poses, "start_poses")
     cap = _check_count("max_steps", max_steps, 1)
     tail = _check_count("tail_steps", tail_steps, 1)
     n = poses.shape[0]
-    rngs = make_states(seed, n)
-    obs = np.zeros((n, w.n_obs))
-    scratch = w.new_scratch(n)
+    robots = w.new_robot(make_states(seed, n))
+    robots.pose[:] = poses
     steps = np.zeros(n, dtype=np.int64)
     track = np.zeros((n, 2))
     track[:, 1] = tail
@@ -414,33 +369,32 @@ def first_collision_runs(
         # Run lengths are heavy-tailed: hand runs to threads one at a time.
         chunk = numba.set_parallel_chunksize(1)
         try:
-            args = (*w.kernel_args(), rngs, *spec.kernel_args())
-            _first_collision_batch(poses, cap, *args, obs, scratch, track, steps)
+            _first_collision_batch(w.arrays, robots, cap, spec, track, steps)
         finally:
             numba.set_parallel_chunksize(chunk)
     elif n:
         for m in range(n):
-            run = (poses[m], cap, rngs[m], obs[m], scratch[m], track[m])
-            steps[m] = _first_collision_python(w, controller, *run)
+            robot = RobotState(robots.pose[m], robots.rng[m], robots.obs[m], robots.scratch[m])
+            steps[m] = _first_collision_python(w, controller, robot, cap, track[m])
     censored = steps > cap
     steps[censored] = cap
-    xy = poses[:, :2].copy()
+    xy = robots.pose[:, :2].copy()
     xy[censored] = np.nan
     return FirstCollisions(steps, censored, xy, track[:, 0].copy(), track[:, 1].copy())
 
 
-def _first_collision_python(w, controller, pose, cap, rng, obs, scratch, track) -> int:
+def _first_collision_python(w, controller, robot, cap, track) -> int:
     """The Python twin of :func:`_first_collision_one` for any callable controller."""
-    args = w.kernel_args()
+    pose = robot.pose
     tail = min(int(track[1]), cap)
     box = np.zeros(4)
     metres = 0.0
     track[1] = math.nan
-    _sense(pose, *w.scan_args(), rng, obs, scratch)
+    sense(w, robot)
     for t in range(cap):
         x0, y0 = pose[0], pose[1]
-        a = _action_of(controller, obs)
-        hit = K._step(pose, a, *args, rng, obs, scratch)
+        a = _action_of(controller, robot.obs)
+        hit = step_robot(w.arrays, robot, a)
         metres += math.hypot(pose[0] - x0, pose[1] - y0)
         if hit:
             track[0] = metres
@@ -584,7 +538,7 @@ def recovery_run(
 
     w = _as_world(world)
     spec = _check_controller(controller)
-    pose = _check_poses(w, start_pose)[0].copy()
+    pose = check_pose(w, start_pose, "start_pose")
     n = _check_count("n_steps", n_steps, 0)
     win = _check_count("window_steps", window_steps, 1)
     cap = _check_count("collision_cap", collision_cap, 0)
@@ -599,15 +553,13 @@ def recovery_run(
     extents = np.zeros(n // win)
     coll_xy = np.zeros((cap, 2))
     tally = np.zeros(2, dtype=np.int64)
-    rng = make_states(seed, 1)[0]
-    obs = np.zeros(w.n_obs)
-    scratch = w.new_scratch()
-    track = (cov, counts, win, np.zeros(4), extents, coll_xy, tally)
+    robot = w.new_robot(make_states(seed, 1)[0])
+    robot.pose[:] = pose
+    rec = RecoveryTrack(cov, counts, win, np.zeros(4), extents, coll_xy, tally)
     if spec is not None:
-        args = (*w.kernel_args(), rng, *spec.kernel_args())
-        _recovery(pose, n, *args, obs, scratch, cov, counts, win, extents, coll_xy, tally)
+        _recovery(w.arrays, robot, n, spec, rec)
     else:
-        _recovery_python(w, controller, pose, n, rng, obs, scratch, track)
+        _recovery_python(w, controller, robot, n, rec)
     xmax = xmin + xs.shape[0] * grid_cell_m
     ymax = ymin + ys.shape[0] * grid_cell_m
     return RecoveryResult(
@@ -620,25 +572,24 @@ def recovery_run(
         window_steps=win,
         window_extent_m=extents,
         stuck_extent_m=thr,
-        final_pose=pose,
+        final_pose=robot.pose,
     )
 
 
-def _recovery_python(w, controller, pose, n, rng, obs, scratch, track) -> None:
+def _recovery_python(w, controller, robot, n, rec) -> None:
     """The Python twin of :func:`_recovery` for any callable controller."""
-    args = w.kernel_args()
-    _sense(pose, *w.scan_args(), rng, obs, scratch)
+    sense(w, robot)
     xy = np.zeros((_CHUNK, 2))
     hits = np.zeros(_CHUNK, dtype=np.int64)
     done = 0
     while done < n:
         k = min(_CHUNK, n - done)
         for i in range(k):
-            a = _action_of(controller, obs)
-            hits[i] = K._step(pose, a, *args, rng, obs, scratch)
-            xy[i, 0] = pose[0]
-            xy[i, 1] = pose[1]
-        _track_chunk(done, xy, hits, k, *track)
+            a = _action_of(controller, robot.obs)
+            hits[i] = step_robot(w.arrays, robot, a)
+            xy[i, 0] = robot.pose[0]
+            xy[i, 1] = robot.pose[1]
+        _track_chunk(done, xy, hits, k, rec)
         done += k
 
 

@@ -4,9 +4,9 @@
 neighbour regression, neural network) so that the evaluation kernels of
 :mod:`qlwr.control.evaluate` drive any built-in controller inside one compiled loop,
 with no Python per step. A controller describes itself to the kernel by a
-:class:`ControllerSpec`, whose :meth:`ControllerSpec.kernel_args` is a fixed tuple of
-14 arrays, the same types for every kind (unused arrays are tiny placeholders), so
-one compiled evaluation kernel serves all controllers::
+:class:`ControllerSpec`, a ``typing.NamedTuple`` of 14 arrays with the same types for
+every kind (unused arrays are tiny placeholders), so one compiled evaluation kernel
+serves all controllers::
 
     cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean, scale,
     mlp_sizes, mlp_w, y_mean, y_scale
@@ -16,7 +16,7 @@ one compiled evaluation kernel serves all controllers::
 weighting kernel and its parameter, local-fit degree, ridge, activation, and the
 lengths of the per-robot work arrays). The call is::
 
-    action = _policy_action(obs, rng, *spec.kernel_args(), work, iwork)
+    action = _policy_action(obs, rng, spec, work, iwork)
 
 with ``obs`` the observation (IR readings then bump switches), ``rng`` a xoshiro
 state (``qlwr.sim.rng``; only the random controller draws from it) and ``work``
@@ -26,7 +26,7 @@ chosen from (left untouched by the random and forward controllers).
 
 What each kind computes:
 
-* ``KIND_RANDOM``: ``_randint(rng, n_actions)``.
+* ``KIND_RANDOM``: ``rand_int(rng, n_actions)``.
 * ``KIND_FORWARD``: action 0.
 * ``KIND_TABLE``: the row of ``q`` of the quantised state (``qlwr.learn.quantize``).
 * ``KIND_REGRESSION``: the query is the IR readings followed by the bump code of
@@ -54,15 +54,15 @@ holds ``k`` neighbour indices.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from itertools import pairwise
+from typing import NamedTuple
 
 import numpy as np
 
 from qlwr._numba import jit
 from qlwr.approx._kernels import _knn_mean_one, _lwr_neighbours_predict, _nw_predict_one
 from qlwr.learn.quantize import _state_of
-from qlwr.sim.rng import _randint
+from qlwr.sim.rng import rand_int
 
 # Controller kinds (cparams[C_KIND]).
 KIND_RANDOM = 0
@@ -166,34 +166,18 @@ def _mlp_forward(x, sizes, wflat, act, buf_a, buf_b, out):
 
 
 @jit
-def _policy_action(
-    obs,
-    rng,
-    cparams,
-    q,
-    thresholds,
-    X,
-    Y,
-    offsets,
-    groups,
-    X_fallback,
-    mean,
-    scale,
-    mlp_sizes,
-    mlp_w,
-    y_mean,
-    y_scale,
-    work,
-    iwork,
-):
+def _policy_action(obs, rng, spec, work, iwork):
     """The controller's action on ``obs``; its Q-values go to ``work[:n_actions]``.
 
-    See the module docstring for the arguments and what every kind computes.
+    ``spec`` is a :class:`ControllerSpec`; see the module docstring for the arguments
+    and what every kind computes.
     """
+    cparams = spec.cparams
+    thresholds = spec.thresholds
     kind = int(cparams[C_KIND])
     n_actions = int(cparams[C_N_ACTIONS])
     if kind == KIND_RANDOM:
-        return _randint(rng, n_actions)
+        return rand_int(rng, n_actions)
     if kind == KIND_FORWARD:
         return 0
     n_levels = thresholds.shape[1] + 1
@@ -201,7 +185,7 @@ def _policy_action(
     out = work[:n_actions]
     if kind == KIND_TABLE:
         for a in range(n_actions):
-            out[a] = q[state, a]
+            out[a] = spec.q[state, a]
         return _argmax(out)
     n_ir = thresholds.shape[0]
     d = n_ir + 1
@@ -213,15 +197,21 @@ def _policy_action(
         n_ir_states *= n_levels
     query[n_ir] = float(state // n_ir_states)  # the bump code
     for j in range(d):
-        query[j] = (query[j] - mean[j]) / scale[j]
+        query[j] = (query[j] - spec.mean[j]) / spec.scale[j]
     rest = work[n_actions + d :]
     half = rest.shape[0] // 2
     if kind == KIND_MLP:
         _mlp_forward(
-            query, mlp_sizes, mlp_w, int(cparams[C_ACTIVATION]), rest[:half], rest[half:], out
+            query,
+            spec.mlp_sizes,
+            spec.mlp_w,
+            int(cparams[C_ACTIVATION]),
+            rest[:half],
+            rest[half:],
+            out,
         )
         for a in range(n_actions):
-            out[a] = out[a] * y_scale[a] + y_mean[a]
+            out[a] = out[a] * spec.y_scale[a] + spec.y_mean[a]
         return _argmax(out)
     reg = int(cparams[C_REG])
     k = int(cparams[C_K])
@@ -231,6 +221,9 @@ def _policy_action(
     ridge = cparams[C_RIDGE]
     dist = rest[:half]
     w = rest[half:]
+    X = spec.X
+    Y = spec.Y
+    groups = spec.groups
     gc = int(cparams[C_GROUP_COL])
     if gc >= 0 and groups.shape[0] > 0:
         j = -1
@@ -240,49 +233,29 @@ def _policy_action(
                 break
         if j < 0:
             query[gc] = 0.0
-            _regress(X_fallback, Y, query, reg, k, kernel_id, param, degree, ridge, iwork,
-                     dist, w, out)  # fmt: skip
+            Xf = spec.X_fallback
+            _regress(Xf, Y, query, reg, k, kernel_id, param, degree, ridge, iwork, dist, w, out)
         else:
-            s = offsets[j]
-            e = offsets[j + 1]
-            _regress(X[s:e], Y[s:e], query, reg, k, kernel_id, param, degree, ridge, iwork,
-                     dist, w, out)  # fmt: skip
+            s = spec.offsets[j]
+            e = spec.offsets[j + 1]
+            Xg = X[s:e]
+            Yg = Y[s:e]
+            _regress(Xg, Yg, query, reg, k, kernel_id, param, degree, ridge, iwork, dist, w, out)
     else:
         _regress(X, Y, query, reg, k, kernel_id, param, degree, ridge, iwork, dist, w, out)
     return _argmax(out)
 
 
 @jit
-def _policy_actions(
-    obs,
-    rng,
-    cparams,
-    q,
-    thresholds,
-    X,
-    Y,
-    offsets,
-    groups,
-    X_fallback,
-    mean,
-    scale,
-    mlp_sizes,
-    mlp_w,
-    y_mean,
-    y_scale,
-    actions,
-    q_out,
-):
+def _policy_actions(obs, rng, spec, actions, q_out):
     """:func:`_policy_action` for every row of ``obs`` (``q_out`` is ``(n, n_actions)``)."""
+    cparams = spec.cparams
     work = np.zeros(int(cparams[C_WORK]))
     iwork = np.zeros(int(cparams[C_IWORK]), dtype=np.int64)
     n_actions = int(cparams[C_N_ACTIONS])
     for m in range(obs.shape[0]):
         work[:n_actions] = np.nan
-        actions[m] = _policy_action(
-            obs[m], rng, cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean,
-            scale, mlp_sizes, mlp_w, y_mean, y_scale, work, iwork,
-        )  # fmt: skip
+        actions[m] = _policy_action(obs[m], rng, spec, work, iwork)
         for a in range(n_actions):
             q_out[m, a] = work[a]
 
@@ -296,9 +269,8 @@ def _f64(a, ndim: int) -> np.ndarray:
     return arr
 
 
-@dataclass(frozen=True, eq=False)
-class ControllerSpec:
-    """A controller as the arrays :func:`_policy_action` reads.
+class ControllerSpec(NamedTuple):
+    """A controller as the arrays :func:`_policy_action` reads, passed as one value.
 
     Build one with :meth:`make`; every array not needed by the kind is a small
     placeholder of the right type, so that all specs share one compiled kernel.
@@ -427,25 +399,6 @@ class ControllerSpec:
     def n_actions(self) -> int:
         """Number of actions."""
         return int(self.cparams[C_N_ACTIONS])
-
-    def kernel_args(self) -> tuple:
-        """The 14 arguments :func:`_policy_action` takes after ``obs, rng``."""
-        return (
-            self.cparams,
-            self.q,
-            self.thresholds,
-            self.X,
-            self.Y,
-            self.offsets,
-            self.groups,
-            self.X_fallback,
-            self.mean,
-            self.scale,
-            self.mlp_sizes,
-            self.mlp_w,
-            self.y_mean,
-            self.y_scale,
-        )
 
     def new_work(self) -> tuple[np.ndarray, np.ndarray]:
         """Fresh ``(work, iwork)`` scratch arrays for one robot."""

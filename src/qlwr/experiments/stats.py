@@ -13,7 +13,9 @@ are then biased low, so the report uses survival methods:
 - :func:`logrank_test` for two conditions, :func:`paired_test` when the runs of two
   conditions share their start poses (same ``run_index``);
 - :func:`bootstrap_ci`, a hierarchical bootstrap over training seeds and runs, since
-  runs of one Q-table are not independent samples of the method.
+  runs of one Q-table are not independent samples of the method (scipy has none);
+  :func:`bootstrap_ci_flat`, ``scipy.stats.bootstrap``'s percentile interval over
+  independent runs, for a single seed.
 """
 
 from __future__ import annotations
@@ -28,6 +30,9 @@ from scipy import stats as sps
 
 Stat = Callable[[np.ndarray], float]
 RngLike = np.random.Generator | int | None
+
+# Resampled indices held at once by bootstrap_ci_flat (int64: 32 MB).
+_BOOTSTRAP_BATCH_ELEMENTS = 1 << 22
 
 
 # --------------------------------------------------------------------------------------
@@ -56,6 +61,10 @@ def bootstrap_ci_flat(
     rng: RngLike = None,
 ) -> tuple[float, float, float]:
     """Percentile bootstrap confidence interval of ``stat`` over independent samples.
+
+    ``scipy.stats.bootstrap`` with ``method="percentile"`` draws the resamples and
+    takes the interval. It resamples the sample indices, so that rows of a 2-D
+    ``values`` are resampled whole and ``stat`` sees them as it would the data.
 
     Parameters
     ----------
@@ -88,11 +97,30 @@ def bootstrap_ci_flat(
     n = len(values)
     if n == 0:
         raise ValueError("values: need at least one sample")
-    gen = np.random.default_rng(rng)
-    boot = np.empty(n_boot)
-    for b in range(n_boot):
-        boot[b] = stat(values[gen.integers(0, n, n)])
-    return (float(stat(values)), *_percentile_interval(boot, ci))
+    estimate = float(stat(values))
+    if n == 1:
+        # Every resample is the sample itself (and scipy wants two observations).
+        return estimate, estimate, estimate
+
+    def resampled_stat(index: np.ndarray, axis: int = -1) -> np.ndarray:
+        # One row of ``index`` per resample (scipy passes a batch of them).
+        return np.array([stat(values[i]) for i in index.reshape(-1, n)], dtype=np.float64)
+
+    with warnings.catch_warnings():
+        # A NaN statistic gives a NaN interval; scipy's warning about it speaks of BCa.
+        warnings.simplefilter("ignore", sps.DegenerateDataWarning)
+        res = sps.bootstrap(
+            (np.arange(n),),
+            resampled_stat,
+            n_resamples=n_boot,
+            batch=max(1, _BOOTSTRAP_BATCH_ELEMENTS // n),
+            vectorized=True,
+            confidence_level=ci,
+            method="percentile",
+            rng=np.random.default_rng(rng),
+        )
+    low, high = res.confidence_interval
+    return estimate, float(low), float(high)
 
 
 def bootstrap_ci(

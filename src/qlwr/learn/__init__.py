@@ -29,9 +29,9 @@ from qlwr.learn.qlearning import QLearner, QLearningConfig
 from qlwr.learn.quantize import Quantizer
 from qlwr.learn.trainer import (
     History,
-    Progress,
     TrainConfig,
     Trainer,
+    TrainProgress,
     TrainResult,
     load_run,
     open_run,
@@ -43,11 +43,11 @@ __all__ = [
     "DiscreteStateWrapper",
     "History",
     "LloydResult",
-    "Progress",
     "QLearner",
     "QLearningConfig",
     "Quantizer",
     "TrainConfig",
+    "TrainProgress",
     "TrainResult",
     "Trainer",
     "kearns_singh_transitions",

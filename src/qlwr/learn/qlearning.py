@@ -1,7 +1,7 @@
 """Tabular Q-learning (thesis Eq. 2-22) fused with the simulator in one numba kernel.
 
 One call of :func:`_train_chunk` runs ``n`` steps of the robot's one long life: pick an
-action epsilon-greedily from the Q-table, step the simulator (:func:`qlwr.sim.kernels._step`),
+action epsilon-greedily from the Q-table, step the simulator (:func:`qlwr.sim.step_robot`),
 take the reward, quantise the new observation and apply
 
     Q(s, a) <- Q(s, a) + alpha * (r + gamma * max_a' Q(s', a') - Q(s, a))       (2-22)
@@ -20,7 +20,7 @@ All of a learner's state lives in the arrays of :class:`QLearner`, so a chunk of
 Random streams (rows of :attr:`QLearner.rng`, all spawned from the seed):
 
 * ``RNG_AGENT``: exploration. Every step draws one uniform ``u``; when ``u < epsilon``
-  it draws the random action with ``_randint(rng, n_actions)`` (uniform over all
+  it draws the random action with ``rand_int(rng, n_actions)`` (uniform over all
   actions, so a random move may coincide with the greedy one). Otherwise the greedy
   action is the lowest-index action among those with the largest Q-value.
 * ``RNG_SIM``: the simulator's motion and sensor noise (unused without noise).
@@ -32,16 +32,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from qlwr._numba import jit
 from qlwr.learn.quantize import Quantizer, _state_of
 from qlwr.learn.rewards import DEFAULT_REWARDS, R_COLLISION, reward_vector
-from qlwr.sim import kernels as K
-from qlwr.sim.rng import _randint, _uniform, make_states
+from qlwr.sim import World, place, step_robot
+from qlwr.sim.rng import make_states, rand_int, rand_uniform
 from qlwr.sim.robot import N_ACTIONS
-from qlwr.sim.world import World
 
 # Rows of the (4, 4) uint64 generator state.
 RNG_AGENT = 0
@@ -51,12 +51,12 @@ RNG_SAMPLE = 3
 N_STREAMS = 4
 
 # Entries of the int64 counter vector.
-C_STEP = 0  # steps taken so far (= Q-updates)
-C_STATE = 1  # current state s
-C_COLLISIONS = 2  # collisions so far
-C_SEEN = 3  # observations offered to the reservoir so far
-C_NEXT = 4  # index of the next observation the reservoir takes once full
-N_COUNTERS = 5
+CNT_STEP = 0  # steps taken so far (= Q-updates)
+CNT_STATE = 1  # current state s
+CNT_COLLISIONS = 2  # collisions so far
+CNT_SEEN = 3  # observations offered to the reservoir so far
+CNT_NEXT = 4  # index of the next observation the reservoir takes once full
+N_CNT = 5
 
 # Entries of the float64 learning-parameter vector.
 L_ALPHA = 0
@@ -146,7 +146,7 @@ def _row_max(q, s):
 @jit
 def _reservoir_skip(rng, w):
     """Observations to pass over before the next one the reservoir takes (Algorithm L)."""
-    u = 1.0 - _uniform(rng)  # (0, 1]
+    u = 1.0 - rand_uniform(rng)  # (0, 1]
     skip = math.floor(math.log(u) / math.log(1.0 - w))
     return int(min(skip, _MAX_SKIP))
 
@@ -161,142 +161,131 @@ def _reservoir_offer(obs, s, counters, fstate, rng, sample_obs, sample_state):
     compare for most steps. ``fstate[0]`` holds the algorithm's ``W``.
     """
     k = sample_obs.shape[0]
-    seen = counters[C_SEEN]
+    seen = counters[CNT_SEEN]
     slot = -1
     if seen < k:
         slot = seen
-    elif seen == counters[C_NEXT]:
-        slot = _randint(rng, k)
+    elif seen == counters[CNT_NEXT]:
+        slot = rand_int(rng, k)
     if slot >= 0:
         for i in range(sample_obs.shape[1]):
             sample_obs[slot, i] = obs[i]
         sample_state[slot] = s
         if seen + 1 == k:
-            fstate[0] = math.exp(math.log(1.0 - _uniform(rng)) / k)
-            counters[C_NEXT] = seen + 1 + _reservoir_skip(rng, fstate[0])
+            fstate[0] = math.exp(math.log(1.0 - rand_uniform(rng)) / k)
+            counters[CNT_NEXT] = seen + 1 + _reservoir_skip(rng, fstate[0])
         elif seen >= k:
-            fstate[0] *= math.exp(math.log(1.0 - _uniform(rng)) / k)
-            counters[C_NEXT] = seen + 1 + _reservoir_skip(rng, fstate[0])
-    counters[C_SEEN] = seen + 1
+            fstate[0] *= math.exp(math.log(1.0 - rand_uniform(rng)) / k)
+            counters[CNT_NEXT] = seen + 1 + _reservoir_skip(rng, fstate[0])
+    counters[CNT_SEEN] = seen + 1
+
+
+class LearnerArrays(NamedTuple):
+    """A learner's state and settings as the one value :func:`_train_chunk` reads.
+
+    Updated in place by the kernel: ``counters`` (see ``CNT_*``), ``fstate``
+    (reservoir ``W``), ``rng`` (``(4, 4)``, rows ``RNG_*``), ``q`` (``(S, A)``),
+    ``ir_sum`` (``(S, n_ir)`` sum of IR readings per observed state), ``visits``
+    (``(S,)`` observations per state), ``coverage`` (``(ny, nx)`` counts of the
+    positions after each step), ``col_buf`` (``(C, 3)`` ring of ``x, y, step`` of the
+    latest ``C`` collisions) and the reservoir ``sample_obs`` (``(k, n_ir)``) and
+    ``sample_state`` (``(k,)``; ``k = 0`` turns it off). Read only: ``learn``
+    (``alpha, gamma, epsilon``, see ``L_*``), ``rewards`` (forward, left, right, back
+    up, collision) and ``cov_geom`` (``x0, y0, cell_m`` of the coverage grid; a cell
+    of 0 turns it off).
+    """
+
+    counters: np.ndarray
+    fstate: np.ndarray
+    rng: np.ndarray
+    q: np.ndarray
+    learn: np.ndarray
+    rewards: np.ndarray
+    ir_sum: np.ndarray
+    visits: np.ndarray
+    coverage: np.ndarray
+    cov_geom: np.ndarray
+    col_buf: np.ndarray
+    sample_obs: np.ndarray
+    sample_state: np.ndarray
 
 
 @jit
-def _train_chunk(
-    n_steps,
-    pose,
-    obs,
-    counters,
-    fstate,
-    rng,
-    q,
-    learn,
-    rewards,
-    thresholds,
-    n_levels,
-    bump_each,
-    ir_sum,
-    visits,
-    coverage,
-    cov_geom,
-    col_buf,
-    sample_obs,
-    sample_state,
-    seg,
-    refl,
-    seg_aux,
-    grid,
-    grid_start,
-    grid_items,
-    s_origin,
-    s_dir,
-    s_cone,
-    ray_start,
-    ray_dir,
-    bump_dir,
-    params,
-    scratch,
-):
+def _record(lrn, obs, pose, s2, collided, step, n_collisions, n_ir):
+    """What every learning kernel keeps of a step that ended in state ``s2``: the IR sum
+    and visit count of ``s2`` (its centroid), the coverage cell, the collision ring
+    and the reservoir sample. Returns the collision count after the step."""
+    for i in range(n_ir):
+        lrn.ir_sum[s2, i] += obs[i]
+    lrn.visits[s2] += 1
+    cell = lrn.cov_geom[2]
+    ny = lrn.coverage.shape[0]
+    nx = lrn.coverage.shape[1]
+    if cell > 0.0 and nx > 0 and ny > 0:
+        ix = min(max(int((pose[0] - lrn.cov_geom[0]) / cell), 0), nx - 1)
+        iy = min(max(int((pose[1] - lrn.cov_geom[1]) / cell), 0), ny - 1)
+        lrn.coverage[iy, ix] += 1
+    if collided:
+        n_col = lrn.col_buf.shape[0]
+        if n_col > 0:
+            slot = n_collisions % n_col
+            lrn.col_buf[slot, 0] = pose[0]
+            lrn.col_buf[slot, 1] = pose[1]
+            lrn.col_buf[slot, 2] = step
+        n_collisions += 1
+    if lrn.sample_obs.shape[0] > 0:
+        _reservoir_offer(
+            obs,
+            s2,
+            lrn.counters,
+            lrn.fstate,
+            lrn.rng[RNG_SAMPLE],
+            lrn.sample_obs,
+            lrn.sample_state,
+        )
+    return n_collisions
+
+
+@jit
+def _train_chunk(n_steps, world, robot, lrn, quant):
     """Run ``n_steps`` of epsilon-greedy Q-learning on the simulated robot.
 
-    Reads and updates in place: ``pose``, ``obs`` (latest observation), ``counters``
-    (see ``C_*``), ``fstate`` (reservoir ``W``), ``rng`` (``(4, 4)``, rows ``RNG_*``),
-    ``q`` (``(S, A)``), ``ir_sum`` (``(S, n_ir)`` sum of IR readings per observed
-    state), ``visits`` (``(S,)`` observations per state), ``coverage`` (``(ny, nx)``
-    counts of the positions after each step; ``cov_geom = x0, y0, cell_m``, a cell
-    of 0 turns it off), ``col_buf`` (``(C, 3)`` ring of ``x, y, step`` of the latest
-    ``C`` collisions) and the reservoir ``sample_obs`` (``(k, n_ir)``) and
-    ``sample_state`` (``(k,)``); ``k = 0`` turns it off. ``learn`` is
-    ``alpha, gamma, epsilon``; ``rewards`` forward, left, right, back up, collision.
+    ``world`` and ``robot`` are the simulator's packed arrays (:mod:`qlwr.sim.packed`;
+    ``robot.rng`` is the ``RNG_SIM`` row of ``lrn.rng``), ``lrn`` a
+    :class:`LearnerArrays` and ``quant`` the quantiser's
+    ``(thresholds, n_levels, bump_each)``.
     """
-    n_ir = s_origin.shape[0]
+    thresholds, n_levels, bump_each = quant
+    pose = robot.pose
+    obs = robot.obs
+    counters = lrn.counters
+    q = lrn.q
+    rewards = lrn.rewards
+    n_ir = world.ir_origin.shape[0]
     n_actions = q.shape[1]
-    alpha = learn[L_ALPHA]
-    gamma = learn[L_GAMMA]
-    epsilon = learn[L_EPSILON]
+    alpha = lrn.learn[L_ALPHA]
+    gamma = lrn.learn[L_GAMMA]
+    epsilon = lrn.learn[L_EPSILON]
     r_collision = rewards[R_COLLISION]
-    x0 = cov_geom[0]
-    y0 = cov_geom[1]
-    cell = cov_geom[2]
-    ny = coverage.shape[0]
-    nx = coverage.shape[1]
-    do_cov = cell > 0.0 and nx > 0 and ny > 0
-    n_col = col_buf.shape[0]
-    do_samples = sample_obs.shape[0] > 0
-    r_agent = rng[RNG_AGENT]
-    r_sim = rng[RNG_SIM]
-    r_sample = rng[RNG_SAMPLE]
-    s = counters[C_STATE]
-    step = counters[C_STEP]
-    n_collisions = counters[C_COLLISIONS]
+    r_agent = lrn.rng[RNG_AGENT]
+    s = counters[CNT_STATE]
+    step = counters[CNT_STEP]
+    n_collisions = counters[CNT_COLLISIONS]
     for _ in range(n_steps):
-        if _uniform(r_agent) < epsilon:
-            a = _randint(r_agent, n_actions)
+        if rand_uniform(r_agent) < epsilon:
+            a = rand_int(r_agent, n_actions)
         else:
             a = _greedy(q, s)
-        collided = K._step(
-            pose,
-            a,
-            seg,
-            refl,
-            seg_aux,
-            grid,
-            grid_start,
-            grid_items,
-            s_origin,
-            s_dir,
-            s_cone,
-            ray_start,
-            ray_dir,
-            bump_dir,
-            params,
-            r_sim,
-            obs,
-            scratch,
-        )
+        collided = step_robot(world, robot, a)
         step += 1
         r = r_collision if collided else rewards[a]
         s2 = _state_of(obs, thresholds, n_levels, bump_each)
         q[s, a] = q[s, a] + alpha * (r + gamma * _row_max(q, s2) - q[s, a])
-        for i in range(n_ir):
-            ir_sum[s2, i] += obs[i]
-        visits[s2] += 1
-        if do_cov:
-            ix = min(max(int((pose[0] - x0) / cell), 0), nx - 1)
-            iy = min(max(int((pose[1] - y0) / cell), 0), ny - 1)
-            coverage[iy, ix] += 1
-        if collided:
-            if n_col > 0:
-                slot = n_collisions % n_col
-                col_buf[slot, 0] = pose[0]
-                col_buf[slot, 1] = pose[1]
-                col_buf[slot, 2] = step
-            n_collisions += 1
-        if do_samples:
-            _reservoir_offer(obs, s2, counters, fstate, r_sample, sample_obs, sample_state)
+        n_collisions = _record(lrn, obs, pose, s2, collided, step, n_collisions, n_ir)
         s = s2
-    counters[C_STATE] = s
-    counters[C_STEP] = step
-    counters[C_COLLISIONS] = n_collisions
+    counters[CNT_STATE] = s
+    counters[CNT_STEP] = step
+    counters[CNT_COLLISIONS] = n_collisions
 
 
 # --------------------------------------------------------------------------- Python API
@@ -350,6 +339,9 @@ class QLearner:
     (1000, 1000)
     """
 
+    array_names: tuple[str, ...] = ARRAY_NAMES
+    """The arrays of this learner's complete state (what a checkpoint stores)."""
+
     def __init__(
         self,
         world: World,
@@ -374,13 +366,8 @@ class QLearner:
         self.world = world
         self.quantizer = quantizer
         self.config = config
-        self._args = world.kernel_args()
-        self._learn = config.learn_vector()
-        self._rewards = config.reward_vector()
         n_states = quantizer.n_states
-        self.pose = np.zeros(3)
-        self.obs = np.zeros(world.n_obs)
-        self.counters = np.zeros(N_COUNTERS, dtype=np.int64)
+        self.counters = np.zeros(N_CNT, dtype=np.int64)
         self.fstate = np.zeros(1)
         self.rng = make_states(seed, N_STREAMS)
         self.q = np.full((n_states, N_ACTIONS), float(config.q_init))
@@ -397,36 +384,36 @@ class QLearner:
         self.col_buf = np.zeros((int(collision_cap), 3))
         self.sample_obs = np.zeros((int(sample_cap), sensors.n_ir))
         self.sample_state = np.zeros(int(sample_cap), dtype=np.int64)
-        self._scratch = world.new_scratch()
-        self._place(start_pose)
-
-    def _place(self, start_pose: tuple[float, float, float] | None) -> None:
-        r = self.world.robot.radius_m
-        seg = self.world.arena.segments
-        if start_pose is None:
-            ok = K._sample_free_pose(
-                self.rng[RNG_PLACE], self.world.bounds_array, r, seg, self.pose
-            )
-            if not ok:
-                raise RuntimeError(f"arena {self.world.arena.name}: found no free start pose")
-        else:
-            x, y, theta = (float(v) for v in start_pose)
-            if not (np.isfinite([x, y, theta]).all() and K._is_free(x, y, r, seg)):
-                raise ValueError(
-                    f"start_pose: ({x}, {y}, {theta}) is not a free pose in arena "
-                    f"{self.world.arena.name}"
-                )
-            self.pose[:] = x, y, K._wrap_angle(theta)
-        K._ir_scan(
-            self.pose[0],
-            self.pose[1],
-            self.pose[2],
-            *self.world.scan_args(),
-            self.rng[RNG_SIM],
-            self.obs,
-            self._scratch,
+        # The robot's noise stream is a view of the RNG_SIM row, so checkpoints of
+        # ``rng`` hold it.
+        self.robot = world.new_robot(self.rng[RNG_SIM])
+        self.arrays = LearnerArrays(
+            counters=self.counters,
+            fstate=self.fstate,
+            rng=self.rng,
+            q=self.q,
+            learn=config.learn_vector(),
+            rewards=config.reward_vector(),
+            ir_sum=self.ir_sum,
+            visits=self.visits,
+            coverage=self.coverage,
+            cov_geom=self.cov_geom,
+            col_buf=self.col_buf,
+            sample_obs=self.sample_obs,
+            sample_state=self.sample_state,
         )
-        self.counters[C_STATE] = self.quantizer.encode(self.obs)
+        place(self.world, self.robot, start_pose, rng=self.rng[RNG_PLACE], name="start_pose")
+        self.counters[CNT_STATE] = self.quantizer.encode(self.obs)
+
+    @property
+    def pose(self) -> np.ndarray:
+        """The robot's pose ``x_m, y_m, theta_rad`` (the kernel's own array)."""
+        return self.robot.pose
+
+    @property
+    def obs(self) -> np.ndarray:
+        """The latest observation (the kernel's own array)."""
+        return self.robot.obs
 
     # ------------------------------------------------------------------ running
     def warmup(self) -> None:
@@ -442,43 +429,27 @@ class QLearner:
             self._call(n)
 
     def _call(self, n: int) -> None:
-        _train_chunk(
-            n,
-            self.pose,
-            self.obs,
-            self.counters,
-            self.fstate,
-            self.rng,
-            self.q,
-            self._learn,
-            self._rewards,
-            *self.quantizer.kernel_args(),
-            self.ir_sum,
-            self.visits,
-            self.coverage,
-            self.cov_geom,
-            self.col_buf,
-            self.sample_obs,
-            self.sample_state,
-            *self._args,
-            self._scratch,
-        )
+        _train_chunk(n, self.world.arrays, self.robot, self.arrays, self.quantizer.kernel_args())
+
+    def method_summary(self) -> dict[str, Any]:
+        """What a method adds to the run's summary in ``run.json`` (nothing here)."""
+        return {}
 
     # ------------------------------------------------------------------ results
     @property
     def step(self) -> int:
         """Steps (Q-updates) taken so far."""
-        return int(self.counters[C_STEP])
+        return int(self.counters[CNT_STEP])
 
     @property
     def state(self) -> int:
         """The current state."""
-        return int(self.counters[C_STATE])
+        return int(self.counters[CNT_STATE])
 
     @property
     def collisions(self) -> int:
         """Collisions so far."""
-        return int(self.counters[C_COLLISIONS])
+        return int(self.counters[CNT_COLLISIONS])
 
     def centroids(self) -> np.ndarray:
         """Mean IR readings observed in each state, ``(S, n_ir)``; NaN where unvisited."""
@@ -497,7 +468,7 @@ class QLearner:
 
     def samples(self) -> tuple[np.ndarray, np.ndarray]:
         """The reservoir sample: IR readings ``(n, n_ir)`` and their states ``(n,)``."""
-        n = min(int(self.counters[C_SEEN]), self.sample_obs.shape[0])
+        n = min(int(self.counters[CNT_SEEN]), self.sample_obs.shape[0])
         return self.sample_obs[:n].copy(), self.sample_state[:n].copy()
 
     def coverage_extent(self) -> np.ndarray:
@@ -508,12 +479,12 @@ class QLearner:
 
     # ------------------------------------------------------------------ state I/O
     def state_arrays(self) -> dict[str, np.ndarray]:
-        """Copies of every array of the learner's state, by :data:`ARRAY_NAMES`."""
-        return {name: getattr(self, name).copy() for name in ARRAY_NAMES}
+        """Copies of every array of the learner's state, by :attr:`array_names`."""
+        return {name: getattr(self, name).copy() for name in self.array_names}
 
     def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
         """Restore a state saved by :meth:`state_arrays` (shapes and dtypes must match)."""
-        for name in ARRAY_NAMES:
+        for name in self.array_names:
             mine = getattr(self, name)
             theirs = np.asarray(arrays[name])
             if theirs.shape != mine.shape or theirs.dtype != mine.dtype:

@@ -1,6 +1,15 @@
-"""The TJ Pro simulator: arenas, robot, sensors, kernels and their Python API."""
+"""The TJ Pro simulator: arenas, robot, sensors, kernels and their Python API.
+
+Code outside this package uses only the names exported here: :class:`World` and its
+packed :class:`WorldArrays`, :class:`RobotState`, the placement functions
+(:func:`check_pose`, :func:`place`, :func:`random_pose`, :func:`sense`) and, inside
+other numba kernels, :func:`step_robot`, :func:`sense_robot` and :func:`robot_at`.
+"""
 
 from qlwr.sim.arena import Arena, ArenaError, list_arenas, load_arena
+from qlwr.sim.kernels import sense_robot, step_robot
+from qlwr.sim.packed import RobotState, WorldArrays, robot_at
+from qlwr.sim.placement import check_pose, check_poses, place, random_pose, sense, sense_all
 from qlwr.sim.robot import ACTION_NAMES, N_ACTIONS, Action, RobotConfig
 from qlwr.sim.sensors import IRSensor, SensorConfig
 from qlwr.sim.simulator import BatchSimulator, Simulator
@@ -15,9 +24,20 @@ __all__ = [
     "BatchSimulator",
     "IRSensor",
     "RobotConfig",
+    "RobotState",
     "SensorConfig",
     "Simulator",
     "World",
+    "WorldArrays",
+    "check_pose",
+    "check_poses",
     "list_arenas",
     "load_arena",
+    "place",
+    "random_pose",
+    "robot_at",
+    "sense",
+    "sense_all",
+    "sense_robot",
+    "step_robot",
 ]

@@ -86,13 +86,14 @@ def coverage_overlay(
 
 def surface_array(surface) -> np.ndarray:
     """A pygame surface's pixels as a new ``(H, W, 3)`` uint8 array."""
-    pg = _pygame()
+    pg = import_pygame()
     w, h = surface.get_size()
     data = bytearray(pg.image.tobytes(surface, "RGB"))
     return np.frombuffer(data, dtype=np.uint8).reshape(h, w, 3)
 
 
-def _pygame():
+def import_pygame():
+    """Import pygame without its start-up banner (the optional import of every drawing)."""
     os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
     import pygame
 
@@ -113,7 +114,7 @@ class Renderer:
     """
 
     def __init__(self, world: World, size_px: int = 600, window: bool = False) -> None:
-        pg = _pygame()
+        pg = import_pygame()
         self.pg = pg
         self.world = world
         xmin, ymin, xmax, ymax = world.arena.bounds
@@ -284,7 +285,7 @@ def draw_png(world: World, path: str | os.PathLike, rays: bool = True, seed: int
 
     sim = Simulator(world, seed=seed)
     renderer = Renderer(sim.world)
-    renderer.draw(sim.pose_array, sim.rays() if rays else None, sim.obs_array)
+    renderer.draw(sim.robot.pose, sim.rays() if rays else None, sim.robot.obs)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     renderer.save_png(out)

@@ -1,6 +1,9 @@
 """numba kernels of the simulator: ray casting, collision, extraction, one step.
 
-Every kernel takes arrays and scalars only; :mod:`qlwr.sim.simulator` wraps them.
+The step and scan kernels take a world's arrays and a robot's state packed as one
+value each (:mod:`qlwr.sim.packed`); the geometry helpers take scalars. The public
+kernels :func:`step_robot` and :func:`sense_robot` are what other packages' kernels
+call; :mod:`qlwr.sim.simulator` wraps them for Python.
 Their plain-NumPy twins live in ``tests/reference/sim.py`` and the tests compare
 the two on random and degenerate cases.
 
@@ -18,7 +21,22 @@ import numpy as np
 from numba import prange
 
 from qlwr._numba import jit, jit_parallel
-from qlwr.sim.rng import _normal, _randint, _uniform
+from qlwr.sim.packed import (
+    CACHE_LEN,
+    CACHE_THETA,
+    CACHE_VALID,
+    CACHE_X,
+    CACHE_Y,
+    CAND_LEN,
+    G_CELL,
+    G_MAX_STEP,
+    G_NX,
+    G_NY,
+    G_X0,
+    G_Y0,
+    robot_at,
+)
+from qlwr.sim.rng import rand_int, rand_normal, rand_uniform
 from qlwr.sim.robot import (
     P_ARC_CURVATURE,
     P_BACKUP,
@@ -36,14 +54,6 @@ from qlwr.sim.robot import (
     P_TURN,
     P_TURN_NOISE,
 )
-
-# Layout of the grid parameter vector (see simulator.build_grid).
-G_X0 = 0
-G_Y0 = 1
-G_CELL = 2
-G_NX = 3
-G_NY = 4
-G_MAX_STEP = 5
 
 _MIN_RAY_T = 1e-6  # metres; a hit closer than this saturates the sensor anyway
 
@@ -206,7 +216,7 @@ def _press_switch(cx, cy, x, y, theta, bump_dir, bumps):
 
 
 @jit
-def _move(pose, dist, dtheta, seg, grid, grid_start, grid_items, params, bump_dir, bumps):
+def _move(world, pose, dist, dtheta, bumps):
     """Translate the robot by ``dist`` metres along its heading (an arc when the wheel
     bias is on) with collision detection and extraction. Returns 1 on a collision.
 
@@ -215,6 +225,9 @@ def _move(pose, dist, dtheta, seg, grid, grid_start, grid_items, params, bump_di
     thesis' extraction, 3.4.5). More than one: it returns to its old pose. Either
     way the switches facing the contacts are pressed.
     """
+    seg = world.seg
+    grid = world.grid
+    params = world.params
     x = pose[0]
     y = pose[1]
     theta = pose[2]
@@ -249,8 +262,8 @@ def _move(pose, dist, dtheta, seg, grid, grid_start, grid_items, params, bump_di
         ix = min(max(ix, 0), nx - 1)
         iy = min(max(iy, 0), ny - 1)
         cell = iy * nx + ix
-        lo = grid_start[cell]
-        hi = grid_start[cell + 1]
+        lo = world.grid_start[cell]
+        hi = world.grid_start[cell + 1]
     else:
         lo = 0
         hi = seg.shape[0]
@@ -258,7 +271,7 @@ def _move(pose, dist, dtheta, seg, grid, grid_start, grid_items, params, bump_di
     n_hit = 0
     t_min = 2.0
     for q in range(lo, hi):
-        i = grid_items[q] if use_grid else q
+        i = world.grid_items[q] if use_grid else q
         x1 = seg[i, 0]
         y1 = seg[i, 1]
         x2 = seg[i, 2]
@@ -274,7 +287,7 @@ def _move(pose, dist, dtheta, seg, grid, grid_start, grid_items, params, bump_di
         if t < t_min:
             t_min = t
         cx, cy = _closest_point(x + t * dx, y + t * dy, x1, y1, x2, y2)
-        _press_switch(cx, cy, x + t * dx, y + t * dy, theta, bump_dir, bumps)
+        _press_switch(cx, cy, x + t * dx, y + t * dy, theta, world.bump_dir, bumps)
 
     if n_hit == 0:
         pose[0] = x + dx
@@ -289,14 +302,8 @@ def _move(pose, dist, dtheta, seg, grid, grid_start, grid_items, params, bump_di
 
 
 # --------------------------------------------------------------------------- sensing
-# Each candidate entry of a sensor's list: x1, y1, x2, y2, reflectivity.
-_CAND = 5
-
-
 @jit
-def _scan_candidates(
-    x, y, theta, seg, refl, seg_aux, s_origin, s_dir, s_cone, params, n_rays, scratch
-):
+def _scan_candidates(world, x, y, theta, scratch):
     """Refresh the per-sensor candidate lists kept in ``scratch`` (see ``_ir_scan``).
 
     A segment is listed for sensor ``k`` unless its bounding circle, grown by
@@ -309,9 +316,13 @@ def _scan_candidates(
     Each listed segment is copied (endpoints and reflectivity) rather than indexed,
     so the per-step scan streams through one contiguous block per sensor.
     """
-    n_ir = s_origin.shape[0]
+    seg = world.seg
+    seg_aux = world.seg_aux
+    params = world.params
+    n_ir = world.ir_origin.shape[0]
     n_seg = seg.shape[0]
-    base = 2 * n_rays + 4
+    cache = 2 * world.ray_dir.shape[0]
+    base = cache + CACHE_LEN
     grow = params[P_SCAN_CACHE_M]
     alpha = params[P_SCAN_CACHE_RAD]
     length = params[P_RAY_LENGTH]
@@ -320,13 +331,13 @@ def _scan_candidates(
     c = math.cos(theta)
     s = math.sin(theta)
     for k in range(n_ir):
-        ox = x + c * s_origin[k, 0] - s * s_origin[k, 1]
-        oy = y + s * s_origin[k, 0] + c * s_origin[k, 1]
-        ux = c * s_dir[k, 0] - s * s_dir[k, 1]
-        uy = s * s_dir[k, 0] + c * s_dir[k, 1]
-        ch = s_cone[k, 0] * ca - s_cone[k, 1] * sa
-        sh = s_cone[k, 1] * ca + s_cone[k, 0] * sa
-        row = base + k * (1 + _CAND * n_seg)
+        ox = x + c * world.ir_origin[k, 0] - s * world.ir_origin[k, 1]
+        oy = y + s * world.ir_origin[k, 0] + c * world.ir_origin[k, 1]
+        ux = c * world.ir_dir[k, 0] - s * world.ir_dir[k, 1]
+        uy = s * world.ir_dir[k, 0] + c * world.ir_dir[k, 1]
+        ch = world.ir_cone[k, 0] * ca - world.ir_cone[k, 1] * sa
+        sh = world.ir_cone[k, 1] * ca + world.ir_cone[k, 0] * sa
+        row = base + k * (1 + CAND_LEN * n_seg)
         w = row + 1
         for i in range(n_seg):
             mx = seg_aux[i, 0] - ox
@@ -345,68 +356,52 @@ def _scan_candidates(
             scratch[w + 1] = seg[i, 1]
             scratch[w + 2] = seg[i, 2]
             scratch[w + 3] = seg[i, 3]
-            scratch[w + 4] = refl[i]
-            w += _CAND
-        scratch[row] = (w - row - 1) // _CAND
-    cache = 2 * n_rays
-    scratch[cache] = x
-    scratch[cache + 1] = y
-    scratch[cache + 2] = theta
-    scratch[cache + 3] = 1.0
+            scratch[w + 4] = world.refl[i]
+            w += CAND_LEN
+        scratch[row] = (w - row - 1) // CAND_LEN
+    scratch[cache + CACHE_X] = x
+    scratch[cache + CACHE_Y] = y
+    scratch[cache + CACHE_THETA] = theta
+    scratch[cache + CACHE_VALID] = 1.0
 
 
 @jit
-def _ir_scan(
-    x,
-    y,
-    theta,
-    seg,
-    refl,
-    seg_aux,
-    s_origin,
-    s_dir,
-    s_cone,
-    ray_start,
-    ray_dir,
-    params,
-    rng,
-    out,
-    scratch,
-):
-    """Fill ``out[:S]`` with the IR readings at pose ``(x, y, theta)``.
+def _ir_scan(world, pose, rng, out, scratch):
+    """Fill ``out[:S]`` with the IR readings at ``pose``.
 
-    ``scratch`` is the robot's own work array (``World.new_scratch``): its first
-    ``R`` entries receive each ray's hit distance (``inf`` when nothing is within
-    range), the next ``R`` the reflectivity of what it hit, then four entries cache
-    the pose at which the per-sensor candidate lists that follow were built (each a
-    count, then ``x1, y1, x2, y2, reflectivity`` per listed segment). ``seg_aux``
-    holds each segment's midpoint and half-length (its bounding circle). The
-    candidate lists only skip segments that no ray can reach, so the readings are
-    exactly those of testing every segment against every ray.
+    ``scratch`` is the robot's own work array (layout in :mod:`qlwr.sim.packed`): the
+    rays' hit distances and reflectivities, the pose at which the per-sensor candidate
+    lists were built, and the lists. ``world.seg_aux`` holds each segment's midpoint
+    and half-length (its bounding circle). The candidate lists only skip segments
+    that no ray can reach, so the readings are exactly those of testing every
+    segment against every ray.
     """
-    n_ir = s_origin.shape[0]
-    n_seg = seg.shape[0]
+    x = pose[0]
+    y = pose[1]
+    theta = pose[2]
+    params = world.params
+    ray_dir = world.ray_dir
+    n_ir = world.ir_origin.shape[0]
+    n_seg = world.seg.shape[0]
     n_rays = ray_dir.shape[0]
     cache = 2 * n_rays
     alpha = params[P_SCAN_CACHE_RAD]
-    dth = abs(theta - scratch[cache + 2])
+    dth = abs(theta - scratch[cache + CACHE_THETA])
     if dth > alpha:  # only then can wrapping across +-pi matter; skip the fmod otherwise
-        dth = abs(_wrap_angle(theta - scratch[cache + 2]))
+        dth = abs(_wrap_angle(theta - scratch[cache + CACHE_THETA]))
     # The apex moves at most |centre shift| + radius * turn; comparing squares against
     # the remaining slack avoids a hypot on every step.
     slack = params[P_SCAN_CACHE_M] - params[P_RADIUS] * dth
-    ddx = x - scratch[cache]
-    ddy = y - scratch[cache + 1]
+    ddx = x - scratch[cache + CACHE_X]
+    ddy = y - scratch[cache + CACHE_Y]
     if (
-        scratch[cache + 3] == 0.0
+        scratch[cache + CACHE_VALID] == 0.0
         or dth > alpha
         or slack < 0.0
         or ddx * ddx + ddy * ddy > slack * slack
     ):
-        _scan_candidates(
-            x, y, theta, seg, refl, seg_aux, s_origin, s_dir, s_cone, params, n_rays, scratch
-        )
-    base = cache + 4
+        _scan_candidates(world, x, y, theta, scratch)
+    base = cache + CACHE_LEN
     c = math.cos(theta)
     s = math.sin(theta)
     length = params[P_RAY_LENGTH]
@@ -415,20 +410,20 @@ def _ir_scan(
     noise = params[P_IR_NOISE]
     integer = params[P_IR_INTEGER] != 0.0
     for k in range(n_ir):
-        ox = x + c * s_origin[k, 0] - s * s_origin[k, 1]
-        oy = y + s * s_origin[k, 0] + c * s_origin[k, 1]
-        ux = c * s_dir[k, 0] - s * s_dir[k, 1]
-        uy = s * s_dir[k, 0] + c * s_dir[k, 1]
-        ch = s_cone[k, 0]
-        sh = s_cone[k, 1]
-        r0 = ray_start[k]
-        r1 = ray_start[k + 1]
+        ox = x + c * world.ir_origin[k, 0] - s * world.ir_origin[k, 1]
+        oy = y + s * world.ir_origin[k, 0] + c * world.ir_origin[k, 1]
+        ux = c * world.ir_dir[k, 0] - s * world.ir_dir[k, 1]
+        uy = s * world.ir_dir[k, 0] + c * world.ir_dir[k, 1]
+        ch = world.ir_cone[k, 0]
+        sh = world.ir_cone[k, 1]
+        r0 = world.ray_start[k]
+        r1 = world.ray_start[k + 1]
         for j in range(r0, r1):
             scratch[j] = np.inf
             scratch[n_rays + j] = 0.0
-        row = base + k * (1 + _CAND * n_seg)
+        row = base + k * (1 + CAND_LEN * n_seg)
         for q in range(int(scratch[row])):
-            e = row + 1 + _CAND * q
+            e = row + 1 + CAND_LEN * q
             ax = scratch[e] - ox
             ay = scratch[e + 1] - oy
             bx = scratch[e + 2] - ox
@@ -476,7 +471,7 @@ def _ir_scan(
             acc += ret if tj <= length else 0.0
         v = gain * acc / (r1 - r0)
         if noise > 0.0:
-            v += noise * _normal(rng)
+            v += noise * rand_normal(rng)
         v = min(max(v, 0.0), vmax)
         if integer:
             v = np.rint(v)
@@ -484,65 +479,39 @@ def _ir_scan(
 
 
 @jit
-def _step(
-    pose,
-    action,
-    seg,
-    refl,
-    seg_aux,
-    grid,
-    grid_start,
-    grid_items,
-    s_origin,
-    s_dir,
-    s_cone,
-    ray_start,
-    ray_dir,
-    bump_dir,
-    params,
-    rng,
-    obs,
-    scratch,
-):
-    """Apply ``action`` (0 forward, 1 left, 2 right, 3 back up) to ``pose`` in place,
-    then sense. ``obs`` receives the IR readings followed by the switch states.
+def sense_robot(world, robot):
+    """Release the robot's switches and read its IR sensors where it stands."""
+    n_ir = world.ir_origin.shape[0]
+    for j in range(n_ir, robot.obs.shape[0]):
+        robot.obs[j] = 0.0
+    _ir_scan(world, robot.pose, robot.rng, robot.obs, robot.scratch)
+
+
+@jit
+def step_robot(world, robot, action):
+    """Apply ``action`` (0 forward, 1 left, 2 right, 3 back up) to the robot in place,
+    then sense. ``robot.obs`` receives the IR readings followed by the switch states.
     Returns 1 if the robot collided during the step, else 0."""
-    n_ir = s_origin.shape[0]
-    bumps = obs[n_ir:]
+    params = world.params
+    pose = robot.pose
+    n_ir = world.ir_origin.shape[0]
+    bumps = robot.obs[n_ir:]
     bumps[:] = 0.0
     collided = 0
     turn_noise = params[P_TURN_NOISE]
     motion_noise = params[P_MOTION_NOISE]
     dtheta = 0.0
     if turn_noise > 0.0:
-        dtheta = turn_noise * _normal(rng)
+        dtheta = turn_noise * rand_normal(robot.rng)
     if action == 0 or action == 3:
         dist = params[P_FORWARD] if action == 0 else -params[P_BACKUP]
         if motion_noise > 0.0:
-            dist *= 1.0 + motion_noise * _normal(rng)
-        collided = _move(
-            pose, dist, dtheta, seg, grid, grid_start, grid_items, params, bump_dir, bumps
-        )
+            dist *= 1.0 + motion_noise * rand_normal(robot.rng)
+        collided = _move(world, pose, dist, dtheta, bumps)
     else:
         turn = params[P_TURN] if action == 1 else -params[P_TURN]
         pose[2] = _wrap_angle(pose[2] + turn + dtheta)
-    _ir_scan(
-        pose[0],
-        pose[1],
-        pose[2],
-        seg,
-        refl,
-        seg_aux,
-        s_origin,
-        s_dir,
-        s_cone,
-        ray_start,
-        ray_dir,
-        params,
-        rng,
-        obs,
-        scratch,
-    )
+    _ir_scan(world, pose, robot.rng, robot.obs, robot.scratch)
     return collided
 
 
@@ -574,120 +543,44 @@ def _is_free(x, y, r, seg):
 def _sample_free_pose(rng, bounds, r, seg, pose):
     """Draw a uniformly random collision-free pose into ``pose``; False on failure."""
     for _ in range(100000):
-        x = bounds[0] + (bounds[2] - bounds[0]) * _uniform(rng)
-        y = bounds[1] + (bounds[3] - bounds[1]) * _uniform(rng)
+        x = bounds[0] + (bounds[2] - bounds[0]) * rand_uniform(rng)
+        y = bounds[1] + (bounds[3] - bounds[1]) * rand_uniform(rng)
         if _is_free(x, y, r, seg):
             pose[0] = x
             pose[1] = y
-            pose[2] = -np.pi + 2.0 * np.pi * _uniform(rng)
+            pose[2] = -np.pi + 2.0 * np.pi * rand_uniform(rng)
             return True
     return False
 
 
 # --------------------------------------------------------------------------- loops
 @jit
-def _run_random(
-    pose,
-    n_steps,
-    seg,
-    refl,
-    seg_aux,
-    grid,
-    grid_start,
-    grid_items,
-    s_origin,
-    s_dir,
-    s_cone,
-    ray_start,
-    ray_dir,
-    bump_dir,
-    params,
-    rng,
-    obs,
-    scratch,
-):
+def _run_random(world, robot, n_steps):
     """Drive one robot with uniformly random actions for ``n_steps``; returns the
     number of collisions. The raw-kernel benchmark and the soak tests use it."""
     collisions = 0
     for _ in range(n_steps):
-        a = _randint(rng, 4)
-        collisions += _step(
-            pose, a, seg, refl, seg_aux, grid, grid_start, grid_items, s_origin, s_dir,
-            s_cone, ray_start, ray_dir, bump_dir, params, rng, obs, scratch,
-        )  # fmt: skip
+        a = rand_int(robot.rng, 4)
+        collisions += step_robot(world, robot, a)
     return collisions
 
 
 @jit_parallel
-def _step_batch(
-    poses,
-    actions,
-    seg,
-    refl,
-    seg_aux,
-    grid,
-    grid_start,
-    grid_items,
-    s_origin,
-    s_dir,
-    s_cone,
-    ray_start,
-    ray_dir,
-    bump_dir,
-    params,
-    rngs,
-    obs,
-    scratch,
-    collided,
-):
+def _step_batch(world, robots, actions, collided):
     """Step every robot ``m`` by ``actions[m]``, in parallel over robots."""
-    for m in prange(poses.shape[0]):
-        collided[m] = _step(
-            poses[m], actions[m], seg, refl, seg_aux, grid, grid_start, grid_items, s_origin,
-            s_dir, s_cone, ray_start, ray_dir, bump_dir, params, rngs[m], obs[m], scratch[m],
-        )  # fmt: skip
+    for m in prange(robots.pose.shape[0]):
+        collided[m] = step_robot(world, robot_at(robots, m), actions[m])
 
 
 @jit_parallel
-def _run_random_batch(
-    poses,
-    n_steps,
-    seg,
-    refl,
-    seg_aux,
-    grid,
-    grid_start,
-    grid_items,
-    s_origin,
-    s_dir,
-    s_cone,
-    ray_start,
-    ray_dir,
-    bump_dir,
-    params,
-    rngs,
-    obs,
-    scratch,
-    collisions,
-):
+def _run_random_batch(world, robots, n_steps, collisions):
     """Drive every robot with random actions for ``n_steps``, in parallel."""
-    for m in prange(poses.shape[0]):
-        collisions[m] = _run_random(
-            poses[m], n_steps, seg, refl, seg_aux, grid, grid_start, grid_items, s_origin,
-            s_dir, s_cone, ray_start, ray_dir, bump_dir, params, rngs[m], obs[m], scratch[m],
-        )  # fmt: skip
+    for m in prange(robots.pose.shape[0]):
+        collisions[m] = _run_random(world, robot_at(robots, m), n_steps)
 
 
 @jit_parallel
-def _sense_batch(
-    poses, seg, refl, seg_aux, s_origin, s_dir, s_cone, ray_start, ray_dir, params, rngs, obs,
-    scratch,
-):  # fmt: skip
+def _sense_batch(world, robots):
     """Read every robot's IR sensors without moving; switches read released."""
-    n_ir = s_origin.shape[0]
-    for m in prange(poses.shape[0]):
-        obs[m, n_ir:] = 0.0
-        _ir_scan(
-            poses[m, 0], poses[m, 1], poses[m, 2], seg, refl, seg_aux, s_origin, s_dir,
-            s_cone, ray_start, ray_dir, params, rngs[m], obs[m], scratch[m],
-        )  # fmt: skip
+    for m in prange(robots.pose.shape[0]):
+        sense_robot(world, robot_at(robots, m))

@@ -61,26 +61,26 @@ def _next_u64(s):
 
 
 @jit
-def _uniform(s):
+def rand_uniform(s):
     """A float64 uniform on [0, 1) with 53 random bits."""
     return float(_next_u64(s) >> np.uint64(11)) * _U53
 
 
 @jit
-def _randint(s, n):
+def rand_int(s, n):
     """An integer uniform on ``0 .. n - 1`` (n < 2**53)."""
-    return int(_uniform(s) * n)
+    return int(rand_uniform(s) * n)
 
 
 @jit
-def _normal(s):
+def rand_normal(s):
     """A standard normal deviate (Box-Muller, one of the pair)."""
-    u1 = 1.0 - _uniform(s)  # (0, 1]
-    u2 = _uniform(s)
+    u1 = 1.0 - rand_uniform(s)  # (0, 1]
+    u2 = rand_uniform(s)
     return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
 
 
 @jit
 def _fill_uniform(s, out):
     for i in range(out.shape[0]):
-        out[i] = _uniform(s)
+        out[i] = rand_uniform(s)

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from qlwr.sim import kernels as K
+from qlwr.sim import kernels
 from qlwr.sim.arena import Arena
+from qlwr.sim.placement import check_poses, place, random_pose, sense, sense_all
 from qlwr.sim.rng import make_state, make_states
 from qlwr.sim.robot import N_ACTIONS, RobotConfig
 from qlwr.sim.sensors import SensorConfig
@@ -50,12 +49,8 @@ class Simulator:
         seed: int | None = None,
     ) -> None:
         self.world = _as_world(arena, robot, sensors)
-        self._args = self.world.kernel_args()
         self.rng_state = make_state(seed)
-        self.pose_array = np.zeros(3)
-        self.obs_array = np.zeros(self.world.n_obs)
-        self._scan_args = self.world.scan_args()
-        self.scratch = self.world.new_scratch()
+        self.robot = self.world.new_robot(self.rng_state)
         self.collided = False
         self.reset()
 
@@ -65,65 +60,41 @@ class Simulator:
         return self.world.arena
 
     @property
+    def scratch(self) -> np.ndarray:
+        """The robot's scratch array (layout in :mod:`qlwr.sim.packed`)."""
+        return self.robot.scratch
+
+    @property
     def pose(self) -> tuple[float, float, float]:
         """The robot's pose ``(x_m, y_m, theta_rad)``."""
-        return float(self.pose_array[0]), float(self.pose_array[1]), float(self.pose_array[2])
+        p = self.robot.pose
+        return float(p[0]), float(p[1]), float(p[2])
 
     @property
     def observation(self) -> np.ndarray:
         """A copy of the latest observation: IR readings then bump switches."""
-        return self.obs_array.copy()
+        return self.robot.obs.copy()
 
     def reset(self, pose: tuple[float, float, float] | None = None) -> np.ndarray:
         """Place the robot at ``pose``, or at a random free pose; return the observation."""
-        if pose is None:
-            ok = K._sample_free_pose(
-                self.rng_state,
-                self.world.bounds_array,
-                self.world.robot.radius_m,
-                self.arena.segments,
-                self.pose_array,
-            )
-            if not ok:
-                raise RuntimeError(f"arena {self.arena.name}: found no free pose to start from")
-        else:
-            self.place(*pose)
-        self.obs_array[:] = 0.0
+        place(self.world, self.robot, pose)
         self.collided = False
-        self.sense()
         return self.observation
 
     def place(self, x: float, y: float, theta: float) -> None:
-        """Put the robot at ``(x, y)`` heading ``theta``.
+        """Put the robot at ``(x, y)`` heading ``theta``, switches released.
 
         Raises
         ------
         ValueError
             If the body would overlap a wall or obstacle or lie outside the arena.
         """
-        values = (float(x), float(y), float(theta))
-        if not all(math.isfinite(v) for v in values):
-            raise ValueError(f"pose: expected finite x, y, theta, got {values}")
-        if not K._is_free(values[0], values[1], self.world.robot.radius_m, self.arena.segments):
-            raise ValueError(
-                f"pose: ({values[0]:.3f}, {values[1]:.3f}) is not free in arena "
-                f"{self.arena.name}: the body (radius {self.world.robot.radius_m} m) must lie "
-                "inside the wall and clear of every obstacle"
-            )
-        self.pose_array[:] = values[0], values[1], K._wrap_angle(values[2])
-        self.sense()
+        place(self.world, self.robot, (x, y, theta))
+        self.collided = False
 
     def sense(self) -> np.ndarray:
-        """Read the IR sensors at the current pose without moving."""
-        K._ir_scan(
-            self.pose_array[0],
-            self.pose_array[1],
-            self.pose_array[2],
-            *self._scan_args,
-            self.rng_state,
-            self.obs_array,
-            self.scratch,
-        )
+        """Read the IR sensors at the current pose without moving (switches released)."""
+        sense(self.world, self.robot)
         return self.observation
 
     def step(self, action: int) -> tuple[np.ndarray, bool]:
@@ -139,21 +110,13 @@ class Simulator:
         a = int(action)
         if not 0 <= a < N_ACTIONS:
             raise ValueError(f"action: expected an integer in 0..{N_ACTIONS - 1}, got {action!r}")
-        c = K._step(
-            self.pose_array,
-            a,
-            *self._args,
-            self.rng_state,
-            self.obs_array,
-            self.scratch,
-        )
-        self.collided = bool(c)
+        self.collided = bool(kernels.step_robot(self.world.arrays, self.robot, a))
         return self.observation, self.collided
 
     @property
     def ray_t(self) -> np.ndarray:
         """Each ray's hit distance in the latest scan (``inf``: nothing in range)."""
-        return self.scratch[: self.world.sensors.n_rays]
+        return self.robot.scratch[: self.world.sensors.n_rays]
 
     def rays(self) -> np.ndarray:
         """The IR rays of the latest scan as ``(R, 4)`` segments ``x1, y1, x2, y2``.
@@ -163,16 +126,12 @@ class Simulator:
         """
         from qlwr.sim.draw import ray_segments
 
-        return ray_segments(self.world, self.pose_array, self.ray_t)
+        return ray_segments(self.world, self.robot.pose, self.ray_t)
 
     def run_random(self, n_steps: int) -> int:
         """Drive with uniformly random actions for ``n_steps``; return the collisions."""
         n = int(n_steps)
-        return int(
-            K._run_random(
-                self.pose_array, n, *self._args, self.rng_state, self.obs_array, self.scratch
-            )
-        )
+        return int(kernels._run_random(self.world.arrays, self.robot, n))
 
 
 class BatchSimulator:
@@ -201,34 +160,38 @@ class BatchSimulator:
         if n_robots < 1:
             raise ValueError(f"n_robots: expected >= 1, got {n_robots}")
         self.world = _as_world(arena, robot, sensors)
-        self._args = self.world.kernel_args()
         self.n_robots = int(n_robots)
         self.rng_states = make_states(seed, self.n_robots)
-        self.poses = np.zeros((self.n_robots, 3))
-        self.obs = np.zeros((self.n_robots, self.world.n_obs))
+        self.robots = self.world.new_robot(self.rng_states)
         self.collided = np.zeros(self.n_robots, dtype=np.int64)
-        self.scratch = self.world.new_scratch(self.n_robots)
         self.reset()
+
+    @property
+    def poses(self) -> np.ndarray:
+        """``(n, 3)`` poses, the kernels' own array."""
+        return self.robots.pose
+
+    @property
+    def obs(self) -> np.ndarray:
+        """``(n, n_obs)`` latest observations, the kernels' own array."""
+        return self.robots.obs
+
+    @property
+    def scratch(self) -> np.ndarray:
+        """``(n, size)`` scratch arrays (layout in :mod:`qlwr.sim.packed`)."""
+        return self.robots.scratch
 
     def reset(self, poses: np.ndarray | None = None) -> np.ndarray:
         """Place every robot at a random free pose (or at ``poses``, shape (n, 3))."""
-        r = self.world.robot.radius_m
-        seg = self.world.arena.segments
         if poses is None:
             for m in range(self.n_robots):
-                if not K._sample_free_pose(
-                    self.rng_states[m], self.world.bounds_array, r, seg, self.poses[m]
-                ):
-                    raise RuntimeError("found no free pose to start from")
+                self.robots.pose[m] = random_pose(self.world, self.rng_states[m])
         else:
-            poses = np.asarray(poses, dtype=np.float64)
-            if poses.shape != (self.n_robots, 3):
-                raise ValueError(f"poses: expected shape ({self.n_robots}, 3), got {poses.shape}")
-            for m, (x, y, _) in enumerate(poses):
-                if not K._is_free(x, y, r, seg):
-                    raise ValueError(f"poses[{m}]: ({x:.3f}, {y:.3f}) is not free")
-            self.poses[:] = poses
-        K._sense_batch(self.poses, *self.world.scan_args(), self.rng_states, self.obs, self.scratch)
+            checked = check_poses(self.world, poses)
+            if checked.shape != (self.n_robots, 3):
+                raise ValueError(f"poses: expected shape ({self.n_robots}, 3), got {checked.shape}")
+            self.robots.pose[:] = checked
+        sense_all(self.world, self.robots)
         self.collided[:] = 0
         return self.obs.copy()
 
@@ -239,16 +202,11 @@ class BatchSimulator:
             raise ValueError(f"actions: expected shape ({self.n_robots},), got {actions.shape}")
         if actions.size and (actions.min() < 0 or actions.max() >= N_ACTIONS):
             raise ValueError(f"actions: expected integers in 0..{N_ACTIONS - 1}")
-        K._step_batch(
-            self.poses, actions, *self._args, self.rng_states, self.obs, self.scratch,
-            self.collided,
-        )  # fmt: skip
+        kernels._step_batch(self.world.arrays, self.robots, actions, self.collided)
         return self.obs, self.collided
 
     def run_random(self, n_steps: int) -> np.ndarray:
         """Drive every robot with random actions for ``n_steps``; collisions per robot."""
         out = np.zeros(self.n_robots, dtype=np.int64)
-        K._run_random_batch(
-            self.poses, int(n_steps), *self._args, self.rng_states, self.obs, self.scratch, out
-        )
+        kernels._run_random_batch(self.world.arrays, self.robots, int(n_steps), out)
         return out

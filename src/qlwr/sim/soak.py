@@ -10,55 +10,34 @@ from dataclasses import dataclass
 import numpy as np
 
 from qlwr._numba import jit
-from qlwr.sim import kernels as K
-from qlwr.sim.rng import _randint, _uniform, make_state
+from qlwr.sim import kernels
+from qlwr.sim.placement import random_pose
+from qlwr.sim.rng import make_state, rand_int, rand_uniform
+from qlwr.sim.robot import P_RADIUS
 from qlwr.sim.world import World
 
 
 @jit
-def _soak(
-    pose,
-    n_steps,
-    forward_prob,
-    tol,
-    seg,
-    refl,
-    seg_aux,
-    grid,
-    grid_start,
-    grid_items,
-    s_origin,
-    s_dir,
-    s_cone,
-    ray_start,
-    ray_dir,
-    bump_dir,
-    params,
-    rng,
-    scratch,
-    out,
-):
+def _soak(world, robot, n_steps, forward_prob, tol, out):
     """Random actions (forward with probability ``forward_prob``, else uniform) for
     ``n_steps``; ``out`` receives violations, collisions and the minimum clearance."""
-    n_ir = s_origin.shape[0]
-    obs = np.zeros(n_ir + bump_dir.shape[0])
-    r = params[0]
+    seg = world.seg
+    pose = robot.pose
+    rng = robot.rng
+    r = world.params[P_RADIUS]
     violations = 0
     collisions = 0
     min_clear2 = np.inf
     for _ in range(n_steps):
-        a = 0 if _uniform(rng) < forward_prob else _randint(rng, 4)
-        collisions += K._step(
-            pose, a, seg, refl, seg_aux, grid, grid_start, grid_items, s_origin, s_dir,
-            s_cone, ray_start, ray_dir, bump_dir, params, rng, obs, scratch,
-        )  # fmt: skip
+        a = 0 if rand_uniform(rng) < forward_prob else rand_int(rng, 4)
+        collisions += kernels.step_robot(world, robot, a)
         x = pose[0]
         y = pose[1]
         for i in range(seg.shape[0]):
-            d2 = K._point_segment_dist2(x, y, seg[i, 0], seg[i, 1], seg[i, 2], seg[i, 3])
+            d2 = kernels._point_segment_dist2(x, y, seg[i, 0], seg[i, 1], seg[i, 2], seg[i, 3])
             if d2 < min_clear2:
                 min_clear2 = d2
-        if not K._is_free(x, y, r - tol, seg):
+        if not kernels._is_free(x, y, r - tol, seg):
             violations += 1
     out[0] = violations
     out[1] = collisions
@@ -100,18 +79,11 @@ def soak(
     tol_m
         Penetration allowed before a pose counts as a violation, in metres.
     """
-    rng = make_state(seed)
-    p = np.zeros(3)
+    robot = world.new_robot(make_state(seed))
     if pose is None:
-        if not K._sample_free_pose(
-            rng, world.bounds_array, world.robot.radius_m, world.arena.segments, p
-        ):
-            raise RuntimeError(f"arena {world.arena.name}: no free pose found")
+        robot.pose[:] = random_pose(world, robot.rng)
     else:
-        p[:] = pose
+        robot.pose[:] = pose  # as given: a soak may start from a deliberately bad pose
     out = np.zeros(3)
-    _soak(
-        p, int(n_steps), float(forward_prob), float(tol_m), *world.kernel_args(), rng,
-        world.new_scratch(), out,
-    )  # fmt: skip
+    _soak(world.arrays, robot, int(n_steps), float(forward_prob), float(tol_m), out)
     return SoakResult(int(n_steps), int(out[0]), int(out[1]), float(out[2]))

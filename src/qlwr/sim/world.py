@@ -1,9 +1,10 @@
 """Everything the kernels need, laid out once as contiguous arrays.
 
-A :class:`World` joins an arena, a robot and its sensors. Its :meth:`World.kernel_args`
-is the fixed argument list that every step kernel takes after the pose and action,
-so that the simulator, the batched simulator, the trainer and the evaluation
-kernels all pass the same thing in the same order.
+A :class:`World` joins an arena, a robot and its sensors. Its :attr:`World.arrays` is
+the :class:`~qlwr.sim.packed.WorldArrays` every simulator kernel takes, so that the
+simulator, the batched simulator, the trainer and the evaluation kernels all pass
+the same one value; :meth:`World.new_robot` makes the matching
+:class:`~qlwr.sim.packed.RobotState`.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from qlwr.sim.arena import Arena, load_arena
+from qlwr.sim.packed import CACHE_LEN, CAND_LEN, G_MAX_STEP, RobotState, WorldArrays
 from qlwr.sim.robot import RobotConfig, pack_params
 from qlwr.sim.sensors import SensorArrays, SensorConfig, sensor_arrays
 
@@ -90,7 +92,7 @@ class World:
         max_step *= 2.0
         reach = self.robot.radius_m + max_step + 1e-6
         grid, start, items = build_grid(self.arena.segments, self.arena.bounds, reach, GRID_CELL_M)
-        grid[5] = max_step
+        grid[G_MAX_STEP] = max_step
         object.__setattr__(self, "params", params)
         object.__setattr__(self, "grid", grid)
         object.__setattr__(self, "grid_start", start)
@@ -106,6 +108,23 @@ class World:
             ]
         )
         object.__setattr__(self, "segment_aux", np.ascontiguousarray(aux))
+        sa = self.sensor_arrays
+        packed = WorldArrays(
+            seg=self.arena.segments,
+            refl=self.arena.reflectivity,
+            seg_aux=self.segment_aux,
+            grid=grid,
+            grid_start=start,
+            grid_items=items,
+            ir_origin=sa.origin,
+            ir_dir=sa.direction,
+            ir_cone=sa.cone,
+            ray_start=sa.ray_start,
+            ray_dir=sa.ray_dir,
+            bump_dir=sa.bump_dir,
+            params=params,
+        )
+        object.__setattr__(self, "arrays", packed)
 
     params: np.ndarray = field(init=False, repr=False)
     grid: np.ndarray = field(init=False, repr=False)
@@ -114,6 +133,8 @@ class World:
     sensor_arrays: SensorArrays = field(init=False, repr=False)
     bounds_array: np.ndarray = field(init=False, repr=False)
     segment_aux: np.ndarray = field(init=False, repr=False)
+    arrays: WorldArrays = field(init=False, repr=False)
+    """Everything the simulator kernels read, as one value."""
 
     @property
     def n_obs(self) -> int:
@@ -122,37 +143,33 @@ class World:
 
     @property
     def scratch_size(self) -> int:
-        """Length of one robot's scratch array (see ``kernels._ir_scan``)."""
+        """Length of one robot's scratch array (layout in :mod:`qlwr.sim.packed`)."""
         n_seg = self.arena.n_segments
-        # Rays: distance and reflectivity; 4 cached-pose entries; per sensor a count and
-        # up to n_seg candidates of 5 floats each (kernels._CAND).
-        return 2 * self.sensors.n_rays + 4 + self.sensors.n_ir * (1 + 5 * n_seg)
+        # Rays: distance and reflectivity; the cached pose; per sensor a count and up
+        # to n_seg candidates.
+        return 2 * self.sensors.n_rays + CACHE_LEN + self.sensors.n_ir * (1 + CAND_LEN * n_seg)
 
     def new_scratch(self, n_robots: int | None = None) -> np.ndarray:
         """A fresh scratch array for one robot, or ``(n_robots, size)`` for a batch."""
         shape = self.scratch_size if n_robots is None else (n_robots, self.scratch_size)
         return np.zeros(shape)
 
-    def scan_args(self) -> tuple:
-        """The arguments ``kernels._ir_scan`` takes after ``x, y, theta``."""
-        a = self.kernel_args()
-        return (a[0], a[1], a[2], a[6], a[7], a[8], a[9], a[10], a[12])
+    def new_robot(self, rng: np.ndarray) -> RobotState:
+        """A robot at the origin with the switches released and an empty scan cache.
 
-    def kernel_args(self) -> tuple:
-        """The arguments every step kernel takes after ``pose, action``."""
-        sa = self.sensor_arrays
-        return (
-            self.arena.segments,
-            self.arena.reflectivity,
-            self.segment_aux,
-            self.grid,
-            self.grid_start,
-            self.grid_items,
-            sa.origin,
-            sa.direction,
-            sa.cone,
-            sa.ray_start,
-            sa.ray_dir,
-            sa.bump_dir,
-            self.params,
-        )
+        Parameters
+        ----------
+        rng
+            Its noise stream: one xoshiro state (``qlwr.sim.rng.make_state``), kept by
+            reference so that the caller's array advances; or ``(n, 4)`` states for a
+            batch of ``n`` robots.
+
+        Returns
+        -------
+        RobotState
+            Place it with :func:`qlwr.sim.place` before stepping.
+        """
+        if rng.ndim == 1:
+            return RobotState(np.zeros(3), rng, np.zeros(self.n_obs), self.new_scratch())
+        n = rng.shape[0]
+        return RobotState(np.zeros((n, 3)), rng, np.zeros((n, self.n_obs)), self.new_scratch(n))

@@ -114,7 +114,7 @@ def run_sensitivity(
 ) -> dict[str, Any]:
     """Train (or reuse) and measure every variant of ``base`` (default: the ``default``
     preset); write and return ``sensitivity.json``."""
-    from qlwr.learn.checkpoint import atomic_write_text
+    from qlwr._files import atomic_write_text
     from qlwr.learn.parallel import train_many
     from qlwr.learn.trainer import TrainConfig, load_run
 

@@ -8,9 +8,7 @@ or headless; see ``docs/viewer.md``.
 from qlwr.viewer.app import SPEED_LADDER, ViewerApp
 from qlwr.viewer.controllers import (
     CONTROLLER_NAMES,
-    Controller,
     ForwardController,
-    QSource,
     RandomController,
     make_controller,
 )
@@ -21,9 +19,7 @@ __all__ = [
     "CONTROLLER_NAMES",
     "KEYS",
     "SPEED_LADDER",
-    "Controller",
     "ForwardController",
-    "QSource",
     "RandomController",
     "Recorder",
     "ViewerApp",

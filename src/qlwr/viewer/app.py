@@ -24,15 +24,14 @@ from typing import Any
 
 import numpy as np
 
+from qlwr.control.base import Controller, QValueSource
 from qlwr.sim.arena import list_arenas
-from qlwr.sim.draw import Renderer, _pygame, coverage_overlay, surface_array
+from qlwr.sim.draw import Renderer, coverage_overlay, import_pygame, surface_array
 from qlwr.sim.robot import ACTION_NAMES
 from qlwr.sim.sensors import BUMP_NAMES
 from qlwr.sim.simulator import Simulator
 from qlwr.viewer.controllers import (
     CONTROLLER_NAMES,
-    Controller,
-    QSource,
     controller_label,
     make_controller,
     q_estimates,
@@ -52,9 +51,23 @@ from qlwr.viewer.panel import (
 from qlwr.viewer.recorder import Recorder, ffmpeg_available, next_free_path
 
 SPEED_LADDER: tuple[float, ...] = (
-    1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0,
-    1_000.0, 2_000.0, 5_000.0, 10_000.0, 20_000.0, 50_000.0, math.inf,
-)  # fmt: skip
+    1.0,
+    2.0,
+    5.0,
+    10.0,
+    20.0,
+    50.0,
+    100.0,
+    200.0,
+    500.0,
+    1_000.0,
+    2_000.0,
+    5_000.0,
+    10_000.0,
+    20_000.0,
+    50_000.0,
+    math.inf,
+)
 """Speeds in steps per second that ``+`` and ``-`` move through; ``inf`` is unlimited."""
 
 DEFAULT_SPEED = 100.0  # steps per second (5x real time with the 50 ms control period)
@@ -132,7 +145,9 @@ class ViewerApp:
     out_dir
         Folder for screenshots and recordings started from the keyboard.
     qsource
-        Optional source of table and LWR Q-values for the panel.
+        Optional source of table and LWR Q-values for the panel: a
+        :class:`~qlwr.control.QValueSource`, or any object with its ``table_q`` and
+        ``lwr_q`` methods.
     controllers
         Specs that ``c`` cycles through (default: :data:`CONTROLLER_NAMES`).
     pose
@@ -165,7 +180,7 @@ class ViewerApp:
         size_px: int = 600,
         speed: float = DEFAULT_SPEED,
         out_dir: str | os.PathLike = ".",
-        qsource: QSource | None = None,
+        qsource: QValueSource | None = None,
         controllers: Sequence[str] | None = None,
         pose: tuple[float, float, float] | None = None,
         show_rays: bool = True,
@@ -178,7 +193,7 @@ class ViewerApp:
         self.preset = load_preset(preset)
         if size_px < 100:
             raise ValueError(f"size_px: expected at least 100 pixels, got {size_px}")
-        self.pg = pg = _pygame()
+        self.pg = pg = import_pygame()
         self.seed = seed
         self.headless = bool(headless)
         self.size_px = int(size_px)
@@ -292,7 +307,7 @@ class ViewerApp:
         rows = max(1, self.size_px // HEAT_CELL_PX)
         self.heat = np.zeros((rows, rows), dtype=np.int64)
         self.trail = _Trail(TRAIL_STEPS)
-        self.trail.extend(sim.pose_array[:2])
+        self.trail.extend(sim.robot.pose[:2])
         self.markers: deque[tuple[float, float]] = deque(maxlen=MARKER_COUNT)
         self._reset_counters()
         if self.window is not None:
@@ -385,7 +400,7 @@ class ViewerApp:
         return done
 
     def _run_chunk(self, n: int) -> int:
-        sim, ctrl, pose, xy = self.sim, self.controller, self.sim.pose_array, self._xy
+        sim, ctrl, pose, xy = self.sim, self.controller, self.sim.robot.pose, self._xy
         obs = sim.observation
         action = self._next_action
         collisions = 0
@@ -485,7 +500,7 @@ class ViewerApp:
         self._next_action = None
         self._flash_until = 0.0
         self.trail.clear()
-        self.trail.extend(self.sim.pose_array[:2])
+        self.trail.extend(self.sim.robot.pose[:2])
         return True
 
     def set_speed_index(self, index: int) -> None:
@@ -531,8 +546,11 @@ class ViewerApp:
         elif kind == pg.KEYDOWN:
             fn = self._keys.get(getattr(event, "key", None))
             if fn is None:
-                fn = {"+": self._keys[pg.K_PLUS], "-": self._keys[pg.K_MINUS],
-                      ".": self._keys[pg.K_PERIOD]}.get(getattr(event, "unicode", ""))  # fmt: skip
+                fn = {
+                    "+": self._keys[pg.K_PLUS],
+                    "-": self._keys[pg.K_MINUS],
+                    ".": self._keys[pg.K_PERIOD],
+                }.get(getattr(event, "unicode", ""))
             if fn is not None:
                 fn()
         elif kind == pg.MOUSEBUTTONDOWN and getattr(event, "button", 1) == 1:
@@ -647,9 +665,9 @@ class ViewerApp:
         if self.show_heat and self.heat.any():
             heat = coverage_overlay(self.heat)
         self.renderer.draw_surface(
-            sim.pose_array,
+            sim.robot.pose,
             sim.rays() if self.show_rays else None,
-            sim.obs_array,
+            sim.robot.obs,
             trail=self.trail.array() if self.show_trail else None,
             heat=heat,
             markers=np.asarray(self.markers) if self.markers else None,

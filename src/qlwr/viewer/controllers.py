@@ -1,14 +1,16 @@
 """What the viewer can drive the robot with, and what it can ask a controller.
 
-A controller is any callable ``obs -> action``: ``obs`` is the float64 observation
-(the 4 IR readings, 0..255 ADC counts, then the 4 bump switches, 0 or 1) and the
-action an ``int`` in ``0..3`` (:class:`~qlwr.sim.robot.Action`). Optionally it has
+The viewer drives a :class:`qlwr.control.Controller`, or any callable ``obs ->
+action`` with the same interface: ``obs`` is the float64 observation (the 4 IR
+readings, 0..255 ADC counts, then the 4 bump switches, 0 or 1) and the action an
+``int`` in ``0..3`` (:class:`~qlwr.sim.robot.Action`). Optionally it has
 
 - ``q_values(obs) -> float64[4]``: the Q-value of every action in this state;
 - ``state_of(obs) -> int``: the quantised (table) state of the observation;
 - ``q_kind``: ``"table"`` or ``"lwr"``, which panel row ``q_values`` belongs to
   (default: ``"lwr"`` for a controller named ``lwr``, else ``"table"``);
-- ``qsource``: a :class:`QSource` for both panel rows.
+- ``qsource``: a :class:`qlwr.control.QValueSource` (or any object with its
+  ``table_q`` and ``lwr_q`` methods) for both panel rows.
 
 Two controllers are built in: ``random`` (seeded) and ``forward`` (always action 0).
 Trained ones (``table``, ``lwr`` or the path of a saved run) come from
@@ -19,10 +21,11 @@ from __future__ import annotations
 
 import importlib
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 
+from qlwr.control.base import Controller, QValueSource
 from qlwr.control.controllers import ForwardController, RandomController
 from qlwr.sim.robot import N_ACTIONS
 
@@ -39,31 +42,6 @@ _NEEDS = {
     "table": "a trained Q-table",
     "lwr": "a trained LWR estimate of the Q-function",
 }
-
-
-@runtime_checkable
-class Controller(Protocol):
-    """Maps an observation to an action."""
-
-    def __call__(self, obs: np.ndarray) -> int:
-        """Return the action (``0..3``) to take on observation ``obs``."""
-        ...
-
-
-@runtime_checkable
-class QSource(Protocol):
-    """Q-value estimates shown in the viewer's side panel.
-
-    Either method may return ``None`` when it has no estimate of that kind.
-    """
-
-    def table_q(self, obs: np.ndarray) -> np.ndarray | None:
-        """Q-value of each action from the Q-table, for observation ``obs``."""
-        ...
-
-    def lwr_q(self, obs: np.ndarray) -> np.ndarray | None:
-        """Q-value of each action from the LWR estimate, for observation ``obs``."""
-        ...
 
 
 def _control_loader() -> Any | None:
@@ -142,7 +120,7 @@ def controller_label(controller: Controller, spec: str) -> str:
     return Path(spec).name if spec not in CONTROLLER_NAMES else spec
 
 
-def load_qsource(path: str) -> QSource:
+def load_qsource(path: str) -> QValueSource:
     """Load the Q-table and LWR estimate of a saved run for the panel.
 
     Parameters
@@ -178,7 +156,7 @@ def _as_q(values: Any) -> np.ndarray | None:
 
 
 def q_estimates(
-    controller: Controller, obs: np.ndarray, qsource: QSource | None = None
+    controller: Controller, obs: np.ndarray, qsource: QValueSource | None = None
 ) -> tuple[np.ndarray | None, np.ndarray | None]:
     """Q-values of each action in ``obs``, from the table and from LWR.
 
