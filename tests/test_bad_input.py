@@ -9,6 +9,9 @@ from pathlib import Path
 import pytest
 
 from qlwr.cli import main
+from qlwr.experiments.protocol import ProtocolConfig
+from qlwr.experiments.reproduce import STORE_FILE, SWEEP_ID
+from qlwr.experiments.store import ResultsStore
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "bad-input.md"
 ROW = re.compile(r"^\| `(qlwr [^`]+)` \| `([^`]+)` \|$")
@@ -22,7 +25,25 @@ FIXTURES = {
     "wall.toml": "[wall]\nvertices = [[0, 0], [1, 0]]\n",
     "zero.sqlite": "",
     "damaged.sqlite": "not a database, just some text\n" * 4,
+    "unknown-key.toml": "[protocol]\nrunz = 3\n",
+    "zero-budget.toml": "[protocol]\ntrain_steps = 0\n",
+    "zero-cap.toml": "[protocol]\nmax_steps = 0\n",
+    "four-runs.toml": "[protocol]\nruns = 4\n",
 }
+
+
+def other_protocol(folder: Path) -> None:
+    """A reproduction folder whose store holds the default protocol with 5 runs."""
+    folder.mkdir()
+    with ResultsStore(folder / STORE_FILE) as store:
+        store.create_sweep(SWEEP_ID, ProtocolConfig(runs=5).to_dict(), "0.1.0")
+
+
+FOLDERS = {"other-protocol": other_protocol}
+
+
+def snapshot(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in root.rglob("*") if p.is_file()}
 
 
 def rows() -> list[tuple[str, str]]:
@@ -36,14 +57,15 @@ def test_documented_bad_input(command, message, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     for name, text in FIXTURES.items():
         (tmp_path / name).write_text(text)
-    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    for name, build in FOLDERS.items():
+        build(tmp_path / name)
+    before = snapshot(tmp_path)
     argv = shlex.split(command)[1:]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert message in err, err
     assert len(err.strip().splitlines()) == 1, err
-    after = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
-    assert after == before  # nothing written, nothing changed
+    assert snapshot(tmp_path) == before  # nothing written, nothing changed
 
 
 def test_readers_never_write(tmp_path, monkeypatch):

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+import shutil
+
 import numpy as np
 import pytest
 
@@ -32,6 +35,8 @@ def tiny_run(tmp_path_factory):
     (d / "exp.toml").write_text(TINY)
     rc = main(["evaluate", str(d / "exp.toml"), "--out", str(d / "out")])
     assert rc == 0
+    # The record of this first invocation; a later --resume rewrites run.json.
+    shutil.copy(d / "out" / "run.json", d / "first-run.json")
     return d
 
 
@@ -104,6 +109,31 @@ def test_report_lists_claims_tables_and_figures(tiny_run):
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000, name
 
 
+STAGES = ["train_arena1", "train_arena3", "first_collision", "recovery", "mechanism", "report"]
+
+
+def test_run_json_records_command_protocol_stages_and_machine(tiny_run):
+    record = json.loads((tiny_run / "first-run.json").read_text())
+    exp = str(tiny_run / "exp.toml")
+    assert record["command"] == ["qlwr", "evaluate", exp, "--out", str(tiny_run / "out")]
+    assert record["code_version"].startswith("0.")
+    assert (record["preset"], record["train_steps"], record["seeds"]) == ("default", 10**6, [0, 1])
+    assert (record["runs"], record["max_steps"]) == (12, 3000)
+    assert record["protocol"]["arenas"] == ["arena1", "arena3"]
+    assert list(record["stages"]) == STAGES
+    assert set(record["stage_status"].values()) == {"ran"}
+    assert all(s > 0 for s in record["stages"].values())
+    assert sum(record["stages"].values()) <= record["wall_s"]
+    assert record["complete"] is True and record["resumed"] is False
+    assert record["earlier_runs"] == []
+    machine = record["machine"]
+    assert set(machine) >= {"platform", "cpu", "cores", "python", "numpy", "numba"}
+    assert machine["cores"] >= 1 and machine["numpy"] == np.__version__
+    # What the report was given besides the store, for `qlwr report` and the export.
+    assert record["report"]["notes"][0].startswith("This run took")
+    assert "convergence.png" in record["report"]["figures"].values()
+
+
 def test_rerun_needs_resume_and_resume_adds_nothing(tiny_run, capsys):
     out = tiny_run / "out"
     with ResultsStore(out / "results.sqlite") as store:
@@ -113,6 +143,48 @@ def test_rerun_needs_resume_and_resume_adds_nothing(tiny_run, capsys):
     assert main(["evaluate", str(tiny_run / "exp.toml"), "--out", str(out), "--resume"]) == 0
     with ResultsStore(out / "results.sqlite") as store:
         assert len(store.runs("reproduce")) == before
+    # Finished stages count as resumed and 0 s, not as the time they took before.
+    record = json.loads((out / "run.json").read_text())
+    assert record["resumed"] is True and record["complete"] is True
+    assert {k: v for k, v in record["stage_status"].items() if k != "report"} == {
+        k: "already done" for k in STAGES[:-1]
+    }
+    assert all(record["stages"][k] == 0 for k in STAGES[:-1]) and record["stages"]["report"] > 0
+    assert record["earlier_runs"][-1]["complete"] is True
+    assert "done by an earlier, interrupted one" in (out / "report.md").read_text()
+
+
+def test_report_rendered_from_the_export_is_the_report(tiny_run, tmp_path):
+    """The committed numbers cannot drift from the committed data: the report that
+    `qlwr report` renders from the export alone is the reproduction's report."""
+    out = tiny_run / "out"
+    export = tmp_path / "runs.parquet"
+    store_argv = ["report", str(out / "results.sqlite"), "--out", str(tmp_path / "from-store")]
+    assert main([*store_argv, "--parquet", str(export)]) == 0
+    assert main(["report", str(export), "--out", str(tmp_path / "from-export")]) == 0
+    original = (out / "report.md").read_text()
+    assert (tmp_path / "from-store" / "report.md").read_text() == original
+    assert (tmp_path / "from-export" / "report.md").read_text() == original
+    # A folder holding only the export renders it too, and every listed figure is there.
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    shutil.copy(export, alone / "runs.parquet")
+    assert main(["report", str(alone)]) == 0
+    assert (alone / "report.md").read_text() == original
+    # The figures drawn from the data are drawn again; those of the trained tables are
+    # images the export does not carry (they are copied when found beside it).
+    listed = {
+        line.split("`figures/")[1].rstrip("`")
+        for line in original.splitlines()
+        if "`figures/" in line
+    }
+    of_tables = set(json.loads((out / "run.json").read_text())["report"]["figures"].values())
+    drawn = tmp_path / "from-export" / "figures"
+    assert listed > of_tables and all((drawn / name).exists() for name in listed - of_tables)
+    assert all((tmp_path / "from-store" / "figures" / name).exists() for name in listed)
+    with ResultsStore(out / "results.sqlite") as store:
+        n_runs = len(store.runs("reproduce"))
+    assert export.stat().st_size < 60 * n_runs + 200_000  # runs plus arenas and results
 
 
 def test_report_command_renders_and_exports(tiny_run, tmp_path):
@@ -259,3 +331,31 @@ def test_coverage_figure_shows_the_heat_map(tmp_path):
     # Visits everywhere colour most of the floor; no visits leave only the colour bar.
     assert _coloured_share(full) > 0.3
     assert _coloured_share(none) < 0.1
+
+
+# --------------------------------------------------------------------------- another protocol
+def test_a_store_of_another_protocol_is_refused_naming_each_field(tmp_path, capsys):
+    from qlwr.experiments.reproduce import STORE_FILE, SWEEP_ID
+    from qlwr.experiments.store import StoreError, config_differences
+
+    stored = ProtocolConfig.quick().to_dict()
+    with ResultsStore(tmp_path / STORE_FILE) as store:
+        store.create_sweep(SWEEP_ID, stored, "0.1.0")
+        given = {**stored, "runs": 61, "powers": (2.0,), "preset": "thesis-literal"}
+        with pytest.raises(StoreError, match="different configuration") as err:
+            store.create_sweep(SWEEP_ID, given, "0.1.0", resume=True)
+    message = str(err.value)
+    assert "runs: stored 60, given 61" in message
+    assert "powers: stored [0.5,1.0,1.5,2.0,2.5,3.0,6.0], given [2.0]" in message
+    assert 'preset: stored "default", given "thesis-literal"' in message
+    assert config_differences({"a": {"b": 1}}, {"a": {"b": 2}, "c": 3}) == [
+        "a.b: stored 1, given 2",
+        "c: stored missing, given 3",
+    ]
+    before = sorted(p.name for p in tmp_path.iterdir())
+    argv = ["reproduce", "--quick", "--preset", "thesis-literal", "--out", str(tmp_path)]
+    assert main([*argv, "--resume"]) == 2
+    err_text = capsys.readouterr().err
+    assert 'preset: stored "default", given "thesis-literal"' in err_text
+    assert str(tmp_path / STORE_FILE) in err_text
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # refused before any work

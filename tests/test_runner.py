@@ -91,11 +91,11 @@ def toy_work(chunk: Chunk) -> list[dict[str, Any]]:
 
 def numba_work(chunk: Chunk) -> list[dict[str, Any]]:
     """Like :func:`toy_work`, drawing with qlwr's numba generator kernels."""
-    from qlwr.sim.rng import _uniform, make_state
+    from qlwr.sim.rng import make_state, rand_uniform
 
     rows = toy_work(chunk)
     for row in rows:
-        row["x0"] = float(_uniform(make_state(row["start_seed"])))
+        row["x0"] = float(rand_uniform(make_state(row["start_seed"])))
     return rows
 
 
@@ -520,9 +520,14 @@ def test_lost_dask_scheduler_keeps_results(tmp_path: Path) -> None:
     """Killing the scheduler mid-sweep: a clear error, the written chunks stay."""
     distributed = pytest.importorskip("distributed")
     scheduler = distributed.LocalCluster(
-        host=LOOPBACK, protocol="tcp://", scheduler_port=0, dashboard_address=None,
-        n_workers=1, threads_per_worker=2, processes=False,
-    )  # fmt: skip
+        host=LOOPBACK,
+        protocol="tcp://",
+        scheduler_port=0,
+        dashboard_address=None,
+        n_workers=1,
+        threads_per_worker=2,
+        processes=False,
+    )
     store = ResultsStore(tmp_path / "results.sqlite")
     try:
         chunks = setup_sweep(store, sleep_s=0.2)
@@ -547,3 +552,26 @@ def _close_when_done(path: Path, cluster: Any, n_done: int = 2) -> None:
         while len(watch.done_chunks(SWEEP)) < n_done and time.monotonic() < deadline:
             time.sleep(0.02)
     cluster.close(timeout=10)
+
+
+def test_progress_eta_is_paced_by_the_chunks_after_the_first(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The first chunk also pays for starting workers and compiling their kernels."""
+    from qlwr.experiments import runner
+
+    clock = [0.0]
+    monkeypatch.setattr(runner.time, "perf_counter", lambda: clock[0])
+    seen: list[Any] = []
+    state = runner._DriverState("sweep", total=12, skipped=2, n_todo=10, progress=seen.append)
+    clock[0] = 100.0  # a slow first chunk
+    state.written((True, 5))
+    assert seen[-1].eta_s == pytest.approx(100.0 * 9)
+    clock[0] = 102.0
+    state.written((True, 5))
+    clock[0] = 104.0
+    state.written((True, 5))
+    assert seen[-1].eta_s == pytest.approx(2.0 * 7)  # 2 s a chunk since the first
+    assert str(seen[-1]) == "sweep: 5/12 chunks (15 runs, 0.1 runs/s, ETA 0:14)"
+    metrics_only = dataclasses.replace(seen[-1], runs_done=0, runs_per_s=0.0)
+    assert str(metrics_only) == "sweep: 5/12 chunks (0.03 chunks/s, ETA 0:14)"

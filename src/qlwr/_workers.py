@@ -36,11 +36,16 @@ def exit_with_parent(parent: int | None = None, poll_s: float = POLL_S) -> None:
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
-def worker_initializer(ignore_sigint: bool = False) -> None:
-    """Pool initializer: die with the parent; optionally leave Ctrl-C to the parent."""
+def worker_initializer(parent: int, ignore_sigint: bool = False) -> None:
+    """Pool initializer: die with ``parent``; optionally leave Ctrl-C to the parent.
+
+    ``parent`` is the PID of the process that created the pool, passed in
+    ``initargs``: a worker that is still starting when its parent dies would otherwise
+    take the process it was re-parented to for its parent and never exit.
+    """
     if ignore_sigint:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-    exit_with_parent()
+    exit_with_parent(parent)
 
 
 class FolderLockedError(RuntimeError):

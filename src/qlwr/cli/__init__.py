@@ -59,7 +59,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``qlwr`` console script."""
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
+    # The command as typed, for the records a command leaves (a reproduction's run.json).
+    args.command_line = ["qlwr", *argv]
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2

@@ -107,6 +107,12 @@ def run(args: argparse.Namespace) -> int:
             "(5 seeds x 650 M updates, hours); set some fields, or pass --full to mean it"
         )
     cfg = ProtocolConfig.from_dict(values)
-    report = reproduce(args.out, cfg, cluster=args.cluster, resume=args.resume)
+    report = reproduce(
+        args.out,
+        cfg,
+        cluster=args.cluster,
+        resume=args.resume,
+        command=getattr(args, "command_line", None),
+    )
     print(f"results: {args.out / 'results.sqlite'}; report: {report}", file=sys.stderr)
     return 0

@@ -1,4 +1,4 @@
-"""``qlwr report``: render a results store as report.md and figures."""
+"""``qlwr report``: render a results store, or an export of one, as report.md and figures."""
 
 from __future__ import annotations
 
@@ -8,32 +8,84 @@ from pathlib import Path
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
-    p = sub.add_parser("report", help="render a results store (report.md + figures/*.png)")
-    p.add_argument("store", type=Path, help="results.sqlite of a sweep")
-    p.add_argument("--out", type=Path, help="output folder (default: next to the store)")
+    p = sub.add_parser(
+        "report",
+        help="render a results store or its Parquet export (report.md + figures/*.png)",
+        description="Render report.md and figures/*.png from a results store "
+        "(results.sqlite), from a Parquet export of one (written by --parquet: the runs "
+        "plus everything the report needs), or from a folder holding either.",
+    )
+    p.add_argument(
+        "store",
+        type=Path,
+        metavar="SOURCE",
+        help="results.sqlite, an export .parquet, or a folder holding one of them",
+    )
+    p.add_argument("--out", type=Path, help="output folder (default: next to the source)")
     p.add_argument("--sweep", default=None, help="sweep id (default: the only or latest one)")
     p.add_argument("--csv", type=Path, help="also export the runs to this CSV file")
-    p.add_argument("--parquet", type=Path, help="also export the runs to this Parquet file")
+    p.add_argument(
+        "--parquet",
+        type=Path,
+        help="also export the sweep to this Parquet file, from which `qlwr report FILE` "
+        "renders the same report (needs pip install qlwr[parquet])",
+    )
     return p
 
 
+def _source(path: Path) -> Path:
+    """The store or export to render: ``path`` itself, or the one in the folder."""
+    from qlwr.experiments.export import is_export
+    from qlwr.experiments.reproduce import STORE_FILE
+
+    if not path.is_dir():
+        return path
+    if (path / STORE_FILE).exists():
+        return path / STORE_FILE
+    exports = sorted(p for p in path.glob("*.parquet") if is_export(p))
+    if len(exports) == 1:
+        return exports[0]
+    found = f"{len(exports)} Parquet files" if exports else "neither"
+    raise FileNotFoundError(
+        f"{path}: a folder holding {found}; expected a folder with {STORE_FILE} or with "
+        "one exported .parquet file, or the path of one"
+    )
+
+
 def run(args: argparse.Namespace) -> int:
-    from qlwr.experiments.report import write_report
+    from qlwr.experiments.export import is_export, write_export
+    from qlwr.experiments.report import (
+        saved_report_context,
+        write_report,
+        write_report_from_export,
+    )
     from qlwr.experiments.store import ResultsStore
 
     if not args.store.exists():
-        raise FileNotFoundError(f"{args.store}: no such results store")
-    with ResultsStore(args.store, readonly=True) as store:
+        raise FileNotFoundError(f"{args.store}: no such results store or export")
+    source = _source(args.store)
+    out = args.out or source.parent
+    if is_export(source):
+        if args.csv or args.parquet:
+            flag = "--csv" if args.csv else "--parquet"
+            raise ValueError(f"{flag}: {source} is already an export; export from the store")
+        report = write_report_from_export(source, out, args.sweep)
+        print(report)
+        return 0
+    with ResultsStore(source, readonly=True) as store:
         sweeps = store.sweeps()
         if not sweeps:
-            raise ValueError(f"{args.store}: holds no sweep")
+            raise ValueError(f"{source}: holds no sweep")
         sweep_id = args.sweep or sweeps[-1]["sweep_id"]
         if args.csv:
             print(f"{store.export_csv(args.csv, sweep_id)} runs -> {args.csv}", file=sys.stderr)
-        if args.parquet:
-            n = store.export_parquet(args.parquet, sweep_id)
-            print(f"{n} runs -> {args.parquet}", file=sys.stderr)
-    out = args.out or args.store.parent
-    report = write_report(args.store, sweep_id, out)
+    if args.parquet:
+        n = write_export(source, args.parquet, sweep_id)
+        print(f"{n} runs -> {args.parquet}", file=sys.stderr)
+    # A reproduction's report has notes and figures of its trained tables: keep them.
+    context = saved_report_context(source.parent, sweep_id)
+    report = write_report(
+        source, sweep_id, out, extra_figures=context["figures"], notes=context["notes"]
+    )
     print(report)
     return 0

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -161,107 +162,212 @@ def _near_corner_fraction(arena, xy: np.ndarray, dist_m: float = 0.1) -> tuple[f
     return float(np.mean(d < dist_m)), float(lengths[dv < dist_m].sum() / lengths.sum())
 
 
-def evaluate_claims(groups: list[ConditionGroup], arenas: list, main: str) -> list[Claim]:
-    """Check each of the thesis' claims against the measurements."""
-    claims: list[Claim] = []
+def _mean_of(g: ConditionGroup | None, measure: str = "steps") -> float:
+    """The point estimate of :func:`summarize_group`: the mean of all runs pooled (no
+    resampling needed for a verdict)."""
+    if g is None:
+        return float("nan")
+    x, _ = g.all_steps() if measure == "steps" else g.all_metres()
+    return float(x.mean()) if len(x) else float("nan")
 
-    def mean_of(g, measure: str = "steps"):
-        # The point estimate of summarize_group: the mean of all runs pooled (no
-        # resampling needed for a verdict).
-        if g is None:
-            return float("nan")
-        x, _ = g.all_steps() if measure == "steps" else g.all_metres()
-        return float(x.mean()) if len(x) else float("nan")
 
-    # 1. LWR beats the table in every arena: in steps (the thesis' measure) and in
-    # metres (which a robot turning in place cannot win). A comparison in which either
-    # controller stalls in more than MAX_STALLED of its runs is judged on neither: in
-    # steps both "survive" by not moving, and an advance-retreat loop piles up metres
-    # (a centimetre forward, a centimetre back) while going nowhere.
-    for measure, unit in (("steps", ""), ("metres", " m")):
-        parts, ok = [], []
-        for arena in arenas:
-            table = _one(groups, controller="table", arena=arena.name, train_arena=main)
-            lwr = _lwr(groups, arena.name, main, 2.0)
-            if table is None or lwr is None:
-                continue
-            t = paired_vs(lwr, table, measure)
-            if t is None:
-                continue
-            mt, ml = mean_of(table, measure), mean_of(lwr, measure)
-            stalls = max(table.stalled_fraction(), lwr.stalled_fraction())
-            better = judged_better(ml, mt, t, stalls)
-            ok.append(better)
-            note = "" if better is not None else f", not judged: {stalls:.0%} of runs stall"
-            parts.append(
-                f"{arena.name}: LWR n=2 {_fmt(ml)}{unit} vs table {_fmt(mt)}{unit} "
-                f"({_paired_text(t, unit)}{note})"
-            )
-        text = "LWR (n = 2) beats the Q-table in every arena"
-        if measure == "metres":
-            text += ", in metres travelled before the first collision"
-        claims.append(Claim(text, _verdict(ok), "; ".join(parts)))
+def _lwr_beats_table(
+    groups: list[ConditionGroup], arenas: list, main: str, measure: str, unit: str
+) -> Claim:
+    # A comparison in which either controller stalls in more than MAX_STALLED of its
+    # runs is judged on neither measure: in steps both "survive" by not moving, and an
+    # advance-retreat loop piles up metres (a centimetre forward, a centimetre back)
+    # while going nowhere.
+    parts, ok = [], []
+    for arena in arenas:
+        table = _one(groups, controller="table", arena=arena.name, train_arena=main)
+        lwr = _lwr(groups, arena.name, main, 2.0)
+        if table is None or lwr is None:
+            continue
+        t = paired_vs(lwr, table, measure)
+        if t is None:
+            continue
+        mt, ml = _mean_of(table, measure), _mean_of(lwr, measure)
+        stalls = max(table.stalled_fraction(), lwr.stalled_fraction())
+        better = judged_better(ml, mt, t, stalls)
+        ok.append(better)
+        note = "" if better is not None else f", not judged: {stalls:.0%} of runs stall"
+        parts.append(
+            f"{arena.name}: LWR n=2 {_fmt(ml)}{unit} vs table {_fmt(mt)}{unit} "
+            f"({_paired_text(t, unit)}{note})"
+        )
+    text = "LWR (n = 2) beats the Q-table in every arena"
+    if measure == "metres":
+        text += ", in metres travelled before the first collision"
+    return Claim(text, _verdict(ok), "; ".join(parts))
 
-    # 2-4: the shape of the curve over n, in the main arena
+
+def claim_lwr_beats_table(groups: list[ConditionGroup], arenas: list, main: str) -> Claim:
+    """LWR (n = 2) beats the Q-table in every arena, in steps (the thesis' measure).
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`evaluate_claims`.
+
+    Returns
+    -------
+    Claim
+    """
+    return _lwr_beats_table(groups, arenas, main, "steps", "")
+
+
+def claim_lwr_beats_table_in_metres(groups: list[ConditionGroup], arenas: list, main: str) -> Claim:
+    """LWR (n = 2) beats the Q-table in every arena, in metres before the first collision
+    (which a robot turning in place cannot win).
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`evaluate_claims`.
+
+    Returns
+    -------
+    Claim
+    """
+    return _lwr_beats_table(groups, arenas, main, "metres", " m")
+
+
+def _power_curve(groups: list[ConditionGroup], main: str) -> list[tuple[float, float]]:
+    """``(n, mean steps)`` of LWR (degree 0, 1/distance**n) in the main arena, by n."""
     curve = []
     for g in find(groups, controller="lwr", arena=main, train_arena=main):
         if g.experiment != "recovery" and g.kernel == "inverse_distance" and g.degree == 0:
-            curve.append((g.power, mean_of(g)))
+            curve.append((g.power, _mean_of(g)))
     curve.sort()
-    table_mean = mean_of(_one(groups, controller="table", arena=main, train_arena=main))
-    if curve:
-        ns, ms = np.array(curve).T
-        best = float(ns[int(np.nanargmax(ms))])
-        claims.append(
-            Claim(
-                "the best power n lies in 1.5 to 2.5",
-                _verdict([1.5 <= best <= 2.5]),
-                f"best n = {best:g} ({_fmt(float(np.nanmax(ms)))} steps); "
-                + ", ".join(f"n={n:g}: {_fmt(m)}" for n, m in curve),
-            )
-        )
-        high = [(n, m) for n, m in curve if n > 3]
-        mid = [(n, m) for n, m in curve if 1.5 <= n <= 2.5]
-        if high and mid and math.isfinite(table_mean):
-            n_hi, m_hi = high[-1]
-            m_mid = max(m for _, m in mid)
-            closer = abs(m_hi - table_mean) < abs(m_mid - table_mean)
-            claims.append(
-                Claim(
-                    "n above 3 tends to the table",
-                    _verdict([closer]),
-                    f"n={n_hi:g}: {_fmt(m_hi)}, best of 1.5-2.5: {_fmt(m_mid)}, "
-                    f"table: {_fmt(table_mean)}",
-                )
-            )
-        low = [(n, m) for n, m in curve if n < 1]
-        ref = [(n, m) for n, m in curve if 1 <= n <= 2.5]
-        if low and ref:
-            n_lo, m_lo = low[0]
-            degrade = m_lo < min(m for _, m in ref)
-            claims.append(
-                Claim(
-                    "n below 1 degrades",
-                    _verdict([degrade]),
-                    f"n={n_lo:g}: {_fmt(m_lo)} vs "
-                    + ", ".join(f"n={n:g}: {_fmt(m)}" for n, m in ref),
-                )
-            )
+    return curve
 
-    # 5. NN hundreds, random thousands
+
+def claim_best_power(groups: list[ConditionGroup], arenas: list, main: str) -> Claim | None:
+    """The best power n lies in 1.5 to 2.5 (in the main arena).
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`evaluate_claims`.
+
+    Returns
+    -------
+    Claim or None
+        None if no power was measured.
+    """
+    curve = _power_curve(groups, main)
+    if not curve:
+        return None
+    ns, ms = np.array(curve).T
+    best = float(ns[int(np.nanargmax(ms))])
+    return Claim(
+        "the best power n lies in 1.5 to 2.5",
+        _verdict([1.5 <= best <= 2.5]),
+        f"best n = {best:g} ({_fmt(float(np.nanmax(ms)))} steps); "
+        + ", ".join(f"n={n:g}: {_fmt(m)}" for n, m in curve),
+    )
+
+
+def claim_high_power_tends_to_table(
+    groups: list[ConditionGroup], arenas: list, main: str
+) -> Claim | None:
+    """n above 3 tends to the table: the largest n is nearer the table than the best of
+    1.5 to 2.5.
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`evaluate_claims`.
+
+    Returns
+    -------
+    Claim or None
+        None without an n above 3, an n in 1.5 to 2.5 or a table result.
+    """
+    curve = _power_curve(groups, main)
+    table_mean = _mean_of(_one(groups, controller="table", arena=main, train_arena=main))
+    high = [(n, m) for n, m in curve if n > 3]
+    mid = [(n, m) for n, m in curve if 1.5 <= n <= 2.5]
+    if not (high and mid and math.isfinite(table_mean)):
+        return None
+    n_hi, m_hi = high[-1]
+    m_mid = max(m for _, m in mid)
+    closer = abs(m_hi - table_mean) < abs(m_mid - table_mean)
+    return Claim(
+        "n above 3 tends to the table",
+        _verdict([closer]),
+        f"n={n_hi:g}: {_fmt(m_hi)}, best of 1.5-2.5: {_fmt(m_mid)}, table: {_fmt(table_mean)}",
+    )
+
+
+def claim_low_power_degrades(groups: list[ConditionGroup], arenas: list, main: str) -> Claim | None:
+    """n below 1 degrades: the smallest n does worse than every n in 1 to 2.5.
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`evaluate_claims`.
+
+    Returns
+    -------
+    Claim or None
+        None without an n below 1 and one in 1 to 2.5.
+    """
+    curve = _power_curve(groups, main)
+    low = [(n, m) for n, m in curve if n < 1]
+    ref = [(n, m) for n, m in curve if 1 <= n <= 2.5]
+    if not (low and ref):
+        return None
+    n_lo, m_lo = low[0]
+    degrade = m_lo < min(m for _, m in ref)
+    return Claim(
+        "n below 1 degrades",
+        _verdict([degrade]),
+        f"n={n_lo:g}: {_fmt(m_lo)} vs " + ", ".join(f"n={n:g}: {_fmt(m)}" for n, m in ref),
+    )
+
+
+def claim_nn_hundreds_random_thousands(
+    groups: list[ConditionGroup], arenas: list, main: str
+) -> Claim | None:
+    """The neural network manages hundreds of steps, a random controller thousands.
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`evaluate_claims`.
+
+    Returns
+    -------
+    Claim or None
+        None unless both the rule-of-thumb network and the random controller ran.
+    """
     nn = _one(groups, controller="nn", arena=main, train_arena=main, size="rule_of_thumb")
     rnd = _one(groups, controller="random", arena=main)
-    if nn is not None and rnd is not None:
-        m_nn, m_rnd = mean_of(nn), mean_of(rnd)
-        claims.append(
-            Claim(
-                "the neural network manages hundreds of steps, a random controller thousands",
-                _verdict([100 <= m_nn < 1000, 1000 <= m_rnd < 10000]),
-                f"NN (rule of thumb): {_fmt(m_nn)}; random: {_fmt(m_rnd)}",
-            )
-        )
+    if nn is None or rnd is None:
+        return None
+    m_nn, m_rnd = _mean_of(nn), _mean_of(rnd)
+    return Claim(
+        "the neural network manages hundreds of steps, a random controller thousands",
+        _verdict([100 <= m_nn < 1000, 1000 <= m_rnd < 10000]),
+        f"NN (rule of thumb): {_fmt(m_nn)}; random: {_fmt(m_rnd)}",
+    )
 
-    # 6. collisions at corners
+
+def claim_collisions_at_corners(groups: list[ConditionGroup], arenas: list, main: str) -> Claim:
+    """Collisions happen at corners: the Q-table's contacts lie within 10 cm of a vertex
+    at 1.5 times or more the rate of contacts spread uniformly along the walls.
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`evaluate_claims`.
+
+    Returns
+    -------
+    Claim
+    """
     parts, ok = [], []
     for arena in arenas:
         table = _one(groups, controller="table", arena=arena.name, train_arena=main)
@@ -274,31 +380,77 @@ def evaluate_claims(groups: list[ConditionGroup], arenas: list, main: str) -> li
                 f"{arena.name}: {frac:.0%} of Q-table contacts within 10 cm of a corner, "
                 f"{frac / base:.1f}x the {base:.0%} of wall length there"
             )
-    claims.append(
-        Claim(
-            "collisions happen at corners (contacts near a vertex at 1.5x or more "
-            "the rate of uniform contacts)",
-            _verdict(ok),
-            "; ".join(parts),
-        )
+    return Claim(
+        "collisions happen at corners (contacts near a vertex at 1.5x or more "
+        "the rate of uniform contacts)",
+        _verdict(ok),
+        "; ".join(parts),
     )
 
-    # 7. other arenas do no worse
-    main_lwr = mean_of(_lwr(groups, main, main, 2.0))
+
+def claim_other_arenas_no_worse(groups: list[ConditionGroup], arenas: list, main: str) -> Claim:
+    """The other arenas do no worse than the main one (LWR n = 2, table from the main
+    arena).
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`evaluate_claims`.
+
+    Returns
+    -------
+    Claim
+    """
+    main_lwr = _mean_of(_lwr(groups, main, main, 2.0))
     parts, ok = [], []
     for arena in arenas[1:]:
-        m = mean_of(_lwr(groups, arena.name, main, 2.0))
+        m = _mean_of(_lwr(groups, arena.name, main, 2.0))
         if math.isfinite(m) and math.isfinite(main_lwr):
             ok.append(m >= main_lwr)
             parts.append(f"{arena.name}: {_fmt(m)} vs {main}: {_fmt(main_lwr)}")
-    claims.append(
-        Claim(
-            "the other arenas do no worse than arena1 (LWR n = 2, table from arena1)",
-            _verdict(ok),
-            "; ".join(parts),
-        )
+    return Claim(
+        "the other arenas do no worse than arena1 (LWR n = 2, table from arena1)",
+        _verdict(ok),
+        "; ".join(parts),
     )
-    return claims
+
+
+ClaimCheck = Callable[[list[ConditionGroup], list, str], Claim | None]
+"""A claim's check: ``(groups, arenas, main) -> Claim``, or None when nothing measured
+bears on it."""
+
+CLAIMS: tuple[ClaimCheck, ...] = (
+    claim_lwr_beats_table,
+    claim_lwr_beats_table_in_metres,
+    claim_best_power,
+    claim_high_power_tends_to_table,
+    claim_low_power_degrades,
+    claim_nn_hundreds_random_thousands,
+    claim_collisions_at_corners,
+    claim_other_arenas_no_worse,
+)
+"""The thesis' claims in the order of the report."""
+
+
+def evaluate_claims(groups: list[ConditionGroup], arenas: list, main: str) -> list[Claim]:
+    """Check each of the thesis' claims (:data:`CLAIMS`) against the measurements.
+
+    Parameters
+    ----------
+    groups
+        The store's conditions (:func:`~qlwr.experiments.results.load_groups`).
+    arenas
+        The arenas evaluated, the main one first.
+    main
+        Name of the main arena, where the Q-tables were learned.
+
+    Returns
+    -------
+    list of Claim
+        One per claim that the measurements bear on, in the order of :data:`CLAIMS`.
+    """
+    claims = (check(groups, arenas, main) for check in CLAIMS)
+    return [c for c in claims if c is not None]
 
 
 def _verdict(oks: list[bool | None]) -> str:
@@ -384,20 +536,16 @@ def _acceptance_lines(rows: list[dict]) -> list[str]:
     return lines
 
 
-def _sensitivity_lines(out: Path) -> list[str]:
-    """The sensitivity stage's table if it ran into ``out/sensitivity``, else where to get it."""
-    import json
+def _sensitivity_lines(results: dict[str, Any] | None) -> list[str]:
+    """The sensitivity stage's table if it ran, else where to get it."""
+    from qlwr.study.sensitivity import sensitivity_lines
 
-    from qlwr.study.sensitivity import SENSITIVITY_FILE, sensitivity_lines
-
-    path = out / "sensitivity" / SENSITIVITY_FILE
-    if not path.exists():
+    if results is None:
         return [
             "Not run here (`qlwr reproduce --sensitivity` adds it: each choice of the "
             "configuration study put back to the thesis' value, retrained, re-judged). The "
             "project's own measurement is in `docs/configuration.md`."
         ]
-    results = json.loads(path.read_text())
     return [
         "Each variant is the preset with one group of settings as in the thesis, "
         "retrained in arena1 and judged there (acceptance, and LWR n = 2 against the "
@@ -407,13 +555,67 @@ def _sensitivity_lines(out: Path) -> list[str]:
     ]
 
 
-def _mechanism(out: Path) -> dict[str, Any] | None:
+def _read_json(path: Path) -> Any:
+    """A JSON file of the run folder, or None when it is not there."""
     import json
 
-    from qlwr.study.mechanism import MECHANISM_FILE
+    if not path.exists():
+        return None
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(
+            f"{path}: not readable as JSON ({exc}); expected a file qlwr wrote"
+        ) from None
 
-    path = out / MECHANISM_FILE
-    return json.loads(path.read_text()) if path.exists() else None
+
+def folder_results(folder: str | Path) -> dict[str, Any]:
+    """What the report reads from a run folder besides its store.
+
+    Parameters
+    ----------
+    folder
+        The folder of the results store (a reproduction's ``--out``).
+
+    Returns
+    -------
+    dict
+        ``mechanism``: the content of ``mechanism.json`` (5.6), ``sensitivity``: that
+        of ``sensitivity/sensitivity.json``, ``extended``: that of ``extended.json``
+        (``--extended``); each None when the stage did not run.
+    """
+    from qlwr.experiments.extended import EXTENDED_FILE
+    from qlwr.study.mechanism import MECHANISM_FILE
+    from qlwr.study.sensitivity import SENSITIVITY_FILE
+
+    folder = Path(folder)
+    return {
+        "mechanism": _read_json(folder / MECHANISM_FILE),
+        "sensitivity": _read_json(folder / "sensitivity" / SENSITIVITY_FILE),
+        "extended": _read_json(folder / EXTENDED_FILE),
+    }
+
+
+def saved_report_context(folder: str | Path, sweep_id: str) -> dict[str, Any]:
+    """The notes and run figures a reproduction gave its report, from its ``run.json``.
+
+    ``qlwr report`` uses them to render the same report the reproduction wrote, and
+    an export carries them so that its report is that one too.
+
+    Returns
+    -------
+    dict
+        ``notes`` (list of str) and ``figures`` (``{title: file name}`` of the figures
+        drawn from the trained tables, in ``figures/``); empty without a ``run.json``
+        of this sweep.
+    """
+    from qlwr.experiments.reproduce import RUN_FILE
+
+    record = _read_json(Path(folder) / RUN_FILE)
+    if not isinstance(record, dict) or record.get("sweep_id") != sweep_id:
+        return {"notes": [], "figures": {}}
+    report = record.get("report") or {}
+    return {"notes": list(report.get("notes", [])), "figures": dict(report.get("figures", {}))}
 
 
 def mechanism_claim(result: dict[str, Any]) -> Claim:
@@ -498,6 +700,100 @@ def _mechanism_lines(result: dict[str, Any]) -> list[str]:
     return lines
 
 
+@dataclass
+class ReportInputs:
+    """Everything a report is rendered from: one sweep's records and what came with it.
+
+    Built from a results store and its folder (:func:`inputs_from_store`) or from an
+    export (:func:`inputs_from_export`); the same inputs render the same report.
+    """
+
+    store_file: str
+    """File name of the results store, quoted in the report's first line."""
+    sweep_id: str
+    sweep: dict[str, Any]
+    """The sweep's record (``config``, ``code_version``, ``created``...)."""
+    groups: list[ConditionGroup]
+    arena_names: list[str]
+    """The arenas as the protocol names them (names or files), main arena first."""
+    arenas: list[Any]
+    """Those arenas loaded (:class:`qlwr.sim.arena.Arena`), in the same order."""
+    mechanism: dict[str, Any] | None = None
+    sensitivity: dict[str, Any] | None = None
+    extended: dict[str, Any] | None = None
+    """The ``--extended`` stage's result (:func:`qlwr.experiments.extended.extended_result`)."""
+    notes: list[str] = field(default_factory=list)
+    extra_figures: dict[str, str] = field(default_factory=dict)
+    """``{title: file name}`` of figures drawn elsewhere (from the trained tables)."""
+    figure_source: Path | None = None
+    """Folder whose ``figures/`` holds :attr:`extra_figures`, copied when rendering
+    into another folder."""
+
+
+def _arena_names(config: dict[str, Any], groups: list[ConditionGroup]) -> list[str]:
+    return list(config.get("arenas") or sorted({g.arena for g in groups}))
+
+
+def inputs_from_store(
+    store_path: str | Path,
+    sweep_id: str,
+    extra_figures: dict | None = None,
+    notes: list[str] | None = None,
+) -> ReportInputs:
+    """The report's inputs from a results store and the files beside it (the mechanism
+    and sensitivity stages' results)."""
+    from qlwr.sim.arena import load_arena
+
+    store_path = Path(store_path)
+    with ResultsStore(store_path, readonly=True) as store:
+        sweep = store.sweep(sweep_id)
+        groups = load_groups(store, sweep_id)
+    found = folder_results(store_path.parent)
+    names = _arena_names(sweep.get("config", {}), groups)
+    return ReportInputs(
+        store_file=store_path.name,
+        sweep_id=sweep_id,
+        sweep=sweep,
+        groups=groups,
+        arena_names=names,
+        arenas=[load_arena(a) for a in names],
+        mechanism=found["mechanism"],
+        sensitivity=found["sensitivity"],
+        extended=found["extended"],
+        notes=list(notes or []),
+        extra_figures=dict(extra_figures or {}),
+        figure_source=store_path.parent,
+    )
+
+
+def inputs_from_export(export_path: str | Path, sweep_id: str | None = None) -> ReportInputs:
+    """The report's inputs from an export (:func:`qlwr.experiments.export.read_export`)
+    alone: its runs, conditions, metrics, arenas and the results that came with them."""
+    from qlwr.experiments.export import read_export
+
+    ex = read_export(export_path)
+    if sweep_id is not None and sweep_id != ex.sweep["sweep_id"]:
+        raise ValueError(
+            f"{ex.path}: holds sweep {ex.sweep['sweep_id']!r}, not the --sweep {sweep_id!r}"
+        )
+    groups = ex.groups()
+    names = _arena_names(ex.sweep.get("config", {}), groups)
+    return ReportInputs(
+        store_file=ex.store_file,
+        sweep_id=ex.sweep["sweep_id"],
+        sweep=ex.sweep,
+        groups=groups,
+        arena_names=names,
+        arenas=ex.load_arenas(names),
+        mechanism=ex.mechanism,
+        sensitivity=ex.sensitivity,
+        extended=ex.extended,
+        notes=list(ex.notes),
+        extra_figures=dict(ex.figures),
+        figure_source=ex.path.parent,
+    )
+
+
 def write_report(
     store_path: str | Path,
     sweep_id: str,
@@ -506,20 +802,42 @@ def write_report(
     notes: list[str] | None = None,
 ) -> Path:
     """Render ``out_dir/report.md`` and the figures that come from the store."""
-    from qlwr.sim.arena import load_arena
+    return render_report(inputs_from_store(store_path, sweep_id, extra_figures, notes), out_dir)
 
+
+def write_report_from_export(
+    export_path: str | Path, out_dir: str | Path, sweep_id: str | None = None
+) -> Path:
+    """Render ``out_dir/report.md`` and its figures from an export alone."""
+    return render_report(inputs_from_export(export_path, sweep_id), out_dir)
+
+
+def _copy_extra_figures(inputs: ReportInputs, fig_dir: Path) -> None:
+    """Bring the figures drawn from the trained tables along to another folder."""
+    import shutil
+
+    if inputs.figure_source is None:
+        return
+    src_dir = inputs.figure_source / "figures"
+    for name in inputs.extra_figures.values():
+        src, dst = src_dir / name, fig_dir / name
+        if src.is_file() and (not dst.exists() or not dst.samefile(src)):
+            shutil.copy2(src, dst)
+
+
+def render_report(inputs: ReportInputs, out_dir: str | Path) -> Path:
+    """Write ``out_dir/report.md`` and ``out_dir/figures/*.png`` from ``inputs``."""
     out = Path(out_dir)
     fig_dir = out / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
-    with ResultsStore(store_path, readonly=True) as store:
-        sweep = store.sweep(sweep_id)
-        groups = load_groups(store, sweep_id)
+    sweep_id, sweep, groups, arenas = inputs.sweep_id, inputs.sweep, inputs.groups, inputs.arenas
     config = sweep.get("config", {})
-    arena_names = list(config.get("arenas") or sorted({g.arena for g in groups}))
-    arenas = [load_arena(a) for a in arena_names]
+    arena_names = inputs.arena_names
     main = arena_names[0]
+    _copy_extra_figures(inputs, fig_dir)
+    notes = inputs.notes
     rng = np.random.default_rng(0)
-    figs: dict[str, str] = dict(extra_figures or {})
+    figs: dict[str, str] = dict(inputs.extra_figures)
     figs["arenas (Figs 4-1, 4-6, 4-7)"] = figures.fig_arenas(arenas, fig_dir / "arenas.png").name
     figs[f"steps to first collision against n, {main} (Fig. 4-4)"] = figures.fig_power(
         groups, main, main, fig_dir / "power_curve.png"
@@ -528,7 +846,7 @@ def write_report(
     lines = [
         "# qlwr reproduction report",
         "",
-        f"Sweep `{sweep_id}` in `{Path(store_path).name}`, code version "
+        f"Sweep `{sweep_id}` in `{inputs.store_file}`, code version "
         f"`{sweep.get('code_version')}`, created {sweep.get('created')}.",
         "",
         f"Protocol: {config.get('runs')} runs per condition, capped at "
@@ -543,7 +861,7 @@ def write_report(
     ]
     lines += [f"> {n}" for n in notes or []]
     claims = evaluate_claims(groups, arenas, main)
-    mechanism = _mechanism(out)
+    mechanism = inputs.mechanism
     if mechanism is not None:
         claims.append(mechanism_claim(mechanism))
     lines += [
@@ -627,7 +945,16 @@ def write_report(
         figs["where the greedy action leaves forward, per line, table and LWR (5.6)"] = (
             figures.fig_switch_points(mechanism, fig_dir / "switch_points.png").name
         )
-    lines += ["", "## Sensitivity to the configuration", "", *_sensitivity_lines(out)]
+    lines += [
+        "",
+        "## Sensitivity to the configuration",
+        "",
+        *_sensitivity_lines(inputs.sensitivity),
+    ]
+    if inputs.extended is not None:
+        from qlwr.experiments.extended import extended_lines
+
+        lines += ["", *extended_lines(inputs.extended)]
     rec = _recovery_lines(groups)
     if rec:
         lines += [

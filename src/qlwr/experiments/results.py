@@ -123,9 +123,30 @@ def _key(c: dict[str, Any]) -> str:
 
 def load_groups(store: ResultsStore, sweep_id: str) -> list[ConditionGroup]:
     """All conditions of ``sweep_id``, grouped over training seeds, with their runs."""
-    conds = store.conditions(sweep_id)
-    runs = store.runs(sweep_id)
-    metrics = store.metrics(sweep_id)
+    return build_groups(store.conditions(sweep_id), store.runs(sweep_id), store.metrics(sweep_id))
+
+
+def build_groups(
+    conds: list[dict[str, Any]],
+    runs: np.ndarray,
+    metrics: dict[str, dict[str, float | None]],
+) -> list[ConditionGroup]:
+    """Group conditions over training seeds, from the records of a store or an export.
+
+    Parameters
+    ----------
+    conds
+        The conditions, as :meth:`ResultsStore.conditions` returns them (their order
+        is the order of the groups).
+    runs
+        The runs, as the structured array of :meth:`ResultsStore.runs`.
+    metrics
+        ``{condition_id: {name: value}}``, as :meth:`ResultsStore.metrics` returns.
+
+    Returns
+    -------
+    list of ConditionGroup
+    """
     groups: dict[str, ConditionGroup] = {}
     by_cid = {}
     for c in conds:

@@ -127,10 +127,13 @@ class Progress:
 
     def __str__(self) -> str:
         eta = "?" if not np.isfinite(self.eta_s) else _fmt_seconds(self.eta_s)
-        return (
-            f"{self.sweep_id}: {self.done}/{self.total} chunks "
-            f"({self.runs_done} runs, {self.runs_per_s:,.1f} runs/s, ETA {eta})"
-        )
+        chunks = self.done - self.skipped
+        if self.runs_done == 0 and chunks > 0:  # chunks that only measure metrics
+            per_s = chunks / self.elapsed_s if self.elapsed_s > 0 else 0.0
+            rate = f"{per_s:,.2f} chunks/s"
+        else:
+            rate = f"{self.runs_done} runs, {self.runs_per_s:,.1f} runs/s"
+        return f"{self.sweep_id}: {self.done}/{self.total} chunks ({rate}, ETA {eta})"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -279,10 +282,11 @@ def code_version() -> str:
 # --------------------------------------------------------------------------------------
 
 
-def _ignore_sigint() -> None:
+def _ignore_sigint(parent: int) -> None:
     """Worker initializer: Ctrl-C is handled by the driver, which stops the workers,
-    and a worker whose driver died (``kill -9``) stops itself within a second."""
-    worker_initializer(ignore_sigint=True)
+    and a worker whose driver (``parent``) died (``kill -9``) stops itself within a
+    second."""
+    worker_initializer(parent, ignore_sigint=True)
 
 
 def make_process_pool(max_workers: int | None = None) -> ProcessPoolExecutor:
@@ -296,6 +300,7 @@ def make_process_pool(max_workers: int | None = None) -> ProcessPoolExecutor:
         max_workers=n,
         mp_context=multiprocessing.get_context(MP_START_METHOD),
         initializer=_ignore_sigint,
+        initargs=(os.getpid(),),
     )
 
 
@@ -639,12 +644,15 @@ class _DriverState:
         self.runs_written = 0
         self.progress = progress
         self.t0 = time.perf_counter()
+        self.t_first: float | None = None  # when the first chunk of this call was stored
 
     def written(self, outcome: tuple[bool, int]) -> None:
         was_new, n_rows = outcome
         if was_new:
             self.chunks_written += 1
             self.runs_written += n_rows
+            if self.t_first is None:
+                self.t_first = time.perf_counter()
         else:  # done meanwhile by another driver sharing the store
             self.skipped += 1
             self.n_todo -= 1
@@ -656,11 +664,17 @@ class _DriverState:
         elapsed = time.perf_counter() - self.t0
         rate = self.runs_written / elapsed if elapsed > 0 else 0.0
         remaining = self.n_todo - self.chunks_written
-        eta = (
-            0.0
-            if remaining <= 0
-            else (elapsed / self.chunks_written * remaining if self.chunks_written else np.inf)
-        )
+        if remaining <= 0:
+            eta = 0.0
+        elif self.chunks_written >= 2 and self.t_first is not None:
+            # Paced by the chunks after the first: the first one also pays for starting
+            # the workers and compiling their kernels, which would inflate the estimate.
+            since_first = time.perf_counter() - self.t_first
+            eta = since_first / (self.chunks_written - 1) * remaining
+        elif self.chunks_written:
+            eta = elapsed / self.chunks_written * remaining
+        else:
+            eta = np.inf
         self.progress(
             Progress(
                 sweep_id=self.sweep_id,

@@ -33,13 +33,14 @@ import math
 import operator
 import os
 import sqlite3
-import tempfile
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
+
+from qlwr._files import atomic_output
 
 SCHEMA_VERSION = 2
 """Stored in ``PRAGMA user_version``; bumped on every incompatible schema change."""
@@ -212,6 +213,53 @@ def canonical_json(value: Any) -> str:
         )
     except ValueError as exc:  # NaN or infinity
         raise ValueError(f"cannot store {value!r} as JSON: {exc}") from None
+
+
+def config_differences(stored: Any, given: Any, prefix: str = "") -> list[str]:
+    """The fields in which two JSON-like configurations differ, each with both values.
+
+    Nested mappings are compared field by field (``"a.b: stored 1, given 2"``); any
+    other value is compared whole, through its canonical JSON, so ``(1, 2)`` and
+    ``[1, 2]`` are the same.
+
+    Parameters
+    ----------
+    stored, given
+        The two configurations (mappings of JSON-like values).
+    prefix
+        Prepended to every field name (used for nested mappings).
+
+    Returns
+    -------
+    list of str
+        ``"FIELD: stored X, given Y"`` per differing field, in sorted field order;
+        ``"FIELD: missing"`` on the side that lacks it. Empty if they are the same.
+
+    Examples
+    --------
+    >>> config_differences({"runs": 300, "seeds": [0, 1]}, {"runs": 60, "seeds": (0, 1)})
+    ['runs: stored 300, given 60']
+    """
+    if not (isinstance(stored, Mapping) and isinstance(given, Mapping)):
+        if canonical_json(stored) == canonical_json(given):
+            return []
+        return [f"{prefix or 'configuration'}: stored {_shown(stored)}, given {_shown(given)}"]
+    out: list[str] = []
+    for key in sorted(set(stored) | set(given), key=str):
+        name = f"{prefix}.{key}" if prefix else str(key)
+        if key not in stored:
+            out.append(f"{name}: stored missing, given {_shown(given[key])}")
+        elif key not in given:
+            out.append(f"{name}: stored {_shown(stored[key])}, given missing")
+        else:
+            out.extend(config_differences(stored[key], given[key], name))
+    return out
+
+
+def _shown(value: Any) -> str:
+    """A configuration value as written in a message: JSON, long lists shortened."""
+    text = canonical_json(value)
+    return text if len(text) <= 120 else text[:100] + f"... ({len(text)} characters)"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -492,9 +540,11 @@ class ResultsStore:
                 )
                 return True
             if row[0] != config_json:
+                differences = config_differences(json.loads(row[0]), json.loads(config_json))
                 raise StoreError(
                     f"{self.path}: sweep {sweep_id!r} already exists with a different "
-                    f"configuration; use a new sweep id (stored: {row[0]}, given: {config_json})"
+                    f"configuration ({'; '.join(differences)}); results of two protocols "
+                    "are never mixed: use another output folder or a new sweep id"
                 )
             if not resume:
                 raise StoreError(
@@ -837,7 +887,7 @@ class ResultsStore:
             Number of runs written.
         """
         n = 0
-        with _atomic_output(Path(path), "w", newline="", encoding="utf-8") as fh:
+        with atomic_output(path, "w", newline="", encoding="utf-8") as fh:
             writer = csv.writer(fh)
             writer.writerow(EXPORT_COLUMNS)
             cur = self._select_export(sweep_id)
@@ -846,11 +896,31 @@ class ResultsStore:
                 n += len(batch)
         return n
 
-    def export_parquet(self, path: str | os.PathLike[str], sweep_id: str | None = None) -> int:
+    def export_parquet(
+        self,
+        path: str | os.PathLike[str],
+        sweep_id: str | None = None,
+        *,
+        metadata: Mapping[str, str] | None = None,
+    ) -> int:
         """Write the runs joined with their conditions to a Parquet file (needs pyarrow).
 
         Columns are :data:`EXPORT_COLUMNS` with ``censored`` as a boolean and NULL as
-        Parquet null.
+        Parquet null; every value round-trips exactly. The file is compressed with
+        zstd: the columns that repeat (condition fields, start poses, seeds) are
+        dictionary-encoded, and the continuous measurements (collision positions,
+        metres) byte-stream-split, so 300 runs of some 500 conditions take about
+        3.5 MB.
+
+        Parameters
+        ----------
+        path
+            The Parquet file (written to a temporary name and renamed).
+        sweep_id
+            Export only this sweep.
+        metadata
+            Key-value metadata of the file's schema (see
+            :mod:`qlwr.experiments.export`, which stores what a report needs there).
 
         Returns
         -------
@@ -878,8 +948,20 @@ class ResultsStore:
             "tail_extent_m": pa.float64(),
         }
         schema = pa.schema([(c, types.get(c, pa.string())) for c in EXPORT_COLUMNS])
+        if metadata:
+            schema = schema.with_metadata({str(k): str(v) for k, v in metadata.items()})
+        # Nearly every value of these is distinct: a dictionary would only grow.
+        continuous = ["collision_x", "collision_y", "metres", "tail_extent_m"]
+        options = {
+            "compression": "zstd",
+            "use_dictionary": [c for c in EXPORT_COLUMNS if c not in continuous],
+            "use_byte_stream_split": continuous,
+        }
         n = 0
-        with _atomic_output(Path(path), "wb") as fh, pq.ParquetWriter(fh, schema) as writer:
+        with (
+            atomic_output(path, "wb") as fh,
+            pq.ParquetWriter(fh, schema, **options) as writer,
+        ):
             cur = self._select_export(sweep_id)
             while batch := cur.fetchmany(_EXPORT_BATCH_ROWS):
                 columns = dict(
@@ -1091,6 +1173,12 @@ _NULLABLE_FLOATS = tuple(
 _WORKER = RUN_COLUMNS.index("worker")
 
 
+def runs_array(rows: Sequence[tuple[Any, ...]]) -> np.ndarray:
+    """Rows in :data:`RUN_COLUMNS` order as the structured array of
+    :meth:`ResultsStore.runs` (NULL floats as NaN, a NULL ``worker`` as ``""``)."""
+    return _runs_array(rows)
+
+
 def _runs_array(rows: Sequence[tuple[Any, ...]]) -> np.ndarray:
     """Rows of :data:`RUN_COLUMNS` as a structured numpy array (NULL -> NaN or "")."""
     fields = []
@@ -1111,22 +1199,6 @@ def _runs_array(rows: Sequence[tuple[Any, ...]]) -> np.ndarray:
         return tuple(out)
 
     return np.array([clean(r) for r in rows], dtype=np.dtype(fields))
-
-
-@contextlib.contextmanager
-def _atomic_output(path: Path, mode: str, **kwargs: Any) -> Iterator[Any]:
-    """Open a temporary file next to ``path``; rename it over ``path`` on success."""
-    if not path.parent.is_dir():
-        raise FileNotFoundError(f"{path}: directory {path.parent} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, mode, **kwargs) as fh:
-            yield fh
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
 
 
 def iter_condition_runs(

@@ -4,7 +4,8 @@ Each seed is an ordinary run (:func:`~qlwr.learn.trainer.open_run`) in its own f
 ``<out>/<arena>__qlearning__seed<k>``, so any of them can be resumed, inspected or
 loaded on its own. The workers are started with the ``spawn`` method (safe with numba
 and threads on every platform); they load the compiled kernels from numba's cache.
-Progress comes back through a manager queue.
+Progress (:class:`~qlwr.learn.trainer.TrainProgress`) comes back through a manager
+queue.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from qlwr._workers import worker_initializer
-from qlwr.learn.trainer import Progress, TrainConfig, open_run
+from qlwr.learn.trainer import TrainConfig, TrainProgress, open_run
 
 _REPORT_EVERY_S = 0.5  # seconds between progress messages from one worker
 
@@ -33,11 +34,11 @@ def run_dir_for(config: TrainConfig, out_dir: os.PathLike[str] | str) -> Path:
 _REPORT: Any = None  # a worker's progress queue (set by _init_worker)
 
 
-def _init_worker(report) -> None:
-    """Pool initializer: keep the progress queue; die with the parent."""
+def _init_worker(report, parent: int) -> None:
+    """Pool initializer: keep the progress queue; die with ``parent``."""
     global _REPORT
     _REPORT = report
-    worker_initializer()
+    worker_initializer(parent)
 
 
 def _train_one(config_dict: dict[str, Any], run_dir: str, resume: bool) -> dict:
@@ -47,7 +48,7 @@ def _train_one(config_dict: dict[str, Any], run_dir: str, resume: bool) -> dict:
     trainer = open_run(config, run_dir, resume)
     last = [0.0]
 
-    def progress(p: Progress) -> None:
+    def progress(p: TrainProgress) -> None:
         now = time.monotonic()
         if report is not None and (now - last[0] >= _REPORT_EVERY_S or p.step >= p.target):
             last[0] = now
@@ -69,7 +70,7 @@ def train_seeds(
     out_dir: os.PathLike[str] | str,
     resume: bool = False,
     workers: int | None = None,
-    progress: Callable[[dict[int, Progress]], None] | None = None,
+    progress: Callable[[dict[int, TrainProgress]], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Train ``config`` once per seed, in parallel, each in its own run folder.
 
@@ -87,7 +88,7 @@ def train_seeds(
         Processes to use; default ``min(len(seeds), os.cpu_count())``.
     progress
         Called in the parent, about twice a second, with the latest
-        :class:`~qlwr.learn.trainer.Progress` of every seed that reported.
+        :class:`~qlwr.learn.trainer.TrainProgress` of every seed that reported.
 
     Returns
     -------
@@ -112,7 +113,7 @@ def train_many(
     out_dir: os.PathLike[str] | str,
     resume: bool = False,
     workers: int | None = None,
-    progress: Callable[[dict[int, Progress]], None] | None = None,
+    progress: Callable[[dict[int, TrainProgress]], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Train every config (distinct seeds) in parallel; see :func:`train_seeds`."""
     seeds = [c.seed for c in configs]
@@ -121,14 +122,14 @@ def train_many(
     n_workers = min(len(seeds), workers or os.cpu_count() or 1)
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     ctx = mp.get_context("spawn")
-    latest: dict[int, Progress] = {}
+    latest: dict[int, TrainProgress] = {}
     results: dict[int, dict] = {}
     errors: dict[int, BaseException] = {}
     # The progress queue reaches the workers through the initializer (no manager
     # process that could outlive a killed parent).
     report = ctx.Queue()
     pool = ProcessPoolExecutor(
-        n_workers, mp_context=ctx, initializer=_init_worker, initargs=(report,)
+        n_workers, mp_context=ctx, initializer=_init_worker, initargs=(report, os.getpid())
     )
     with pool:
         futures = {}
@@ -154,7 +155,7 @@ def train_many(
     return [results[s] for s in seeds]
 
 
-def _drain(report, latest: dict[int, Progress]) -> None:
+def _drain(report, latest: dict[int, TrainProgress]) -> None:
     while True:
         try:
             seed, p = report.get_nowait()

@@ -1,0 +1,138 @@
+"""The Parquet export of a sweep: every record round-trips, it stays small, and a file
+that is not an export is refused with its name."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from qlwr.cli import main
+from qlwr.experiments.export import METADATA_KEY, is_export, read_export, write_export
+from qlwr.experiments.store import RUN_COLUMNS, Condition, ResultsStore
+
+pytest.importorskip("pyarrow")
+
+SWEEP = "reproduce"
+CONFIG = {"arenas": ["arena1"], "runs": 300, "max_steps": 100_000, "seeds": [0, 1]}
+
+
+def _fill(path: Path, n_conditions: int, runs: int, seed: int = 1) -> None:
+    """A store shaped like a reproduction's: paired start poses, random outcomes."""
+    rng = np.random.default_rng(seed)
+    poses = rng.uniform(0.0, 5.0, (runs, 3))
+    with ResultsStore(path) as store:
+        store.create_sweep(SWEEP, CONFIG, "0.1.0+gtest")
+        for k in range(n_conditions):
+            cond = Condition("lwr", "arena1", "arena1", k % 2, power=0.5 + k // 2, degree=0)
+            cid = store.add_condition(SWEEP, cond)
+            rows = []
+            for i in range(runs):
+                cens = bool(rng.random() < 0.3)
+                rows.append(
+                    {
+                        "run_index": i,
+                        "start_seed": 10_000 + i,
+                        "x0": poses[i, 0],
+                        "y0": poses[i, 1],
+                        "theta0": poses[i, 2],
+                        "steps": 100_000 if cens else int(rng.integers(1, 100_000)),
+                        "censored": int(cens),
+                        "collision_x": None if cens else float(rng.uniform(0, 5)),
+                        "collision_y": None if cens else float(rng.uniform(0, 5)),
+                        "elapsed_s": 0.01,
+                        "worker": "host:1",
+                        "metres": float(rng.uniform(0, 100)),
+                        "tail_extent_m": float(rng.uniform(0, 1)) if cens else None,
+                    }
+                )
+            store.write_chunk(SWEEP, f"{cid}/0", rows, condition_id=cid, first_run=0)
+        # A recovery condition has metrics and no runs: the export must keep it too.
+        rec = Condition("lwr", "arena1", "arena1", 0, 2.0, 0, params={"experiment": "recovery"})
+        rid = store.add_condition(SWEEP, rec)
+        store.write_chunk(
+            SWEEP, f"{rid}/recovery", [], condition_id=rid, first_run=0, metrics={"c": 0.5}
+        )
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    for name in RUN_COLUMNS:
+        x, y = a[name], b[name]
+        if x.dtype.kind == "f":
+            if not np.array_equal(x, y, equal_nan=True):
+                return False
+        elif not np.array_equal(x, y):
+            return False
+    return True
+
+
+def test_export_round_trips_every_record(tmp_path: Path) -> None:
+    store_path = tmp_path / "results.sqlite"
+    _fill(store_path, n_conditions=4, runs=20)
+    (tmp_path / "mechanism.json").write_text('{"runs": 3, "x": NaN}')
+    path = tmp_path / "runs.parquet"
+    assert write_export(store_path, path, SWEEP) == 80
+    assert is_export(path) and not is_export(store_path)
+    ex = read_export(path)
+    with ResultsStore(store_path, readonly=True) as store:
+        assert ex.sweep == store.sweep(SWEEP)
+        assert ex.conditions == store.conditions(SWEEP)
+        assert ex.metrics == store.metrics(SWEEP)
+        assert _same(ex.runs, store.runs(SWEEP))
+    assert ex.store_file == "results.sqlite"
+    assert ex.mechanism["runs"] == 3 and np.isnan(ex.mechanism["x"])
+    assert ex.sensitivity is None and ex.notes == [] and ex.figures == {}
+    assert ex.arenas["arena1"].startswith("# arena1")
+    assert [a.name for a in ex.load_arenas(["arena1"])] == ["arena1"]
+
+
+def test_export_stays_small(tmp_path: Path) -> None:
+    """About 27 bytes a run: some 4 MB for the thesis-scale run's ~150,000 runs."""
+    store_path = tmp_path / "results.sqlite"
+    _fill(store_path, n_conditions=40, runs=300)
+    path = tmp_path / "runs.parquet"
+    n = write_export(store_path, path, SWEEP)
+    assert n == 12_000
+    assert path.stat().st_size / n < 32, path.stat().st_size
+
+
+def test_files_that_are_not_exports_are_refused_by_name(tmp_path: Path) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    text = tmp_path / "notes.parquet"
+    text.write_text("not parquet at all")
+    with pytest.raises(ValueError, match=rf"{text}: not a readable Parquet file"):
+        read_export(text)
+    plain = tmp_path / "plain.parquet"
+    pq.write_table(pa.table({"a": [1, 2]}), plain)
+    with pytest.raises(ValueError, match=rf"{plain}: a Parquet file without qlwr's sweep"):
+        read_export(plain)
+    other = tmp_path / "other.parquet"
+    meta = {METADATA_KEY: '{"format": "qlwr sweep export", "version": 99}'}
+    pq.write_table(pa.table({"a": [1]}).replace_schema_metadata(meta), other)
+    with pytest.raises(ValueError, match="version 99; this qlwr reads"):
+        read_export(other)
+    with pytest.raises(FileNotFoundError, match="no such export file"):
+        read_export(tmp_path / "missing.parquet")
+
+
+def test_reading_an_export_without_pyarrow_names_the_extra(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(sys.modules, "pyarrow", None)
+    monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
+    with pytest.raises(ImportError, match=r"pip install qlwr\[parquet\]"):
+        read_export(tmp_path / "x.parquet")
+
+
+def test_an_export_is_not_exported_again(tmp_path: Path, capsys) -> None:
+    store_path = tmp_path / "results.sqlite"
+    _fill(store_path, n_conditions=1, runs=5)
+    write_export(store_path, tmp_path / "runs.parquet", SWEEP)
+    argv = ["report", str(tmp_path / "runs.parquet"), "--csv", str(tmp_path / "x.csv")]
+    assert main(argv) == 2
+    assert "is already an export" in capsys.readouterr().err
+    assert not (tmp_path / "x.csv").exists()
