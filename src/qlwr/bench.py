@@ -104,7 +104,7 @@ def _load_optional_benchmarks() -> None:
     """Import the modules that register benchmarks of their own hot paths."""
     import importlib
 
-    for module in ("qlwr.learn.bench", "qlwr.control.bench"):
+    for module in ("qlwr.learn.bench", "qlwr.control.bench", "qlwr.extended.bench"):
         try:
             importlib.import_module(module)
         except ModuleNotFoundError as exc:

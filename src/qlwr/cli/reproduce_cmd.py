@@ -29,6 +29,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "report whether the verdicts change (7 variants x 2 seeds)",
     )
     p.add_argument(
+        "--extended",
+        action="store_true",
+        help="also train and evaluate the methods beyond the thesis (SARSA(lambda), online "
+        "LWR in both modes) on the same protocol and compare them in the report",
+    )
+    p.add_argument(
         "--preset",
         default=None,
         metavar="NAME|PATH",
@@ -57,7 +63,13 @@ def run(args: argparse.Namespace) -> int:
     load_preset(preset)  # a bad name or file is refused before any work starts
     cfg = replace(cfg, preset=preset)
     report = reproduce(
-        args.out, cfg, cluster=args.cluster, resume=args.resume, sensitivity=args.sensitivity
+        args.out,
+        cfg,
+        cluster=args.cluster,
+        resume=args.resume,
+        sensitivity=args.sensitivity,
+        command=getattr(args, "command_line", None),
+        extended=args.extended,
     )
     print(f"report: {report}", file=sys.stderr)
     print(report)

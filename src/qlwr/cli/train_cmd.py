@@ -134,6 +134,40 @@ def add_parser(sub) -> argparse.ArgumentParser:
         help="robot, sensors, learner and quantiser (default: the 'default' preset; "
         "'thesis-literal' is the thesis' numbers; see docs/configuration.md)",
     )
+    p.add_argument(
+        "--method",
+        default=None,
+        metavar="NAME",
+        help="learning method: qlearning (default, the thesis'), sarsa-lambda "
+        "(replacing eligibility traces), online-lwr (acts on LWR while learning) or dqn "
+        "(Stable-Baselines3 on the raw observation; needs qlwr[deep])",
+    )
+    p.add_argument(
+        "--lambda",
+        dest="lam",
+        type=float,
+        default=None,
+        help="sarsa-lambda: trace decay lambda in [0, 1] (default 0.9)",
+    )
+    p.add_argument(
+        "--trace-cutoff",
+        type=float,
+        default=None,
+        help="sarsa-lambda: traces below this are dropped, in (0, 1] (default 0.01)",
+    )
+    p.add_argument(
+        "--refit-every",
+        type=parse_count,
+        default=None,
+        help="online-lwr: steps between refits of LWR to the table (default 100_000)",
+    )
+    p.add_argument(
+        "--online-mode",
+        choices=("control", "target"),
+        default=None,
+        help="online-lwr: LWR chooses the greedy action (control, default) or also "
+        "gives the bootstrap target (target)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress line")
     return p
 
@@ -169,6 +203,16 @@ def _apply_args(cfg, args: argparse.Namespace):
         if args.bump is not None:
             q["bump"] = args.bump
         changes["quantizer"] = Quantizer.from_dict(q)
+    if args.method is not None:
+        changes["method"] = args.method
+    traces = {"lam": args.lam, "trace_cutoff": args.trace_cutoff}
+    traces = {k: v for k, v in traces.items() if v is not None}
+    if traces:
+        changes["sarsa"] = dataclasses.replace(cfg.sarsa, **traces)
+    online = {"refit_every": args.refit_every, "mode": args.online_mode}
+    online = {k: v for k, v in online.items() if v is not None}
+    if online:
+        changes["online"] = {**cfg.online, **online}
     if "history_every" in changes and "checkpoint_every" not in changes:
         every = changes["history_every"]
         changes["checkpoint_every"] = max(every, cfg.checkpoint_every // every * every)
@@ -178,7 +222,7 @@ def _apply_args(cfg, args: argparse.Namespace):
 def _config_for(run_dir: Path, args: argparse.Namespace, seed: int | None = None):
     """The run's parameters: the checkpoint's when resuming, else the defaults,
     with the command line's options applied either way."""
-    from qlwr.learn.trainer import TrainConfig, saved_config
+    from qlwr.learn.trainer import saved_config
 
     base = saved_config(run_dir) if args.resume else None
     if base is not None and args.preset is not None:
@@ -189,10 +233,17 @@ def _config_for(run_dir: Path, args: argparse.Namespace, seed: int | None = None
                 f"--preset: {run_dir} was trained with preset {base.preset!r}; a resumed run "
                 f"keeps its own configuration (drop --preset or use a new --out)"
             )
-    if base is None:
-        base = TrainConfig.from_preset(args.preset, arena=DEFAULT_ARENA, steps=DEFAULT_STEPS)
-    cfg = _apply_args(base, args)
+    cfg = _apply_args(base, args) if base is not None else _fresh_config(args)
     return cfg if seed is None else dataclasses.replace(cfg, seed=seed)
+
+
+def _fresh_config(args: argparse.Namespace):
+    """The parameters of a new run: the preset's, with the command line's options."""
+    from qlwr.learn.trainer import TrainConfig
+
+    return _apply_args(
+        TrainConfig.from_preset(args.preset, arena=DEFAULT_ARENA, steps=DEFAULT_STEPS), args
+    )
 
 
 def _check_lloyd(cfg, args: argparse.Namespace) -> None:
@@ -300,15 +351,14 @@ def _single(args: argparse.Namespace) -> int:
 
 def _parallel(args: argparse.Namespace) -> int:
     from qlwr.learn.parallel import train_many
-    from qlwr.learn.trainer import METHOD
 
     first = args.seed if args.seed is not None else 0
     arena = Path(args.arena or DEFAULT_ARENA).stem
     configs = []
     for seed in range(first, first + args.seeds):
-        # Folder names follow TrainConfig.run_name; the arena comes from --arena.
-        run_dir = args.out / f"{arena}__{METHOD}__seed{seed}"
-        configs.append(_config_for(run_dir, args, seed))
+        # Folder names follow TrainConfig.run_name of the command line's options.
+        named = dataclasses.replace(_fresh_config(args), arena=arena, seed=seed)
+        configs.append(_config_for(args.out / named.run_name, args, seed))
     _check_lloyd(configs[0], args)
     line = _ProgressLine(not args.quiet)
     t0 = time.perf_counter()
@@ -361,17 +411,57 @@ _LOWEST = {
     "collision_cap": 0,
     "sample_cap": 0,
     "lloyd_iters": 0,
+    "refit_every": 1,
 }
 
 
 def _check_options(args: argparse.Namespace) -> None:
     """Every numeric option in range, named as typed, before anything runs."""
     from qlwr.cli import check_lowest
+    from qlwr.learn.sarsa import SarsaConfig
+    from qlwr.learn.trainer import METHODS
 
     check_lowest(args, _LOWEST)
+    method = getattr(args, "method", None)
+    known = (*METHODS, "dqn")
+    if method is not None and method not in known:
+        raise ValueError(f"--method: unknown method {method!r}; expected one of {', '.join(known)}")
+    lam, cutoff = getattr(args, "lam", None), getattr(args, "trace_cutoff", None)
+    if (lam is not None or cutoff is not None) and method != "sarsa-lambda":
+        raise ValueError("--lambda, --trace-cutoff: only apply with --method sarsa-lambda")
+    online = (getattr(args, "refit_every", None), getattr(args, "online_mode", None))
+    if any(v is not None for v in online) and method != "online-lwr":
+        raise ValueError("--refit-every, --online-mode: only apply with --method online-lwr")
+    given = {k: v for k, v in (("lam", lam), ("trace_cutoff", cutoff)) if v is not None}
+    try:
+        SarsaConfig(**given)
+    except ValueError as exc:
+        raise ValueError("--" + str(exc).replace("trace_cutoff", "trace-cutoff")) from None
     cell = getattr(args, "coverage_cell", None)
     if cell is not None and not (math.isfinite(cell) and cell >= 0):
         raise ValueError(f"--coverage-cell: expected metres >= 0 (0 turns it off), got {cell}")
+
+
+def _dqn(args: argparse.Namespace) -> int:
+    """``--method dqn``: the Stable-Baselines3 baseline (``qlwr[deep]``) on the env."""
+    from qlwr.baselines.dqn import CHECKPOINT_EVERY, DEFAULT_STEPS, print_progress, train_dqn
+
+    tabular = ("seeds", "alpha", "gamma", "epsilon", "q_init", "thresholds", "bump", "sample_cap")
+    given = [f"--{n.replace('_', '-')}" for n in tabular if getattr(args, n, None) is not None]
+    if given:
+        raise ValueError(f"{', '.join(given)}: do not apply to --method dqn")
+    out = train_dqn(
+        args.out,
+        preset=args.preset or "default",
+        arena=args.arena or DEFAULT_ARENA,
+        total_steps=args.steps or DEFAULT_STEPS,
+        seed=args.seed or 0,
+        resume=args.resume,
+        progress=None if args.quiet else print_progress,
+        checkpoint_every=args.checkpoint_every or CHECKPOINT_EVERY,
+    )
+    print(f"wrote {out}")
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:
@@ -380,6 +470,8 @@ def run(args: argparse.Namespace) -> int:
     _check_options(args)
     if args.arena is not None:
         load_arena(args.arena)  # a bad arena is named here, not by a worker later
+    if args.method == "dqn":
+        return _dqn(args)
     if args.seeds is not None:
         return _parallel(args)
     return _single(args)

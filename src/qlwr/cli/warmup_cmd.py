@@ -25,6 +25,11 @@ def run(args: argparse.Namespace) -> int:
     learner = QLearner(world, Quantizer(), QLearningConfig(), 0)
     learner.warmup()
     learner.run(2000)
+    from qlwr.extended.online_lwr import OnlineLWRLearner
+    from qlwr.learn.sarsa import SarsaLearner
+
+    for method in (SarsaLearner, OnlineLWRLearner):
+        method(world, Quantizer(), QLearningConfig(), 0).warmup()
     from qlwr.control import TableController
     from qlwr.control.evaluate import first_collision_runs, recovery_run, start_poses
 

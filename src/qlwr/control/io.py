@@ -1,6 +1,9 @@
 """Saving and loading controllers, and building them from short specs.
 
-File format (one ``.npz`` archive, read with ``np.load(path, allow_pickle=False)``):
+File format: one checksummed ``.npz`` archive in qlwr's layout (:mod:`qlwr._files`;
+read with ``np.load(path, allow_pickle=False)``, sealed with a whole-file SHA-256 as
+its zip comment; files written before the seal, and hand-written ones, load without
+it):
 
 ``header``
     A uint8 array holding UTF-8 JSON::
@@ -17,7 +20,7 @@ File format (one ``.npz`` archive, read with ``np.load(path, allow_pickle=False)
     (so the header is strict JSON).
 every other member
     An array listed in ``header["arrays"]``, checked against its dtype, shape and
-    SHA-256 on loading.
+    SHA-256 on loading (the digest may be left out of a hand-written, unsealed file).
 
 Per kind: ``random`` has ``params = {"seed", "n_actions"}`` and no arrays;
 ``forward`` nothing; ``table`` the array ``q`` (states x actions) and the quantiser;
@@ -31,26 +34,24 @@ Specs accepted by :func:`load_controller`: ``"random"`` (optionally
 arguments of the kind's ``from_run`` (``"lwr:runs/a1?power=1.5&degree=1"``), a kind
 alone (``"lwr"``: the run named by the ``QLWR_RUN`` environment variable, else the
 most recently written run below ``./runs``), the path of a saved controller, or the
-path of a run folder (an LWR controller with the thesis' parameters).
+path of a run folder (an LWR controller with the thesis' parameters). ``"dqn:RUN_DIR"``
+(or the path of such a folder) loads the policy of a DQN run written by
+:func:`qlwr.baselines.dqn.train_dqn`; it needs the optional extra ``qlwr[deep]``.
 """
 
 from __future__ import annotations
 
-import hashlib
-import io
-import json
 import math
 import os
-import zipfile
 from pathlib import Path
 from typing import Any
 from urllib.parse import parse_qsl
 
 import numpy as np
 
+from qlwr._files import FileFormatError, NpzFormat, read_npz, write_npz
 from qlwr.control.base import Controller, KernelController, QValueSource
 from qlwr.control.controllers import CONTROLLER_TYPES, LWRController, TableController
-from qlwr.learn.checkpoint import atomic_write_bytes
 from qlwr.learn.trainer import QTABLE_FILE, RUN_FILE
 
 FORMAT_NAME = "qlwr-controller"
@@ -66,18 +67,26 @@ RUN_ENV = "QLWR_RUN"
 RUN_KINDS: tuple[str, ...] = ("table", "lwr", "kernel", "knn", "nn")
 """Controller kinds built from a training run."""
 
+EXTRA_KINDS: tuple[str, ...] = ("dqn",)
+"""Controller kinds of :mod:`qlwr.baselines`, which need an optional extra."""
 
-class ControllerFileError(ValueError):
+
+class ControllerFileError(FileFormatError):
     """A controller file is unreadable, corrupt, or of an unknown kind or version."""
 
-    def __init__(self, path: os.PathLike[str] | str, problem: str) -> None:
-        self.path = Path(path)
-        self.problem = problem
-        super().__init__(f"{self.path}: {problem}")
 
-    def __reduce__(self):
-        # Rebuilt from its parts, so that it crosses a process boundary as itself.
-        return (type(self), (self.path, self.problem))
+CONTROLLER_FILES = NpzFormat(
+    name=FORMAT_NAME,
+    version=FORMAT_VERSION,
+    key=HEADER_KEY,
+    what="a saved qlwr controller",
+    error=ControllerFileError,
+    label=repr(HEADER_KEY),
+    # Controller files were written without the whole-file checksum before it was
+    # added; they still load, with their members checked against the header.
+    accept_unsealed=True,
+)
+"""The family of saved controller files."""
 
 
 # --------------------------------------------------------------------------- JSON helpers
@@ -113,10 +122,6 @@ def _from_json(value: Any) -> Any:
     return value
 
 
-def _digest(arr: np.ndarray) -> str:
-    return hashlib.sha256(np.ascontiguousarray(arr).tobytes()).hexdigest()
-
-
 # --------------------------------------------------------------------------- files
 def save_controller(controller: Controller, path: os.PathLike[str] | str) -> Path:
     """Write ``controller`` to ``path`` (atomically; see the module docstring).
@@ -149,100 +154,19 @@ def save_controller(controller: Controller, path: os.PathLike[str] | str) -> Pat
 
     path = Path(path)
     arrays = {name: np.ascontiguousarray(a) for name, a in controller._file_arrays().items()}
-    for name, arr in arrays.items():
-        if name == HEADER_KEY or arr.dtype.hasobject:
-            raise ValueError(f"save: array {name!r} cannot be stored")
     info: dict[str, Any] = {"qlwr": __version__}
     source = getattr(controller, "source", None)
     if source is not None:
         info["source"] = str(source)
     header = {
-        "format": FORMAT_NAME,
-        "version": FORMAT_VERSION,
         "kind": kind,
         "name": controller.name,
         "params": _to_json(controller._file_params()),
         "quantizer": _to_json(controller._file_quantizer()),
-        "arrays": {
-            name: {"dtype": a.dtype.str, "shape": list(a.shape), "sha256": _digest(a)}
-            for name, a in arrays.items()
-        },
         "info": info,
     }
-    text = json.dumps(header, sort_keys=True, allow_nan=False)
-    blob = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
-    buf = io.BytesIO()
-    np.savez(buf, **{HEADER_KEY: blob}, **arrays)
-    atomic_write_bytes(path, buf.getvalue())
+    write_npz(path, arrays, header, CONTROLLER_FILES)
     return path
-
-
-def _read_archive(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            names = list(npz.files)
-            if HEADER_KEY not in names:
-                raise ControllerFileError(
-                    path, f"no {HEADER_KEY!r} member: not a saved qlwr controller"
-                )
-            raw = npz[HEADER_KEY]
-            arrays = {name: npz[name] for name in names if name != HEADER_KEY}
-    except ControllerFileError:
-        raise
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-        raise ControllerFileError(
-            path, f"not a readable .npz archive (truncated or corrupt?): {exc}"
-        ) from exc
-    if raw.dtype != np.uint8 or raw.ndim != 1:
-        raise ControllerFileError(path, f"{HEADER_KEY}: expected a 1-D uint8 array of JSON")
-    try:
-        header = json.loads(raw.tobytes().decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ControllerFileError(path, f"{HEADER_KEY} is not valid JSON: {exc}") from exc
-    if not isinstance(header, dict):
-        raise ControllerFileError(path, f"{HEADER_KEY}: expected a JSON object")
-    return header, arrays
-
-
-def _check_header(path: Path, header: dict[str, Any], arrays: dict[str, np.ndarray]) -> str:
-    if header.get("format") != FORMAT_NAME:
-        raise ControllerFileError(
-            path, f"format {header.get('format')!r}, expected {FORMAT_NAME!r}"
-        )
-    version = header.get("version")
-    if version != FORMAT_VERSION:
-        raise ControllerFileError(
-            path,
-            f"format version {version!r}, expected {FORMAT_VERSION}; written by another "
-            "version of qlwr",
-        )
-    kind = header.get("kind")
-    if kind not in CONTROLLER_TYPES:
-        raise ControllerFileError(
-            path, f"unknown controller kind {kind!r}; expected one of {', '.join(CONTROLLER_TYPES)}"
-        )
-    described = header.get("arrays")
-    if not isinstance(described, dict):
-        raise ControllerFileError(path, f"{HEADER_KEY}: 'arrays' must be an object")
-    missing = sorted(set(described) - set(arrays))
-    if missing:
-        raise ControllerFileError(path, f"missing member(s) {missing}")
-    extra = sorted(set(arrays) - set(described))
-    if extra:
-        raise ControllerFileError(path, f"unexpected member(s) {extra}")
-    for name, meta in described.items():
-        arr = arrays[name]
-        if not isinstance(meta, dict):
-            raise ControllerFileError(path, f"{HEADER_KEY}: arrays.{name} must be an object")
-        if arr.dtype.str != meta.get("dtype") or list(arr.shape) != meta.get("shape"):
-            raise ControllerFileError(
-                path,
-                f"member {name!r} is {arr.dtype.str}{list(arr.shape)}, expected "
-                f"{meta.get('dtype')}{meta.get('shape')}",
-            )
-        if "sha256" in meta and _digest(arr) != meta["sha256"]:
-            raise ControllerFileError(path, f"member {name!r} fails its SHA-256 check (corrupt)")
-    return kind
 
 
 def load_controller_file(path: os.PathLike[str] | str) -> KernelController:
@@ -257,10 +181,12 @@ def load_controller_file(path: os.PathLike[str] | str) -> KernelController:
         or version, fails a checksum, or its contents do not make a controller.
     """
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such file")
-    header, arrays = _read_archive(path)
-    kind = _check_header(path, header, arrays)
+    arrays, header = read_npz(path, CONTROLLER_FILES)
+    kind = header.get("kind")
+    if kind not in CONTROLLER_TYPES:
+        raise ControllerFileError(
+            path, f"unknown controller kind {kind!r}; expected one of {', '.join(CONTROLLER_TYPES)}"
+        )
     params = _from_json(header.get("params") or {})
     quantizer = header.get("quantizer")
     if not isinstance(params, dict) or not isinstance(quantizer, (dict, type(None))):
@@ -335,7 +261,7 @@ def _parse_value(text: str) -> Any:
 
 def _split_spec(spec: str) -> tuple[str | None, str, dict[str, Any]]:
     """``(kind or None, run folder or path, keyword arguments)`` of a spec string."""
-    known = (*RUN_KINDS, "random", "forward")
+    known = (*RUN_KINDS, *EXTRA_KINDS, "random", "forward")
     body, query = spec, ""
     if "?" in spec:
         body, _, query = spec.rpartition("?")
@@ -369,7 +295,7 @@ def load_controller(spec: str) -> Controller:
     spec
         ``"random"``, ``"forward"``, ``"table:RUN_DIR"``, ``"lwr:RUN_DIR?power=2"``,
         ``"lwr"`` (``$QLWR_RUN`` or the latest run under ``./runs``), the path of a
-        saved controller, or a run folder.
+        saved controller, a run folder, or ``"dqn:RUN_DIR"``.
 
     Returns
     -------
@@ -381,7 +307,8 @@ def load_controller(spec: str) -> Controller:
         If the run or file does not exist.
     ValueError
         If the spec is malformed, an option is unknown, or the file is bad
-        (:class:`ControllerFileError`).
+        (:class:`ControllerFileError`); for ``dqn``, also if the extra ``qlwr[deep]``
+        is missing (:class:`qlwr.baselines.MissingExtraError`, one line naming it).
 
     Examples
     --------
@@ -407,13 +334,31 @@ def load_controller(spec: str) -> Controller:
             return load_controller_file(path)
         if not path.is_dir():
             raise FileNotFoundError(
-                f"controller {spec!r}: expected random, forward, {', '.join(RUN_KINDS)} "
-                "(optionally KIND:RUN_DIR), a saved controller file or a run folder; "
-                "no such file or folder"
+                f"controller {spec!r}: expected random, forward, "
+                f"{', '.join((*RUN_KINDS, *EXTRA_KINDS))} (optionally KIND:RUN_DIR), "
+                "a saved controller file or a run folder; no such file or folder"
             )
-        kind = "lwr"
+        kind = "dqn" if _is_dqn_run(path) else "lwr"
+    if kind == "dqn":
+        return _dqn_from_run(spec, rest, kwargs)
     run_dir = Path(rest) if rest else default_run()
     return _from_run(spec, kind, run_dir, kwargs)
+
+
+def _is_dqn_run(path: Path) -> bool:
+    from qlwr.baselines.dqn import MODEL_FILE
+
+    return (path / MODEL_FILE).is_file() and not (path / QTABLE_FILE).is_file()
+
+
+def _dqn_from_run(spec: str, rest: str, kwargs: dict[str, Any]) -> Controller:
+    # Imported here: qlwr.baselines.dqn needs PyTorch only once a model is loaded.
+    from qlwr.baselines.dqn import DQNController
+
+    if not rest:
+        raise ValueError(f"controller {spec!r}: expected dqn:RUN_DIR, the folder of a DQN run")
+    _check_options(spec, kwargs, set())
+    return DQNController.from_run(rest)
 
 
 def _check_options(spec: str, kwargs: dict[str, Any], allowed: set[str]) -> None:

@@ -25,7 +25,7 @@ Run folder (all ``.npz`` load with ``allow_pickle=False`` and carry checksums):
 ``history.csv``
     Columns ``step,abs_q_sum,collisions``, one row per ``history_every`` steps.
 ``run.json``
-    Every parameter, the code version, timings and a summary.
+    Every parameter, the software versions, timings and a summary.
 ``coverage.npz``
     ``counts`` (ny x nx, positions after each step; row 0 is the lowest y) and
     ``extent`` (``xmin, xmax, ymin, ymax`` in metres, for ``imshow(origin="lower")``).
@@ -58,22 +58,19 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from qlwr._files import atomic_write_text
 from qlwr._workers import FolderLock
-from qlwr.learn.checkpoint import (
-    CheckpointError,
-    atomic_write_text,
-    load_npz,
-    save_npz,
-)
+from qlwr.learn.checkpoint import CheckpointError, load_npz, save_npz
 from qlwr.learn.qlearning import ARRAY_NAMES, QLearner, QLearningConfig
 from qlwr.learn.quantize import Quantizer
+from qlwr.learn.sarsa import SarsaConfig, SarsaLearner
 from qlwr.sim.robot import N_ACTIONS, RobotConfig
 from qlwr.sim.sensors import IRSensor, SensorConfig
 from qlwr.sim.world import World
@@ -87,7 +84,10 @@ COLLISIONS_FILE = "collisions.npz"
 SAMPLES_FILE = "samples.npz"
 CONVERGENCE_FILE = "convergence.png"
 HISTORY_COLUMNS = ("step", "abs_q_sum", "collisions")
-METHOD = "qlearning"
+METHODS: tuple[str, ...] = ("qlearning", "sarsa-lambda", "online-lwr")
+"""The tabular learning methods ``TrainConfig.method`` accepts: Q-learning (the
+thesis' Eq. 2-22), SARSA(lambda) with replacing traces (:mod:`qlwr.learn.sarsa`) and
+Q-learning acting on LWR while it learns (:mod:`qlwr.extended.online_lwr`)."""
 
 
 # --------------------------------------------------------------------------- config
@@ -145,6 +145,13 @@ class TrainConfig:
     preset: str = ""
     """Name of the preset the robot, sensors, learner and quantiser came from (a
     label in ``run.json``; the configuration itself is in the other fields)."""
+    method: str = "qlearning"
+    """How the table is learned: one of :data:`METHODS`."""
+    sarsa: SarsaConfig = field(default_factory=SarsaConfig)
+    """lambda and the trace cutoff, for ``method="sarsa-lambda"``."""
+    online: dict[str, Any] = field(default_factory=dict)
+    """For ``method="online-lwr"``: ``refit_every`` and ``mode`` of
+    :class:`~qlwr.extended.online_lwr.OnlineLWRConfig` (its defaults where absent)."""
 
     @classmethod
     def from_preset(cls, preset: Any = None, **changes: Any) -> TrainConfig:
@@ -161,12 +168,15 @@ class TrainConfig:
         from qlwr.presets import load_preset
 
         p = load_preset(preset)
-        return cls(
-            robot=p.robot, sensors=p.sensors, qlearning=p.qlearning, quantizer=p.quantizer,
-            preset=p.name, **changes,
-        )  # fmt: skip
+        parts = {"robot": p.robot, "sensors": p.sensors, "qlearning": p.qlearning}
+        return cls(quantizer=p.quantizer, preset=p.name, **parts, **changes)
 
     def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(
+                f"TrainConfig.method: unknown method {self.method!r}; expected one of "
+                f"{', '.join(METHODS)}"
+            )
         for name in ("steps", "history_every", "n_average", "checkpoint_every"):
             v = getattr(self, name)
             if not isinstance(v, (int, np.integer)) or v < (0 if name == "steps" else 1):
@@ -178,11 +188,35 @@ class TrainConfig:
             )
         if self.start_pose is not None:
             object.__setattr__(self, "start_pose", tuple(float(v) for v in self.start_pose))
+        if self.method == "online-lwr":
+            k = self.online_config().refit_every
+            if self.checkpoint_every % k:
+                # A resumed run refits to the table of its checkpoint, which is the fit
+                # of the uninterrupted run only at a refit boundary.
+                raise ValueError(
+                    f"TrainConfig.checkpoint_every: expected a multiple of refit_every ({k}) "
+                    f"for online-lwr, got {self.checkpoint_every}"
+                )
+        elif self.online:
+            raise ValueError("TrainConfig.online: only applies to method 'online-lwr'")
+
+    def online_config(self):
+        """The :class:`~qlwr.extended.online_lwr.OnlineLWRConfig` of :attr:`online`."""
+        from qlwr.extended.online_lwr import OnlineLWRConfig
+
+        try:
+            return OnlineLWRConfig(**self.online)
+        except TypeError as exc:
+            raise ValueError(f"TrainConfig.online: {exc}") from None
 
     @property
     def run_name(self) -> str:
-        """Folder name of the run, ``<arena>__qlearning__seed<seed>``."""
-        return f"{Path(self.arena).stem}__{METHOD}__seed{self.seed}"
+        """Folder name of the run, ``<arena>__<method>__seed<seed>`` (online LWR in its
+        target mode is ``online-lwr-target``)."""
+        method = self.method
+        if method == "online-lwr" and self.online_config().mode == "target":
+            method += "-target"
+        return f"{Path(self.arena).stem}__{method}__seed{self.seed}"
 
     def world(self) -> World:
         """The world the run trains in."""
@@ -206,12 +240,34 @@ class TrainConfig:
             "sample_cap": int(self.sample_cap),
             "start_pose": None if self.start_pose is None else list(self.start_pose),
             "preset": self.preset,
+            "method": self.method,
+            **({"sarsa": asdict(self.sarsa)} if self.method == "sarsa-lambda" else {}),
+            **({"online": asdict(self.online_config())} if self.method == "online-lwr" else {}),
         }
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
-        """Rebuild from :meth:`to_dict` output."""
-        return cls(**{**data, **parts_from_dict(data)})
+        """Rebuild from :meth:`to_dict` output (a run without ``method`` is Q-learning)."""
+        sarsa = SarsaConfig(**data["sarsa"]) if "sarsa" in data else SarsaConfig()
+        return cls(**{**data, **parts_from_dict(data), "sarsa": sarsa})
+
+    def new_learner(self, world: World) -> QLearner:
+        """The learner of :attr:`method` for this run, placed at its start pose."""
+        kwargs: dict[str, Any] = {
+            "start_pose": self.start_pose,
+            "coverage_cell_m": self.coverage_cell_m,
+            "collision_cap": self.collision_cap,
+            "sample_cap": self.sample_cap,
+        }
+        args = (world, self.quantizer, self.qlearning, self.seed)
+        if self.method == "sarsa-lambda":
+            return SarsaLearner(*args, sarsa=self.sarsa, **kwargs)
+        if self.method == "online-lwr":
+            # Imported here: qlwr.extended builds on qlwr.control, which imports this module.
+            from qlwr.extended.online_lwr import OnlineLWRLearner
+
+            return OnlineLWRLearner(*args, online=self.online_config(), **kwargs)
+        return QLearner(*args, **kwargs)
 
 
 # --------------------------------------------------------------------------- results
@@ -287,7 +343,7 @@ class TrainResult:
     config: TrainConfig
     """The run's parameters."""
     info: dict[str, Any] = field(default_factory=dict)
-    """The contents of ``run.json`` (code version, timings, summary)."""
+    """The contents of ``run.json`` (software versions, timings, summary)."""
     samples: tuple[np.ndarray, np.ndarray] | None = None
     """Reservoir sample ``(IR readings, states)`` if the run kept one."""
 
@@ -315,8 +371,8 @@ class TrainResult:
 
 
 @dataclass(frozen=True)
-class Progress:
-    """What a progress callback receives after every chunk."""
+class TrainProgress:
+    """Progress of a training run, passed to its ``progress`` callback after every chunk."""
 
     step: int
     target: int
@@ -330,8 +386,7 @@ class Progress:
 
 # --------------------------------------------------------------------------- helpers
 @functools.lru_cache(maxsize=1)
-def _code_version() -> dict[str, Any]:
-    """The package version and, in a git checkout, the commit and whether it is dirty."""
+def _software_versions() -> dict[str, Any]:
     from qlwr import __version__
 
     info: dict[str, Any] = {"qlwr": __version__}
@@ -361,9 +416,18 @@ def _code_version() -> dict[str, Any]:
     return info
 
 
-def code_version() -> dict[str, Any]:
-    """The package version and, in a git checkout, the commit and whether it is dirty."""
-    return dict(_code_version())
+def software_versions() -> dict[str, Any]:
+    """The versions of what produced a run, for its ``run.json`` and checkpoints.
+
+    Returns
+    -------
+    dict
+        ``qlwr`` (the package version), in a git checkout ``git_commit`` and
+        ``git_dirty`` (uncommitted changes to tracked files), and the ``numpy``,
+        ``numba`` and ``python`` versions. A fresh copy on every call (the git
+        look-up runs once per process).
+    """
+    return dict(_software_versions())
 
 
 def _now() -> str:
@@ -393,16 +457,7 @@ class Trainer:
         self.config = config
         self.out_dir = None if out_dir is None else Path(out_dir)
         self.world = config.world()
-        self.learner = QLearner(
-            self.world,
-            config.quantizer,
-            config.qlearning,
-            config.seed,
-            start_pose=config.start_pose,
-            coverage_cell_m=config.coverage_cell_m,
-            collision_cap=config.collision_cap,
-            sample_cap=config.sample_cap,
-        )
+        self.learner = config.new_learner(self.world)
         self._hist_step: list[int] = []
         self._hist_absq: list[float] = []
         self._hist_coll: list[int] = []
@@ -448,7 +503,7 @@ class Trainer:
     def run(
         self,
         until: int | None = None,
-        progress: Callable[[Progress], None] | None = None,
+        progress: Callable[[TrainProgress], None] | None = None,
     ) -> TrainResult:
         """Train up to step ``until`` (default: ``config.steps``) and return the result.
 
@@ -469,7 +524,7 @@ class Trainer:
                 self._lock.release()
                 self._lock = None
 
-    def _run(self, target: int, progress: Callable[[Progress], None] | None) -> TrainResult:
+    def _run(self, target: int, progress: Callable[[TrainProgress], None] | None) -> TrainResult:
         cfg = self.config
         self.learner.warmup()  # compile time is not training time
         run_step, run_t0 = self.step, time.perf_counter()
@@ -507,11 +562,11 @@ class Trainer:
             }
         )
 
-    def _progress(self, target: int, start_step: int, t0: float) -> Progress:
+    def _progress(self, target: int, start_step: int, t0: float) -> TrainProgress:
         elapsed = time.perf_counter() - t0
         rate = (self.step - start_step) / elapsed if elapsed > 0 else 0.0
         eta = (target - self.step) / rate if rate > 0 else math.inf
-        return Progress(
+        return TrainProgress(
             step=self.step,
             target=target,
             steps_per_s=rate,
@@ -546,7 +601,7 @@ class Trainer:
             "step": self.step,
             "segments": self._segments,
             "created": self._created,
-            "code": code_version(),
+            "code": software_versions(),
         }
         save_npz(path, arrays, kind="checkpoint", attrs=attrs)
         return path
@@ -607,6 +662,8 @@ class Trainer:
             )
         try:
             trainer.learner.load_state_arrays(arrays)
+        except KeyError as exc:
+            raise CheckpointError(path, f"missing array {exc} of a {config.method} run") from exc
         except ValueError as exc:
             raise CheckpointError(path, str(exc)) from exc
         if trainer.step > config.steps:
@@ -645,7 +702,7 @@ class Trainer:
         )
 
     def run_info(self) -> dict[str, Any]:
-        """The contents of ``run.json``: parameters, code version, timings, summary."""
+        """The contents of ``run.json``: parameters, software versions, timings, summary."""
         from qlwr.learn.convergence import kearns_singh_transitions, levelling_off_step
 
         seconds = sum(s["seconds"] for s in self._segments)
@@ -654,10 +711,10 @@ class Trainer:
         n_states = self.config.quantizer.n_states
         return {
             "name": self.config.run_name,
-            "method": METHOD,
+            "method": self.config.method,
             "status": "complete" if self.step >= self.config.steps else "partial",
             "config": self.config.to_dict(),
-            "code": code_version(),
+            "code": software_versions(),
             "timings": {
                 "created": self._created,
                 "updated": _now(),
@@ -676,6 +733,7 @@ class Trainer:
                 "levelling_off_step": levelling_off_step(h) if len(h) else None,
                 "kearns_singh_log10": kearns_singh_transitions(n_states, log=np.log10),
                 "kearns_singh_ln": kearns_singh_transitions(n_states, log=np.log),
+                **self.learner.method_summary(),
             },
         }
 
@@ -854,8 +912,8 @@ def load_run(run_dir: os.PathLike[str] | str) -> TrainResult:
 
 __all__ = [
     "History",
-    "Progress",
     "TrainConfig",
+    "TrainProgress",
     "TrainResult",
     "Trainer",
     "load_run",

@@ -1,0 +1,284 @@
+"""``qlwr reproduce --extended``: the methods beyond the thesis on the same protocol.
+
+For every extra learning method (SARSA(lambda), online LWR in both modes) the stage
+trains one table per protocol seed in the main arena with the protocol's budget and
+preset, then evaluates each table, and LWR over it, exactly like the Q-tables of the
+main sweep: the same start poses, run cap, runs per condition, recovery runs and
+work functions. Its conditions live in a sweep of their own (``extended``) in the
+same store, so the thesis' claims, judged on the main sweep, never see them; the
+report gains a section comparing every method's table and LWR controller with the
+Q-learning ones of the main sweep.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from qlwr._files import atomic_write_text
+from qlwr.experiments.protocol import PlannedCondition, ProtocolConfig, _condition, plan_chunks
+
+SWEEP_ID = "extended"
+EXTENDED_FILE = "extended.json"
+"""The stage's result beside the store: the report's rows and each table's training summary."""
+
+METHODS: tuple[tuple[str, str, dict[str, Any]], ...] = (
+    ("sarsa-lambda", "SARSA(lambda=0.9)", {}),
+    ("online-lwr", "online LWR (control)", {"online": {"mode": "control"}}),
+    ("online-lwr", "online LWR (target)", {"online": {"mode": "target"}}),
+)
+"""(method, label, TrainConfig changes) of every extra method the stage trains."""
+
+
+def method_configs(cfg: ProtocolConfig) -> list[tuple[str, Any]]:
+    """``(label, TrainConfig)`` of every extra table: each method for each seed."""
+    from qlwr.learn.trainer import TrainConfig
+
+    main = cfg.arenas[0]
+    out = []
+    for method, label, changes in METHODS:
+        base = TrainConfig.from_preset(
+            cfg.preset, arena=main, steps=cfg.train_steps, method=method, **changes
+        )
+        out += [(label, replace(base, seed=seed)) for seed in cfg.seeds]
+    return out
+
+
+def train_methods(
+    cfg: ProtocolConfig, runs_dir: Path, log: Callable[[str], None]
+) -> dict[tuple[str, int], str]:
+    """Train (or resume, or reuse) every extra table; ``(label, seed) -> run folder``."""
+    from qlwr.learn.parallel import run_dir_for, train_many
+    from qlwr.learn.trainer import load_run
+
+    todo: dict[str, list[Any]] = {}
+    dirs = {}
+    for label, tc in method_configs(cfg):
+        d = run_dir_for(tc, runs_dir)
+        dirs[(label, tc.seed)] = str(d)
+        try:
+            done = load_run(d).config.to_dict() == tc.to_dict()
+        except (FileNotFoundError, ValueError):
+            done = False
+        if not done:
+            todo.setdefault(label, []).append(tc)
+    for label, configs in todo.items():
+        log(f"extended: training {label}, seeds {[c.seed for c in configs]} ...")
+        train_many(configs, runs_dir, resume=True)  # distinct seeds per method
+    if not todo:
+        log("extended: every table already trained")
+    return dirs
+
+
+def build_extended_conditions(
+    cfg: ProtocolConfig, dirs: dict[tuple[str, int], str]
+) -> list[PlannedCondition]:
+    """The table and the thesis' LWR controller over every extra table, to the first
+    collision and in recovery runs, in the main arena."""
+    main = cfg.arenas[0]
+    common = {"max_steps": cfg.max_steps, "base_seed": cfg.base_seed, "preset": cfg.preset}
+    planned = []
+    for (label, seed), run_dir in sorted(dirs.items()):
+        for name, params in (("table", {}), ("lwr", {"power": 2.0, "degree": 0})):
+            tagged = {**params, "method": label}
+            cond = _condition(name, main, main, seed, tagged)
+            payload = {
+                **common,
+                "arena": main,
+                "controller": name,
+                "run_dir": run_dir,
+                "n_neighbors": cfg.n_neighbors,
+                **params,
+            }
+            planned.append(PlannedCondition(cond, payload))
+            rec = _condition(name, main, main, seed, {**tagged, "experiment": "recovery"})
+            rec_payload = {
+                "arena": main,
+                "controller": name,
+                "run_dir": run_dir,
+                "n_neighbors": cfg.n_neighbors,
+                "recovery_steps": cfg.recovery_steps,
+                "base_seed": cfg.base_seed,
+                "preset": cfg.preset,
+                "seed": seed,
+                **params,
+            }
+            planned.append(PlannedCondition(rec, rec_payload, kind="recovery"))
+    return planned
+
+
+def extended_stage(
+    store_path: Path,
+    cfg: ProtocolConfig,
+    runs_dir: Path,
+    executor: Any,
+    code: dict[str, Any],
+    log: Callable[[str], None],
+    progress: Any = None,
+) -> None:
+    """Train the extra tables and run the ``extended`` sweep into the store."""
+    from qlwr.experiments.protocol import work_first_collision, work_recovery
+    from qlwr.experiments.runner import run_sweep
+    from qlwr.experiments.store import ResultsStore
+
+    dirs = train_methods(cfg, runs_dir, log)
+    with ResultsStore(store_path) as store:
+        store.create_sweep(SWEEP_ID, {**cfg.to_dict(), "extended": True}, code, resume=True)
+        planned = build_extended_conditions(cfg, dirs)
+        ids = [(store.add_condition(SWEEP_ID, pc.condition), pc) for pc in planned]
+        chunks = plan_chunks(ids, cfg)
+        log(
+            f"extended: {len(chunks['first_collision'])} chunks, {len(chunks['recovery'])} recovery"
+        )
+        works = {"first_collision": work_first_collision, "recovery": work_recovery}
+        for kind, work in works.items():
+            run_sweep(
+                store,
+                SWEEP_ID,
+                chunks[kind],
+                work,
+                executor=executor,
+                progress=progress,
+                resume=True,
+            )
+        store.set_sweep_status(SWEEP_ID, "done")
+    summaries = {f"{label}|{seed}": _run_summary(d) for (label, seed), d in dirs.items()}
+    result = extended_result(store_path, summaries)
+    atomic_write_text(store_path.parent / EXTENDED_FILE, json.dumps(result, indent=1) + "\n")
+
+
+def _run_summary(run_dir: str) -> dict[str, Any]:
+    info = json.loads((Path(run_dir) / "run.json").read_text())
+    keep = ("refits", "refit_seconds", "max_abs_q", "q_bound", "diverged", "abs_q_sum")
+    out = {k: info["summary"][k] for k in keep if k in info["summary"]}
+    out["steps_per_s"] = info["timings"].get("steps_per_s")
+    return out
+
+
+def extended_result(
+    store_path: Path, summaries: dict[str, Any] | None = None, rng: Any = 0
+) -> dict[str, Any]:
+    """Every method's table and LWR controller against Q-learning's, as JSON-ready rows.
+
+    Parameters
+    ----------
+    store_path
+        The reproduction's store, holding the main and the ``extended`` sweeps.
+    summaries
+        ``"label|seed" -> `` the training summary of each extra table (refits, ``max
+        |Q|``, divergence).
+    rng
+        Seed of the bootstrap of the confidence intervals.
+    """
+    from qlwr.experiments.report import _recovery_mean, summarize_group
+    from qlwr.experiments.results import load_groups
+    from qlwr.experiments.store import ResultsStore
+
+    with ResultsStore(store_path, readonly=True) as store:
+        main_groups = load_groups(store, "reproduce")
+        ext_groups = load_groups(store, SWEEP_ID)
+    gen = np.random.default_rng(rng)
+    main = next((g.arena for g in ext_groups), None)
+    rows = []
+    for name, label in (("table", "Q-table"), ("lwr", "LWR n=2")):
+        pairs = []
+        base = _thesis_group(main_groups, name, main, "first_collision")
+        if base is not None:
+            rec = _thesis_group(main_groups, name, main, "recovery")
+            pairs.append(("Q-learning (thesis)", base, rec))
+        for g in ext_groups:
+            if g.controller == name and g.experiment == "first_collision":
+                method = g.params.get("method", "?")
+                rec = next(
+                    (
+                        r
+                        for r in ext_groups
+                        if (r.controller, r.experiment) == (name, "recovery")
+                        and r.params.get("method") == method
+                    ),
+                    None,
+                )
+                pairs.append((method, g, rec))
+        for method, g, rec in pairs:
+            s = summarize_group(g, gen)
+            rows.append(
+                {
+                    "method": method,
+                    "controller": label,
+                    **{k: s[k] for k in ("seeds", "n", "mean", "lo", "hi", "median")},
+                    **{k: s[k] for k in ("censored", "metres", "stalled")},
+                    "coverage": _recovery_mean(rec, "coverage_fraction"),
+                    "stuck": _recovery_mean(rec, "stuck_fraction"),
+                    "collisions_per_10k": _recovery_mean(rec, "collisions_per_10k"),
+                }
+            )
+    return {"arena": main, "rows": rows, "training": summaries or {}}
+
+
+def extended_lines(result: dict[str, Any]) -> list[str]:
+    """The report section rendered from :func:`extended_result`."""
+    from qlwr.experiments.report import _fmt
+
+    lines = [
+        "## Beyond the thesis: other learning methods on the same protocol",
+        "",
+        "Each method learned one table per seed in the main arena with the same budget and "
+        "preset as the Q-tables above; each table, and LWR (10 neighbours, 1/d^2) over it, "
+        "drove the same start poses (`qlwr reproduce --extended`). Steps and metres are to "
+        "the first collision (mean with a hierarchical bootstrap 95% CI over seeds and runs); "
+        "a stalled run reached the cap without moving one body length in its last 2,000 "
+        "steps. Coverage, stuck windows and collisions come from the long recovery runs.",
+        "",
+        "| method | controller | seeds | mean steps (95% CI) | median | censored | "
+        "mean metres | stalled | coverage | stuck windows | collisions per 10k steps |",
+        "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for r in result["rows"]:
+        lines.append(
+            f"| {r['method']} | {r['controller']} | {r['seeds']} | {_fmt(r['mean'])} "
+            f"({_fmt(r['lo'])}-{_fmt(r['hi'])}) | {_fmt(r['median'])} | {_pct(r['censored'])} | "
+            f"{_fmt(r['metres'])} | {_pct(r['stalled'])} | {_pct(r['coverage'])} | "
+            f"{_pct(r['stuck'])} | {_fmt(r['collisions_per_10k'])} |"
+        )
+    online = {k: v for k, v in result.get("training", {}).items() if "refits" in v}
+    if online:
+        lines += ["", "Online LWR while learning, per table:", ""]
+        for key, v in sorted(online.items()):
+            label, seed = key.rsplit("|", 1)
+            flag = "**diverged**" if v["diverged"] else "bounded"
+            lines.append(
+                f"- {label}, seed {seed}: refits: {v['refits']}, taking {v['refit_seconds']:.2f} s "
+                f"in all; max |Q| {v['max_abs_q']:.1f} against the tabular bound "
+                f"{v['q_bound']:.1f}: {flag}"
+            )
+    return [*lines, ""]
+
+
+def _pct(x: float) -> str:
+    return "n/a" if x is None or not np.isfinite(x) else f"{x:.0%}"
+
+
+def _thesis_group(groups: list[Any], name: str, arena: str, experiment: str) -> Any:
+    """The main sweep's Q-table or LWR n=2 (degree 0) group of the main arena's tables."""
+    for g in groups:
+        if (g.controller, g.arena, g.train_arena, g.experiment) != (name, arena, arena, experiment):
+            continue
+        if name == "table" or (g.power == 2.0 and g.degree == 0 and g.kernel != "gaussian"):
+            return g
+    return None
+
+
+__all__ = [
+    "EXTENDED_FILE",
+    "METHODS",
+    "SWEEP_ID",
+    "extended_lines",
+    "extended_result",
+    "extended_stage",
+    "method_configs",
+]

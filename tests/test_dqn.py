@@ -1,0 +1,249 @@
+"""Tests of the DQN baseline (qlwr.baselines.dqn): training wiring, resuming, the
+controller under the evaluation, and the message when the extra is missing.
+
+The tests marked ``deep`` need the optional extra ``qlwr[deep]`` and skip without it
+(``make test-deep`` installs it and runs them); the others run everywhere.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from qlwr.baselines import MissingExtraError, require_deep
+from qlwr.baselines.dqn import (
+    CHECKPOINT_FILE,
+    EPISODE_STEPS,
+    MODEL_FILE,
+    RUN_FILE,
+    DQNController,
+    make_env,
+    scale_observation,
+    train_dqn,
+)
+from qlwr.control import first_collision_runs, load_controller, recovery_run, start_poses
+from qlwr.presets import load_preset
+
+DEEP_REASON = "needs the optional extra qlwr[deep] (pip install qlwr[deep], or make test-deep)"
+
+# A tiny run that still trains: updates start after 500 random steps, not 5,000.
+TINY = {"learning_starts": 500}
+STEPS = 3_000
+CHECKPOINT_EVERY = 1_000
+
+
+@pytest.fixture(scope="module")
+def sb3() -> Any:
+    return pytest.importorskip("stable_baselines3", reason=DEEP_REASON)
+
+
+@pytest.fixture(scope="module")
+def tiny_run(sb3: Any, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One uninterrupted tiny run, shared: the reference of the resume tests."""
+    out = tmp_path_factory.mktemp("dqn") / "run"
+    return train_dqn(
+        out, total_steps=STEPS, checkpoint_every=CHECKPOINT_EVERY, hyperparameters=TINY
+    )
+
+
+@pytest.fixture(scope="module")
+def world() -> Any:
+    return load_preset("default").world("arena1")
+
+
+def _weights(run_dir: Path) -> dict[str, np.ndarray]:
+    controller = DQNController.from_run(run_dir)
+    return {k: v.numpy().copy() for k, v in controller.model.policy.state_dict().items()}
+
+
+# --------------------------------------------------------------------------- deep
+@pytest.mark.deep
+def test_tiny_run_writes_model_and_record(tiny_run: Path) -> None:
+    info = json.loads((tiny_run / RUN_FILE).read_text())
+    assert info["method"] == "dqn"
+    assert (info["preset"], info["arena"], info["seed"]) == ("default", "arena1", 0)
+    assert info["env_steps"] == STEPS
+    assert info["episode_steps"] == EPISODE_STEPS
+    assert info["wall_seconds"] > 0
+    assert {"stable_baselines3", "torch", "gymnasium", "qlwr"} <= set(info["software"])
+    assert info["hyperparameters"]["learning_starts"] == 500
+    assert info["obs_high"] == [255.0] * 4 + [1.0] * 4
+    assert (tiny_run / MODEL_FILE).is_file() and (tiny_run / CHECKPOINT_FILE).is_file()
+
+
+@pytest.mark.deep
+def test_controller_runs_under_the_evaluation(tiny_run: Path, world: Any) -> None:
+    controller = load_controller(f"dqn:{tiny_run}")
+    assert isinstance(controller, DQNController) and controller.name == "dqn"
+    assert isinstance(load_controller(str(tiny_run)), DQNController)  # the bare folder
+    poses = start_poses(world, 3, seed=0)
+    seen: list[Any] = []
+    qs: list[np.ndarray] = []
+
+    def recording(obs: np.ndarray) -> int:
+        qs.append(controller.q_values(obs))
+        seen.append(controller(obs))
+        return seen[-1]
+
+    res = first_collision_runs(world, recording, poses, max_steps=300)
+    assert res.steps.shape == (3,) and (res.steps >= 1).all() and (res.steps <= 300).all()
+    assert seen and all(type(a) is int and 0 <= a <= 3 for a in seen)
+    assert all(q.shape == (4,) and q.dtype == np.float64 for q in qs)
+    # Greedy: the action of the largest Q-value, as SB3's deterministic predict.
+    assert all(int(np.argmax(q)) == a for q, a in zip(qs, seen, strict=True))
+    # The controller itself (not wrapped) gives the same runs, and runs a recovery run.
+    again = first_collision_runs(world, controller, poses, max_steps=300)
+    np.testing.assert_array_equal(again.steps, res.steps)
+    rec = recovery_run(world, controller, poses[0], n_steps=200)
+    assert rec.steps == 200
+
+
+@pytest.mark.deep
+def test_controller_matches_sb3_predict(tiny_run: Path) -> None:
+    controller = DQNController.from_run(tiny_run)
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        obs = np.concatenate([rng.integers(0, 256, 4), rng.integers(0, 2, 4)]).astype(float)
+        want, _ = controller.model.predict(
+            scale_observation(obs, controller.high), deterministic=True
+        )
+        assert controller(obs) == int(want)
+    with pytest.raises(ValueError, match="expected shape"):
+        controller(np.zeros(5))
+
+
+@pytest.mark.deep
+def test_resume_extends_a_finished_run(sb3: Any, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    train_dqn(out, total_steps=2_000, checkpoint_every=CHECKPOINT_EVERY, hyperparameters=TINY)
+    assert DQNController.from_run(out).model.num_timesteps == 2_000
+    train_dqn(
+        out,
+        total_steps=STEPS,
+        checkpoint_every=CHECKPOINT_EVERY,
+        hyperparameters=TINY,
+        resume=True,
+    )
+    assert DQNController.from_run(out).model.num_timesteps == STEPS
+    info = json.loads((out / RUN_FILE).read_text())
+    assert info["env_steps"] == STEPS
+    assert [(s["from_step"], s["to_step"]) for s in info["segments"]] == [
+        (0, 2_000),
+        (2_000, STEPS),
+    ]
+
+
+class _Stop(Exception):
+    pass
+
+
+@pytest.mark.deep
+def test_interrupted_run_resumes_bit_identically(tiny_run: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+
+    def stop(p: Any) -> None:
+        if p.step >= 2_400:  # past the checkpoint at 2,000: those steps are redone
+            raise _Stop
+
+    with pytest.raises(_Stop):
+        train_dqn(
+            out,
+            total_steps=STEPS,
+            checkpoint_every=CHECKPOINT_EVERY,
+            hyperparameters=TINY,
+            progress=stop,
+            report_every=100,
+        )
+    assert not (out / MODEL_FILE).exists()
+    with zipfile.ZipFile(out / CHECKPOINT_FILE) as z:
+        assert json.loads(z.read("meta.json"))["step"] == 2_000
+    train_dqn(
+        out, total_steps=STEPS, checkpoint_every=CHECKPOINT_EVERY, hyperparameters=TINY, resume=True
+    )
+    # The steps after the checkpoint are not counted twice.
+    segments = json.loads((out / RUN_FILE).read_text())["segments"]
+    assert [(s["from_step"], s["to_step"]) for s in segments] == [(0, 2_000), (2_000, STEPS)]
+    want, got = _weights(tiny_run), _weights(out)
+    assert want.keys() == got.keys()
+    for name in want:
+        np.testing.assert_array_equal(got[name], want[name], err_msg=name)
+
+
+@pytest.mark.deep
+def test_bad_runs_are_refused(tiny_run: Path, tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="already holds a run"):
+        train_dqn(tiny_run, total_steps=STEPS, hyperparameters=TINY)
+    with pytest.raises(ValueError, match="another seed"):
+        train_dqn(tiny_run, total_steps=STEPS, seed=1, hyperparameters=TINY, resume=True)
+    with pytest.raises(ValueError, match=r"other hyperparameters \(learning_starts\)"):
+        train_dqn(tiny_run, total_steps=STEPS, resume=True)
+    with pytest.raises(ValueError, match="unknown name"):
+        train_dqn(tmp_path / "x", total_steps=10, hyperparameters={"gama": 0.9})
+    with pytest.raises(ValueError, match="total_steps"):
+        train_dqn(tmp_path / "x", total_steps=0)
+    with pytest.raises(FileNotFoundError, match=r"no run\.json"):
+        load_controller(f"dqn:{tmp_path}")
+
+
+# --------------------------------------------------------------------------- everywhere
+def _fake_run(folder: Path) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / RUN_FILE).write_text(json.dumps({"method": "dqn", "obs_high": [1.0] * 8}))
+    (folder / MODEL_FILE).write_bytes(b"")
+    return folder
+
+
+def test_missing_extra_is_one_line_naming_it(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    # None in sys.modules makes the import fail as if the package were not installed
+    # (torch is left alone: other libraries look it up in sys.modules).
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)
+    with pytest.raises(MissingExtraError) as info:
+        require_deep()
+    message = str(info.value)
+    assert "pip install qlwr[deep]" in message and "\n" not in message
+    # Reported as one line by every handler of bad requests (CLI, viewer, loaders).
+    assert isinstance(info.value, ValueError) and isinstance(info.value, ImportError)
+    run = _fake_run(tmp_path / "run")
+    for call in (
+        lambda: load_controller(f"dqn:{run}"),
+        lambda: DQNController.from_run(run),
+        lambda: train_dqn(tmp_path / "new", total_steps=10),
+    ):
+        with pytest.raises(MissingExtraError, match=r"pip install qlwr\[deep\]"):
+            call()
+    from qlwr.viewer.controllers import make_controller
+
+    with pytest.raises(ValueError, match=r"pip install qlwr\[deep\]"):
+        make_controller(f"dqn:{run}")
+
+
+def test_dqn_specs_are_checked_before_loading(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="expected dqn:RUN_DIR"):
+        load_controller("dqn")
+    with pytest.raises(ValueError, match="unknown option"):
+        load_controller(f"dqn:{_fake_run(tmp_path / 'run')}?power=2")
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / RUN_FILE).write_text(json.dumps({"method": "qlearning"}))
+    (other / MODEL_FILE).write_bytes(b"")
+    with pytest.raises(ValueError, match="not a DQN run"):
+        load_controller(f"dqn:{other}")
+
+
+def test_training_env_scales_and_truncates() -> None:
+    env = make_env("default", "arena1", episode_steps=5)
+    assert env.observation_space.low.min() == 0.0 and env.observation_space.high.max() == 1.0
+    obs, _ = env.reset(seed=0)
+    raw = env.unwrapped._robot.obs
+    np.testing.assert_array_equal(obs, scale_observation(raw, np.float32([255] * 4 + [1] * 4)))
+    truncated = [env.step(0)[3] for _ in range(5)]
+    assert truncated == [False] * 4 + [True]
+    assert all(0.0 <= v <= 1.0 for v in obs)

@@ -1,0 +1,87 @@
+"""``qlwr reproduce --extended`` on a tiny budget: methods trained, evaluated, reported."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from qlwr.experiments.extended import EXTENDED_FILE, METHODS, SWEEP_ID, extended_lines
+from qlwr.experiments.protocol import ProtocolConfig
+from qlwr.experiments.reproduce import reproduce
+from qlwr.experiments.store import ResultsStore
+
+TINY = ProtocolConfig(
+    arenas=("arena1",),
+    seeds=(0,),
+    train_steps=150_000,
+    runs=4,
+    max_steps=2000,
+    chunk_size=4,
+    powers=(2.0,),
+    degrees=(0,),
+    gaussian_bandwidths=(),
+    nn_sizes=(),
+    recovery_steps=1000,
+    train_in_each_arena=False,
+)
+
+
+@pytest.fixture(scope="module")
+def extended_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ext") / "out"
+    report = reproduce(out, TINY, extended=True, log=lambda _: None, command=["test"])
+    return out, report
+
+
+def test_every_method_is_trained_evaluated_and_reported(extended_run):
+    out, report = extended_run
+    runs = sorted(p.name for p in (out / "runs").iterdir())
+    for name in ("sarsa-lambda", "online-lwr", "online-lwr-target", "qlearning"):
+        assert [r for r in runs if f"__{name}__" in r] == [f"arena1__{name}__seed0"]
+    with ResultsStore(out / "results.sqlite", readonly=True) as store:
+        ext = store.runs(SWEEP_ID)
+        main_runs = store.runs("reproduce")
+    # 3 methods x 1 seed x (table, LWR) x 4 runs to the first collision
+    assert len(ext) == 3 * 1 * 2 * 4
+    assert len(main_runs) > 0
+    result = json.loads((out / EXTENDED_FILE).read_text())
+    methods = [r["method"] for r in result["rows"]]
+    assert methods.count("Q-learning (thesis)") == 2
+    for _, label, _ in METHODS:
+        assert methods.count(label) == 2
+    assert all(r["seeds"] == 1 and r["n"] == 4 for r in result["rows"])
+    assert all(0.0 <= r["coverage"] <= 1.0 for r in result["rows"])
+    online = {k: v for k, v in result["training"].items() if "refits" in v}
+    assert len(online) == 2 and all(v["refits"] == 1 for v in online.values())
+    text = report.read_text()
+    assert "## Beyond the thesis: other learning methods on the same protocol" in text
+    assert "| SARSA(lambda=0.9) | LWR n=2 | 1 |" in text
+    assert "refits: 1, taking" in text
+    info = json.loads((out / "run.json").read_text())
+    assert "extended" in info["stages"]
+
+
+def test_the_section_flags_divergence_both_ways():
+    row = {
+        "method": "m",
+        "controller": "Q-table",
+        "seeds": 1,
+        "mean": 10.0,
+        "lo": 9.0,
+        "hi": 11.0,
+        "median": 10.0,
+        "censored": 0.0,
+        "metres": 1.0,
+        "stalled": 0.0,
+        "coverage": 0.5,
+        "stuck": 0.0,
+        "collisions_per_10k": 3.0,
+    }
+    summary = {"refits": 3, "refit_seconds": 0.1, "max_abs_q": 10.0, "q_bound": 66.7}
+    ok = extended_lines({"rows": [row], "training": {"x|0": {**summary, "diverged": False}}})
+    bad = extended_lines(
+        {"rows": [row], "training": {"x|0": {**summary, "max_abs_q": 1e9, "diverged": True}}}
+    )
+    assert any("bounded" in line for line in ok) and not any("diverged" in line for line in ok)
+    assert any("**diverged**" in line for line in bad)
