@@ -85,3 +85,12 @@ def test_the_section_flags_divergence_both_ways():
     )
     assert any("bounded" in line for line in ok) and not any("diverged" in line for line in ok)
     assert any("**diverged**" in line for line in bad)
+
+
+def test_qlwr_report_picks_the_reproduction_not_its_extended_sweep():
+    from qlwr.cli.report_cmd import _default_sweep
+
+    assert _default_sweep(["reproduce", "extended"]) == "reproduce"
+    assert _default_sweep(["mine", "extended"]) == "mine"
+    assert _default_sweep(["a", "b"]) == "b"
+    assert _default_sweep(["extended"]) == "extended"

@@ -22,7 +22,11 @@ def add_parser(sub) -> argparse.ArgumentParser:
         help="results.sqlite, an export .parquet, or a folder holding one of them",
     )
     p.add_argument("--out", type=Path, help="output folder (default: next to the source)")
-    p.add_argument("--sweep", default=None, help="sweep id (default: the only or latest one)")
+    p.add_argument(
+        "--sweep",
+        default=None,
+        help="sweep id (default: a reproduction's own, else the only or latest one)",
+    )
     p.add_argument("--csv", type=Path, help="also export the runs to this CSV file")
     p.add_argument(
         "--parquet",
@@ -76,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
         sweeps = store.sweeps()
         if not sweeps:
             raise ValueError(f"{source}: holds no sweep")
-        sweep_id = args.sweep or sweeps[-1]["sweep_id"]
+        sweep_id = args.sweep or _default_sweep([s["sweep_id"] for s in sweeps])
         if args.csv:
             print(f"{store.export_csv(args.csv, sweep_id)} runs -> {args.csv}", file=sys.stderr)
     if args.parquet:
@@ -89,3 +93,14 @@ def run(args: argparse.Namespace) -> int:
     )
     print(report)
     return 0
+
+
+def _default_sweep(ids: list[str]) -> str:
+    """A reproduction's main sweep (its ``--extended`` methods are a section of its
+    report, not a report of their own), else the latest sweep."""
+    from qlwr.experiments.extended import SWEEP_ID as EXTENDED
+    from qlwr.experiments.reproduce import SWEEP_ID
+
+    if SWEEP_ID in ids:
+        return SWEEP_ID
+    return [i for i in ids if i != EXTENDED][-1] if set(ids) - {EXTENDED} else ids[-1]
