@@ -21,7 +21,7 @@ import numpy as np
 from gymnasium import spaces
 
 from qlwr.learn.rewards import R_COLLISION, reward_vector
-from qlwr.sim import place, step_robot
+from qlwr.sim import place, stepper
 from qlwr.sim.arena import Arena
 from qlwr.sim.rng import make_state
 from qlwr.sim.robot import N_ACTIONS, RobotConfig
@@ -89,6 +89,7 @@ class TJProEnv(gym.Env):
         self.render_mode = render_mode
         # Noise inside the kernels comes from a stream reseeded from np_random on reset.
         self._robot = self.world.new_robot(make_state(0))
+        self._step = stepper(self.world, self._robot)
         self._renderer = None
         self._trail: list[tuple[float, float]] = []
         self.collided = False
@@ -140,7 +141,7 @@ class TJProEnv(gym.Env):
         a = int(action) if integral else -1
         if not 0 <= a < N_ACTIONS:
             raise ValueError(f"action: expected an integer in 0..{N_ACTIONS - 1}, got {action!r}")
-        c = step_robot(self.world.arrays, self._robot, a)
+        c = self._step(a)
         self.collided = c == 1
         reward = float(self._rewards[R_COLLISION] if c else self._rewards[a])
         if self.render_mode is not None:

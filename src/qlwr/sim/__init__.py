@@ -9,7 +9,15 @@ other numba kernels, :func:`step_robot`, :func:`sense_robot` and :func:`robot_at
 from qlwr.sim.arena import Arena, ArenaError, list_arenas, load_arena
 from qlwr.sim.kernels import sense_robot, step_robot
 from qlwr.sim.packed import RobotState, WorldArrays, robot_at
-from qlwr.sim.placement import check_pose, check_poses, place, random_pose, sense, sense_all
+from qlwr.sim.placement import (
+    check_pose,
+    check_poses,
+    place,
+    random_pose,
+    sense,
+    sense_all,
+    stepper,
+)
 from qlwr.sim.robot import ACTION_NAMES, N_ACTIONS, Action, RobotConfig
 from qlwr.sim.sensors import IRSensor, SensorConfig
 from qlwr.sim.simulator import BatchSimulator, Simulator
@@ -40,4 +48,5 @@ __all__ = [
     "sense_all",
     "sense_robot",
     "step_robot",
+    "stepper",
 ]

@@ -9,8 +9,10 @@ way.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
+import numba
 import numpy as np
 
 from qlwr.sim import kernels as _k
@@ -129,9 +131,24 @@ def sense(world: World, robot: RobotState) -> None:
     _k.sense_robot(world.arrays, robot)
 
 
+def stepper(world: World, robot: RobotState) -> Callable[[int], int]:
+    """``action -> collided`` for one robot from Python, fast.
+
+    It calls the compiled :func:`~qlwr.sim.kernels.step_robot` for these argument types
+    directly: numba's per-call dispatch has to type every array of the two packed
+    arguments, which halves the rate of single steps from Python (the env's, the
+    viewer's). The result is that of ``step_robot(world.arrays, robot, action)``.
+    """
+    arrays = world.arrays
+    sig = (numba.typeof(arrays), numba.typeof(robot), numba.int64)
+    _k.step_robot.compile(sig)
+    entry = _k.step_robot.overloads[sig].entry_point
+    return lambda action: entry(arrays, robot, action)
+
+
 def sense_all(world: World, robots: RobotState) -> None:
     """:func:`sense` for every robot of a batch, in parallel."""
     _k._sense_batch(world.arrays, robots)
 
 
-__all__ = ["check_pose", "check_poses", "place", "random_pose", "sense", "sense_all"]
+__all__ = ["check_pose", "check_poses", "place", "random_pose", "sense", "sense_all", "stepper"]

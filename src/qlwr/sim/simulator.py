@@ -6,7 +6,7 @@ import numpy as np
 
 from qlwr.sim import kernels
 from qlwr.sim.arena import Arena
-from qlwr.sim.placement import check_poses, place, random_pose, sense, sense_all
+from qlwr.sim.placement import check_poses, place, random_pose, sense, sense_all, stepper
 from qlwr.sim.rng import make_state, make_states
 from qlwr.sim.robot import N_ACTIONS, RobotConfig
 from qlwr.sim.sensors import SensorConfig
@@ -51,6 +51,7 @@ class Simulator:
         self.world = _as_world(arena, robot, sensors)
         self.rng_state = make_state(seed)
         self.robot = self.world.new_robot(self.rng_state)
+        self._step = stepper(self.world, self.robot)
         self.collided = False
         self.reset()
 
@@ -110,7 +111,7 @@ class Simulator:
         a = int(action)
         if not 0 <= a < N_ACTIONS:
             raise ValueError(f"action: expected an integer in 0..{N_ACTIONS - 1}, got {action!r}")
-        self.collided = bool(kernels.step_robot(self.world.arrays, self.robot, a))
+        self.collided = bool(self._step(a))
         return self.observation, self.collided
 
     @property
