@@ -21,7 +21,14 @@ from typing import Any
 import numpy as np
 
 from qlwr._files import atomic_write_text
-from qlwr.experiments.protocol import PlannedCondition, ProtocolConfig, _condition, plan_chunks
+from qlwr.experiments.protocol import (
+    PlannedCondition,
+    ProtocolConfig,
+    _condition,
+    plan_chunks,
+    recovery_payload,
+    table_payload,
+)
 
 SWEEP_ID = "extended"
 EXTENDED_FILE = "extended.json"
@@ -81,33 +88,15 @@ def build_extended_conditions(
     """The table and the thesis' LWR controller over every extra table, to the first
     collision and in recovery runs, in the main arena."""
     main = cfg.arenas[0]
-    common = {"max_steps": cfg.max_steps, "base_seed": cfg.base_seed, "preset": cfg.preset}
     planned = []
     for (label, seed), run_dir in sorted(dirs.items()):
         for name, params in (("table", {}), ("lwr", {"power": 2.0, "degree": 0})):
             tagged = {**params, "method": label}
             cond = _condition(name, main, main, seed, tagged)
-            payload = {
-                **common,
-                "arena": main,
-                "controller": name,
-                "run_dir": run_dir,
-                "n_neighbors": cfg.n_neighbors,
-                **params,
-            }
+            payload = table_payload(cfg, main, name, run_dir, params)
             planned.append(PlannedCondition(cond, payload))
             rec = _condition(name, main, main, seed, {**tagged, "experiment": "recovery"})
-            rec_payload = {
-                "arena": main,
-                "controller": name,
-                "run_dir": run_dir,
-                "n_neighbors": cfg.n_neighbors,
-                "recovery_steps": cfg.recovery_steps,
-                "base_seed": cfg.base_seed,
-                "preset": cfg.preset,
-                "seed": seed,
-                **params,
-            }
+            rec_payload = recovery_payload(cfg, main, name, run_dir, seed, params)
             planned.append(PlannedCondition(rec, rec_payload, kind="recovery"))
     return planned
 

@@ -238,6 +238,39 @@ def _condition(controller: str, arena: str, train_arena, seed, params: dict) -> 
     )
 
 
+def table_payload(
+    cfg: ProtocolConfig, arena: str, name: str, run_dir: str, params: dict
+) -> dict[str, Any]:
+    """The chunk payload of first-collision runs of controller ``name`` over a table."""
+    return {
+        "max_steps": cfg.max_steps,
+        "base_seed": cfg.base_seed,
+        "preset": cfg.preset,
+        "arena": arena,
+        "controller": name,
+        "run_dir": run_dir,
+        "n_neighbors": cfg.n_neighbors,
+        **params,
+    }
+
+
+def recovery_payload(
+    cfg: ProtocolConfig, arena: str, name: str, run_dir: str, seed: int, params: dict
+) -> dict[str, Any]:
+    """The payload of the recovery run of controller ``name`` over seed ``seed``'s table."""
+    return {
+        "arena": arena,
+        "controller": name,
+        "run_dir": run_dir,
+        "n_neighbors": cfg.n_neighbors,
+        "recovery_steps": cfg.recovery_steps,
+        "base_seed": cfg.base_seed,
+        "preset": cfg.preset,
+        "seed": seed,
+        **params,
+    }
+
+
 def build_conditions(
     cfg: ProtocolConfig, run_dirs: dict[tuple[str, int], str]
 ) -> list[PlannedCondition]:
@@ -263,14 +296,7 @@ def build_conditions(
                 run_dir = run_dirs[(train_arena, seed)]
                 for name, params in _controller_conditions(cfg, train_arena == main):
                     cond = _condition(name, arena, train_arena, seed, params)
-                    payload = {
-                        **common,
-                        "arena": arena,
-                        "controller": name,
-                        "run_dir": run_dir,
-                        "n_neighbors": cfg.n_neighbors,
-                        **params,
-                    }
+                    payload = table_payload(cfg, arena, name, run_dir, params)
                     planned.append(PlannedCondition(cond, payload))
     # Recovery and coverage (5.5, 4.1): long runs that continue after collisions.
     for arena in cfg.arenas:
@@ -283,17 +309,7 @@ def build_conditions(
                 ("lwr", {"power": 2.0, "degree": 0}),
             ):
                 cond = _condition(name, arena, main, seed, {**params, "experiment": "recovery"})
-                payload = {
-                    "arena": arena,
-                    "controller": name,
-                    "run_dir": run_dir,
-                    "n_neighbors": cfg.n_neighbors,
-                    "recovery_steps": cfg.recovery_steps,
-                    "base_seed": cfg.base_seed,
-                    "preset": cfg.preset,
-                    "seed": seed,
-                    **params,
-                }
+                payload = recovery_payload(cfg, arena, name, run_dir, seed, params)
                 planned.append(PlannedCondition(cond, payload, kind="recovery"))
     return planned
 
