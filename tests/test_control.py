@@ -240,9 +240,12 @@ def test_ties_go_to_the_lowest_action():
 def test_specs_share_one_type_signature(controllers):
     specs = [c.kernel_spec() for c in controllers.values()]
     specs += [RandomController(0).kernel_spec(), ForwardController().kernel_spec()]
+    qz = Quantizer()
+    voronoi = qz.with_points(qz.bin_centres())
+    specs.append(TableController(np.zeros((qz.n_states, 4)), voronoi).kernel_spec())
     sigs = {numba.typeof(s) for s in specs}
     assert len(sigs) == 1
-    assert all(len(s) == 14 for s in specs)
+    assert all(len(s) == 15 for s in specs)
 
 
 def test_rule_of_thumb_network_is_small(controllers, run):

@@ -57,6 +57,25 @@ def test_same_seed_same_rollout_with_noise():
     assert not np.array_equal(a_obs, c_obs)
 
 
+def test_a_pickled_env_continues_the_same_rollout():
+    """Stable-Baselines3 pickles the env into its checkpoints; the copy must step on
+    its own robot and reproduce the original."""
+    import pickle
+
+    env = TJProEnv("arena2", robot=RobotConfig(motion_noise=0.05))
+    env.reset(seed=3)
+    for a in (0, 0, 1, 0):
+        env.step(a)
+    copy = pickle.loads(pickle.dumps(env))
+    for a in (0, 2, 0, 0, 3, 0):
+        want = env.step(a)
+        got = copy.step(a)
+        np.testing.assert_array_equal(got[0], want[0])
+        assert got[1:4] == want[1:4]
+    np.testing.assert_array_equal(copy._robot.pose, env._robot.pose)
+    assert copy._robot.pose is not env._robot.pose
+
+
 def test_reset_with_pose_places_robot_and_rejects_bad_pose():
     env = gym.make("qlwr/TJPro-v0")
     arena = env.unwrapped.arena

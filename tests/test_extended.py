@@ -37,13 +37,14 @@ def extended_run(tmp_path_factory):
 def test_every_method_is_trained_evaluated_and_reported(extended_run):
     out, report = extended_run
     runs = sorted(p.name for p in (out / "runs").iterdir())
-    for name in ("sarsa-lambda", "online-lwr", "online-lwr-target", "qlearning"):
+    for name in ("sarsa-lambda", "online-lwr", "online-lwr-target", "iterated-vq", "qlearning"):
         assert [r for r in runs if f"__{name}__" in r] == [f"arena1__{name}__seed0"]
     with ResultsStore(out / "results.sqlite", readonly=True) as store:
         ext = store.runs(SWEEP_ID)
         main_runs = store.runs("reproduce")
-    # 3 methods x 1 seed x (table, LWR) x 4 runs to the first collision
-    assert len(ext) == 3 * 1 * 2 * 4
+    # 4 methods x 1 seed x (table, LWR) x 4 runs to the first collision, and iterated
+    # VQ's table after each of its 4 episodes x 4 runs
+    assert len(ext) == 4 * 1 * 2 * 4 + 4 * 4
     assert len(main_runs) > 0
     result = json.loads((out / EXTENDED_FILE).read_text())
     methods = [r["method"] for r in result["rows"]]
@@ -51,6 +52,12 @@ def test_every_method_is_trained_evaluated_and_reported(extended_run):
     for _, label, _ in METHODS:
         assert methods.count(label) == 2
     assert all(r["seeds"] == 1 and r["n"] == 4 for r in result["rows"])
+    episodes = result["episodes"]
+    assert [r["episode"] for r in episodes] == [0, 1, 2, 3]
+    assert all(r["n"] == 4 and r["states_observed"] > 0 for r in episodes)
+    assert episodes[0]["movement"] is None and all(r["movement"] > 0 for r in episodes[1:])
+    vq = next(v for k, v in result["training"].items() if k.startswith("iterated VQ"))
+    assert vq["episode_ends"] == [37_500, 75_000, 112_500, 150_000]
     assert all(0.0 <= r["coverage"] <= 1.0 for r in result["rows"])
     online = {k: v for k, v in result["training"].items() if "refits" in v}
     assert len(online) == 2 and all(v["refits"] == 1 for v in online.values())
@@ -58,6 +65,8 @@ def test_every_method_is_trained_evaluated_and_reported(extended_run):
     assert "## Beyond the thesis: other learning methods on the same protocol" in text
     assert "| SARSA(lambda=0.9) | LWR n=2 | 1 |" in text
     assert "refits: 1, taking" in text
+    assert "Iterated vector quantisation, episode by episode" in text
+    assert "| iterated VQ (4 episodes) | 3 | 1 |" in text
     info = json.loads((out / "run.json").read_text())
     assert "extended" in info["stages"]
 
@@ -94,3 +103,47 @@ def test_qlwr_report_picks_the_reproduction_not_its_extended_sweep():
     assert _default_sweep(["mine", "extended"]) == "mine"
     assert _default_sweep(["a", "b"]) == "b"
     assert _default_sweep(["extended"]) == "extended"
+
+
+def _coloured_share(png) -> float:
+    import matplotlib.image as mpimg
+
+    rgb = mpimg.imread(png)[..., :3]
+    return float(((rgb.max(axis=2) - rgb.min(axis=2)) > 0.25).mean())
+
+
+def test_the_methods_figure_draws_bars_and_the_episode_curve(tmp_path):
+    import math
+
+    from qlwr.experiments.figures import fig_methods
+
+    def row(method, ctrl, mean):
+        return {
+            "method": method,
+            "controller": ctrl,
+            "mean": mean,
+            "lo": mean * 0.8,
+            "hi": mean * 1.2,
+        }
+
+    rows = [row(m, c, 9000.0) for m in ("Q-learning (thesis)", "SARSA") for c in ("Q-table", "LWR")]
+    episodes = [
+        {
+            "method": "iterated VQ",
+            "episode": e,
+            "mean": 4000.0 + 1000 * e,
+            "lo": 3000.0 + e,
+            "hi": 6000.0 + 1000 * e,
+        }
+        for e in range(4)
+    ]
+    full = fig_methods({"rows": rows, "episodes": episodes}, tmp_path / "full.png")
+    bars = fig_methods({"rows": rows}, tmp_path / "bars.png")
+    empty = [{**r, "mean": math.nan} for r in rows]
+    blank = fig_methods({"rows": empty}, tmp_path / "blank.png")
+    assert _coloured_share(bars) > 0.05  # the bars are drawn ...
+    assert _coloured_share(blank) < 0.01  # ... and nothing is when no mean is known
+    import matplotlib.image as mpimg
+
+    right = mpimg.imread(full)[:, mpimg.imread(full).shape[1] // 2 :, :3]
+    assert ((right.max(axis=2) - right.min(axis=2)) > 0.25).mean() > 0.002  # the curve

@@ -291,6 +291,7 @@ def test_bench_registers_train_updates():
     _load_optional_benchmarks()
     assert "train_updates_per_s" in BENCHMARKS
     assert BENCHMARKS["train_updates_per_s"](ARENA1, 0.002) > 1000
+    assert BENCHMARKS["iterated_vq_updates_per_s"](ARENA1, 0.002) > 1000
 
 
 @pytest.mark.long

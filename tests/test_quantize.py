@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import json
+
 import gymnasium as gym
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numpy.testing import assert_array_equal
 
 import qlwr  # noqa: F401  (registers qlwr/TJPro-v0)
 from qlwr.learn.quantize import Quantizer
@@ -146,3 +149,64 @@ def test_wrapper_rejects_a_mismatched_quantizer():
     env = gym.make("qlwr/TJPro-v0")
     with pytest.raises(ValueError, match="observation shape"):
         DiscreteStateWrapper(env, Quantizer(n_bump=2))
+
+
+# --------------------------------------------------------------------------- nearest centroid
+def _random_points(rng, q, missing=0.3):
+    pts = rng.uniform(0, 255, (q.n_states, q.n_ir))
+    pts[rng.random(q.n_states) < missing] = np.nan
+    return pts
+
+
+@pytest.mark.parametrize("bump", ["any", "each"])
+def test_nearest_mode_matches_reference(bump):
+    rng = np.random.default_rng(1)
+    base = Quantizer(bump=bump)
+    pts = _random_points(rng, base)
+    # One bump code without any point: its observations fall back to the grid state.
+    pts[base.bump_codes() == 1] = np.nan
+    q = base.with_points(pts)
+    obs = np.column_stack([rng.uniform(0, 255, (400, 4)), rng.integers(0, 2, (400, 4))])
+    got = q.encode(obs)
+    want = [ref.state_of(o, q) for o in obs]
+    assert got.tolist() == want
+    codes = q.bump_codes()[got]
+    grid = base.encode(obs)
+    assert (codes == base.bump_codes()[grid]).all()  # the bump code never changes
+    assert (got[codes == 1] == grid[codes == 1]).all()
+    assert (got != grid)[codes != 1].mean() > 0.5  # random points redraw most cells
+
+
+def test_nearest_mode_is_the_voronoi_partition_of_its_points():
+    q = Quantizer()
+    voronoi = q.with_points(q.bin_centres())
+    # Level 0 spans 0..8 (centre 4) and level 1 8..30 (centre 19): the Voronoi boundary
+    # between the two cells is at 11.5, not at the grid's 8.
+    for v, grid_state, cell in [(10.0, 1, 0), (12.0, 1, 1), (7.0, 0, 0)]:
+        o = obs_of([v, 0, 0, 0])
+        assert q.encode(o) == grid_state
+        assert voronoi.encode(o) == cell
+    assert voronoi.nearest and not q.nearest and voronoi.with_points(None) == q
+
+
+def test_nearest_mode_round_trips_through_its_dict():
+    rng = np.random.default_rng(2)
+    q = Quantizer().with_points(_random_points(rng, Quantizer()))
+    back = Quantizer.from_dict(json.loads(json.dumps(q.to_dict())))
+    assert_array_equal(back.points, q.points)
+    assert "points" not in Quantizer().to_dict()
+    obs = np.column_stack([rng.uniform(0, 255, (50, 4)), np.zeros((50, 4))])
+    assert_array_equal(back.encode(obs), q.encode(obs))
+
+
+@pytest.mark.parametrize(
+    "points, match",
+    [
+        (np.zeros((511, 4)), r"shape \(512, 4\)"),
+        (np.array([[1.0, np.nan, 2.0, 3.0]] * 512), "all NaN"),
+        (np.full((512, 4), np.inf), "finite"),
+    ],
+)
+def test_invalid_points_raise(points, match):
+    with pytest.raises(ValueError, match=match):
+        Quantizer(points=points)

@@ -30,7 +30,16 @@ def state_of(obs: np.ndarray, quantizer: Quantizer) -> int:
         code = int((pressed * 2 ** np.arange(pressed.size)).sum())
     else:
         code = int(pressed.any())
-    return int((levels * weights).sum()) + quantizer.n_ir_states * code
+    grid = int((levels * weights).sum()) + quantizer.n_ir_states * code
+    if not quantizer.nearest:
+        return grid
+    # Voronoi cell among the states of the same bump code that have a point.
+    lo = quantizer.n_ir_states * code
+    cand = lo + np.flatnonzero(~np.isnan(quantizer.points[lo : lo + quantizer.n_ir_states, 0]))
+    if cand.size == 0:
+        return grid
+    d2 = ((quantizer.points[cand] - obs[:n_ir]) ** 2).sum(axis=1)
+    return int(cand[np.argmin(d2)])
 
 
 def greedy(row: np.ndarray) -> int:
@@ -281,3 +290,60 @@ def train_online_lwr(
         s = s2
     rng[RNG_SIM] = sim.rng_state
     return {"q": q, "pose": sim.robot.pose.copy(), "rng": rng, "visits": visits}
+
+
+def train_iterated_vq(
+    world, quantizer: Quantizer, config, seed: int, n_steps: int, episodes: int
+) -> dict:
+    """Q-learning in ``episodes`` episodes; between them every state observed in the
+    episode moves its point to the mean of its observations there, the states become
+    the Voronoi cells of the points, and the sums restart. A plain Python loop.
+
+    Returns ``q, ir_sum, visits`` (of the last episode), ``points`` (the last
+    episode's partition), ``episode_q`` (the table at each episode's end), ``pose``
+    and ``rng``.
+    """
+    rng = make_states(seed, N_STREAMS)
+    pose = np.zeros(3)
+    r = world.robot.radius_m
+    assert K._sample_free_pose(rng[RNG_PLACE], world.bounds_array, r, world.arena.segments, pose)
+    sim = Simulator(world, seed=0)
+    sim.rng_state[:] = rng[RNG_SIM]
+    sim.place(*pose)
+    obs = sim.robot.obs.copy()
+    qz = quantizer
+    s = state_of(obs, qz)
+    rewards = config.reward_vector()
+    q = np.full((qz.n_states, 4), float(config.q_init))
+    points = np.full((qz.n_states, qz.n_ir), np.nan)
+    episode_q = []
+    agent = rng[RNG_AGENT]
+    length = n_steps // episodes
+    for e in range(episodes):
+        ir_sum = np.zeros((qz.n_states, qz.n_ir))
+        visits = np.zeros(qz.n_states, dtype=np.int64)
+        for _ in range(length if e < episodes - 1 else n_steps - length * e):
+            a = rand_int(agent, 4) if rand_uniform(agent) < config.epsilon else greedy(q[s])
+            obs, collided = sim.step(a)
+            reward = rewards[4] if collided else rewards[a]
+            s2 = state_of(obs, qz)
+            q[s, a] = q[s, a] + config.alpha * (reward + config.gamma * q[s2].max() - q[s, a])
+            ir_sum[s2] += obs[: qz.n_ir]
+            visits[s2] += 1
+            s = s2
+        episode_q.append(q.copy())
+        if e < episodes - 1:
+            seen = visits > 0
+            points[seen] = ir_sum[seen] / visits[seen, None]
+            qz = quantizer.with_points(points.copy())
+            s = state_of(obs, qz)
+    rng[RNG_SIM] = sim.rng_state
+    return {
+        "q": q,
+        "ir_sum": ir_sum,
+        "visits": visits,
+        "points": points if episodes > 1 else None,
+        "episode_q": np.array(episode_q),
+        "pose": sim.robot.pose.copy(),
+        "rng": rng,
+    }

@@ -139,8 +139,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
         default=None,
         metavar="NAME",
         help="learning method: qlearning (default, the thesis'), sarsa-lambda "
-        "(replacing eligibility traces), online-lwr (acts on LWR while learning) or dqn "
-        "(Stable-Baselines3 on the raw observation; needs qlwr[deep])",
+        "(replacing eligibility traces), online-lwr (acts on LWR while learning), "
+        "iterated-vq (episodes with the states redrawn as Voronoi cells of the centroids "
+        "between them) or dqn (Stable-Baselines3 on the raw observation; needs qlwr[deep])",
     )
     p.add_argument(
         "--lambda",
@@ -167,6 +168,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
         default=None,
         help="online-lwr: LWR chooses the greedy action (control, default) or also "
         "gives the bootstrap target (target)",
+    )
+    p.add_argument(
+        "--episodes",
+        type=parse_count,
+        default=None,
+        help="iterated-vq: learning episodes the steps are cut into (default 4)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress line")
     return p
@@ -213,6 +220,8 @@ def _apply_args(cfg, args: argparse.Namespace):
     online = {k: v for k, v in online.items() if v is not None}
     if online:
         changes["online"] = {**cfg.online, **online}
+    if args.episodes is not None:
+        changes["vq"] = dataclasses.replace(cfg.vq, episodes=args.episodes)
     if "history_every" in changes and "checkpoint_every" not in changes:
         every = changes["history_every"]
         changes["checkpoint_every"] = max(every, cfg.checkpoint_every // every * every)
@@ -412,6 +421,7 @@ _LOWEST = {
     "sample_cap": 0,
     "lloyd_iters": 0,
     "refit_every": 1,
+    "episodes": 1,
 }
 
 
@@ -432,6 +442,8 @@ def _check_options(args: argparse.Namespace) -> None:
     online = (getattr(args, "refit_every", None), getattr(args, "online_mode", None))
     if any(v is not None for v in online) and method != "online-lwr":
         raise ValueError("--refit-every, --online-mode: only apply with --method online-lwr")
+    if getattr(args, "episodes", None) is not None and method != "iterated-vq":
+        raise ValueError("--episodes: only applies with --method iterated-vq")
     given = {k: v for k, v in (("lam", lam), ("trace_cutoff", cutoff)) if v is not None}
     try:
         SarsaConfig(**given)

@@ -165,7 +165,8 @@ class TableController(_QuantizedController):
     q : array-like of shape (n_states, n_actions)
         The Q-table; row ``s`` belongs to state ``s`` of ``quantizer``.
     quantizer
-        Maps observations to states (default: the thesis' 512 states).
+        Maps observations to states (default: the thesis' 512 states); its
+        nearest-centroid mode (the partition of an iterated-VQ run) is honoured.
 
     Examples
     --------
@@ -193,7 +194,9 @@ class TableController(_QuantizedController):
             raise ValueError("q: expected finite Q-values")
         table.setflags(write=False)
         self.q = table
-        spec = ControllerSpec.make(KIND_TABLE, qz.table, qz.bump_each, N_ACTIONS, q=table)
+        spec = ControllerSpec.make(
+            KIND_TABLE, qz.table, qz.bump_each, N_ACTIONS, q=table, points=qz.points
+        )
         super().__init__(spec, n_obs=qz.n_obs)
 
     @classmethod

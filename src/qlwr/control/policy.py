@@ -4,12 +4,12 @@
 neighbour regression, neural network) so that the evaluation kernels of
 :mod:`qlwr.control.evaluate` drive any built-in controller inside one compiled loop,
 with no Python per step. A controller describes itself to the kernel by a
-:class:`ControllerSpec`, a ``typing.NamedTuple`` of 14 arrays with the same types for
+:class:`ControllerSpec`, a ``typing.NamedTuple`` of 15 arrays with the same types for
 every kind (unused arrays are tiny placeholders), so one compiled evaluation kernel
 serves all controllers::
 
     cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean, scale,
-    mlp_sizes, mlp_w, y_mean, y_scale
+    mlp_sizes, mlp_w, y_mean, y_scale, points
 
 ``cparams`` is a float64 parameter vector indexed by the ``C_*`` constants below
 (kind, number of actions, bump mode, group column, neighbours, regression kind,
@@ -28,7 +28,8 @@ What each kind computes:
 
 * ``KIND_RANDOM``: ``rand_int(rng, n_actions)``.
 * ``KIND_FORWARD``: action 0.
-* ``KIND_TABLE``: the row of ``q`` of the quantised state (``qlwr.learn.quantize``).
+* ``KIND_TABLE``: the row of ``q`` of the quantised state (``qlwr.learn.quantize``;
+  with ``points`` of one row per state, the nearest-centroid mode).
 * ``KIND_REGRESSION``: the query is the IR readings followed by the bump code of
   the quantised state (the sample-point layout of
   :meth:`qlwr.learn.trainer.TrainResult.sample_points`), standardised with
@@ -61,7 +62,7 @@ import numpy as np
 
 from qlwr._numba import jit
 from qlwr.approx._kernels import _knn_mean_one, _lwr_neighbours_predict, _nw_predict_one
-from qlwr.learn.quantize import _state_of
+from qlwr.learn.quantize import _grid_state, _nearest_state
 from qlwr.sim.rng import rand_int
 
 # Controller kinds (cparams[C_KIND]).
@@ -181,20 +182,20 @@ def _policy_action(obs, rng, spec, work, iwork):
     if kind == KIND_FORWARD:
         return 0
     n_levels = thresholds.shape[1] + 1
-    state = _state_of(obs, thresholds, n_levels, cparams[C_BUMP_EACH] != 0.0)
+    n_ir = thresholds.shape[0]
+    n_ir_states = n_levels**n_ir
+    state = _grid_state(obs, thresholds, n_levels, cparams[C_BUMP_EACH] != 0.0)
     out = work[:n_actions]
     if kind == KIND_TABLE:
+        if spec.points.shape[0] > 0:
+            state = _nearest_state(obs, spec.points, state, n_ir_states)
         for a in range(n_actions):
             out[a] = spec.q[state, a]
         return _argmax(out)
-    n_ir = thresholds.shape[0]
     d = n_ir + 1
     query = work[n_actions : n_actions + d]
     for i in range(n_ir):
         query[i] = obs[i]
-    n_ir_states = 1
-    for _ in range(n_ir):
-        n_ir_states *= n_levels
     query[n_ir] = float(state // n_ir_states)  # the bump code
     for j in range(d):
         query[j] = (query[j] - spec.mean[j]) / spec.scale[j]
@@ -290,6 +291,7 @@ class ControllerSpec(NamedTuple):
     mlp_w: np.ndarray
     y_mean: np.ndarray
     y_scale: np.ndarray
+    points: np.ndarray
 
     @classmethod
     def make(
@@ -319,6 +321,7 @@ class ControllerSpec(NamedTuple):
         activation: int = ACT_IDENTITY,
         y_mean: np.ndarray | None = None,
         y_scale: np.ndarray | None = None,
+        points: np.ndarray | None = None,
     ) -> ControllerSpec:
         """Pack a controller; see the module docstring for what each kind reads.
 
@@ -387,8 +390,14 @@ class ControllerSpec(NamedTuple):
         cparams[C_ACTIVATION] = activation
         cparams[C_WORK] = n_actions + d + 2 * max(k, hidden)
         cparams[C_IWORK] = k
+        pts = np.zeros((0, n_ir)) if points is None else _f64(points, 2)
+        if pts.shape[0] and (kind != KIND_TABLE or pts.shape != (q_arr.shape[0], n_ir)):
+            raise ValueError(
+                f"points: expected one point per row of q, shape ({q_arr.shape[0]}, {n_ir}), "
+                f"for a table controller; got {pts.shape}"
+            )
         arrays = (q_arr, thr, X_arr, Y_arr, off, grp, Xf, mean_arr, scale_arr, sizes, w_arr)
-        return cls(cparams, *arrays, ym, ys)
+        return cls(cparams, *arrays, ym, ys, pts)
 
     @property
     def kind(self) -> int:

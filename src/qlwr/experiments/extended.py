@@ -1,13 +1,15 @@
 """``qlwr reproduce --extended``: the methods beyond the thesis on the same protocol.
 
-For every extra learning method (SARSA(lambda), online LWR in both modes) the stage
-trains one table per protocol seed in the main arena with the protocol's budget and
-preset, then evaluates each table, and LWR over it, exactly like the Q-tables of the
-main sweep: the same start poses, run cap, runs per condition, recovery runs and
-work functions. Its conditions live in a sweep of their own (``extended``) in the
-same store, so the thesis' claims, judged on the main sweep, never see them; the
-report gains a section comparing every method's table and LWR controller with the
-Q-learning ones of the main sweep.
+For every extra learning method (SARSA(lambda), online LWR in both modes, iterated
+vector quantisation) the stage trains one table per protocol seed in the main arena
+with the protocol's budget and preset, then evaluates each table, and LWR over it,
+exactly like the Q-tables of the main sweep: the same start poses, run cap, runs per
+condition, recovery runs and work functions. Its conditions live in a sweep of their
+own (``extended``) in the same store, so the thesis' claims, judged on the main
+sweep, never see them; the report gains a section comparing every method's table and
+LWR controller with the Q-learning ones of the main sweep. Iterated VQ's table is
+also evaluated as it stood at the end of each of its episodes (to the first
+collision), which shows whether redrawing the states helps, episode by episode.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from qlwr.experiments.protocol import (
     recovery_payload,
     table_payload,
 )
+from qlwr.learn.iterated_vq import IteratedVQConfig
 
 SWEEP_ID = "extended"
 EXTENDED_FILE = "extended.json"
@@ -38,6 +41,7 @@ METHODS: tuple[tuple[str, str, dict[str, Any]], ...] = (
     ("sarsa-lambda", "SARSA(lambda=0.9)", {}),
     ("online-lwr", "online LWR (control)", {"online": {"mode": "control"}}),
     ("online-lwr", "online LWR (target)", {"online": {"mode": "target"}}),
+    ("iterated-vq", "iterated VQ (4 episodes)", {"vq": IteratedVQConfig(episodes=4)}),
 )
 """(method, label, TrainConfig changes) of every extra method the stage trains."""
 
@@ -86,10 +90,16 @@ def build_extended_conditions(
     cfg: ProtocolConfig, dirs: dict[tuple[str, int], str]
 ) -> list[PlannedCondition]:
     """The table and the thesis' LWR controller over every extra table, to the first
-    collision and in recovery runs, in the main arena."""
+    collision and in recovery runs, in the main arena; for iterated VQ also the table
+    at the end of every episode, to the first collision."""
     main = cfg.arenas[0]
     planned = []
     for (label, seed), run_dir in sorted(dirs.items()):
+        config = json.loads((Path(run_dir) / "run.json").read_text())["config"]
+        for e in range(config["vq"]["episodes"] if config["method"] == "iterated-vq" else 0):
+            cond = _condition("table", main, main, seed, {"method": label, "episode": e})
+            payload = table_payload(cfg, main, "table", run_dir, {"episode": e})
+            planned.append(PlannedCondition(cond, payload))
         for name, params in (("table", {}), ("lwr", {"power": 2.0, "degree": 0})):
             tagged = {**params, "method": label}
             cond = _condition(name, main, main, seed, tagged)
@@ -143,7 +153,10 @@ def extended_stage(
 
 def _run_summary(run_dir: str) -> dict[str, Any]:
     info = json.loads((Path(run_dir) / "run.json").read_text())
-    keep = ("refits", "refit_seconds", "max_abs_q", "q_bound", "diverged", "abs_q_sum")
+    keep = (
+        *("refits", "refit_seconds", "max_abs_q", "q_bound", "diverged", "abs_q_sum"),
+        *("episodes", "episode_ends", "states_observed", "movement"),
+    )
     out = {k: info["summary"][k] for k in keep if k in info["summary"]}
     out["steps_per_s"] = info["timings"].get("steps_per_s")
     return out
@@ -181,6 +194,8 @@ def extended_result(
             rec = _thesis_group(main_groups, name, main, "recovery")
             pairs.append(("Q-learning (thesis)", base, rec))
         for g in ext_groups:
+            if "episode" in g.params:
+                continue
             if g.controller == name and g.experiment == "first_collision":
                 method = g.params.get("method", "?")
                 rec = next(
@@ -206,7 +221,44 @@ def extended_result(
                     "collisions_per_10k": _recovery_mean(rec, "collisions_per_10k"),
                 }
             )
-    return {"arena": main, "rows": rows, "training": summaries or {}}
+    return {
+        "arena": main,
+        "rows": rows,
+        "episodes": _episode_rows(ext_groups, summaries or {}, gen),
+        "training": summaries or {},
+    }
+
+
+def _episode_rows(groups: list[Any], summaries: dict[str, Any], gen: Any) -> list[dict]:
+    """Iterated VQ's table at the end of each episode, with the points' movement
+    into that episode (mean over seeds of the mean distance, IR units)."""
+    from qlwr.experiments.report import summarize_group
+
+    rows = []
+    for g in sorted(
+        (g for g in groups if "episode" in g.params),
+        key=lambda g: (g.params.get("method", ""), g.params["episode"]),
+    ):
+        method, e = g.params.get("method", "?"), int(g.params["episode"])
+        mine = [v for k, v in summaries.items() if k.rsplit("|", 1)[0] == method]
+        moved = [
+            m["mean"]
+            for v in mine
+            for m in v.get("movement", [])
+            if m["episode"] == e and m["mean"] is not None
+        ]
+        observed = [v["states_observed"][e] for v in mine if len(v.get("states_observed", [])) > e]
+        s = summarize_group(g, gen)
+        rows.append(
+            {
+                "method": method,
+                "episode": e,
+                **{k: s[k] for k in ("seeds", "n", "mean", "lo", "hi", "median", "stalled")},
+                "movement": float(np.mean(moved)) if moved else None,
+                "states_observed": float(np.mean(observed)) if observed else None,
+            }
+        )
+    return rows
 
 
 def extended_lines(result: dict[str, Any]) -> list[str]:
@@ -244,6 +296,28 @@ def extended_lines(result: dict[str, Any]) -> list[str]:
                 f"- {label}, seed {seed}: refits: {v['refits']}, taking {v['refit_seconds']:.2f} s "
                 f"in all; max |Q| {v['max_abs_q']:.1f} against the tabular bound "
                 f"{v['q_bound']:.1f}: {flag}"
+            )
+    episodes = result.get("episodes") or []
+    if episodes:
+        lines += [
+            "",
+            "Iterated vector quantisation, episode by episode: the table as it stood at the "
+            "end of each episode (its last Q-values, not the average of saved tables the "
+            "rows above use) drove the same start poses. Episode 0 learned on the grid of IR "
+            "levels; each later one on the Voronoi cells of the centroids observed in the "
+            "episode before it. Movement is the mean distance (IR units) from a state's "
+            "centroid in the previous episode to its centroid in this one.",
+            "",
+            "| method | episode | seeds | mean steps (95% CI) | median | stalled | "
+            "states observed | movement of the points |",
+            "| --- | ---: | ---: | --- | ---: | ---: | ---: | ---: |",
+        ]
+        for r in episodes:
+            lines.append(
+                f"| {r['method']} | {r['episode']} | {r['seeds']} | {_fmt(r['mean'])} "
+                f"({_fmt(r['lo'])}-{_fmt(r['hi'])}) | {_fmt(r['median'])} | "
+                f"{_pct(r['stalled'])} | {_fmt(r['states_observed'])} | "
+                f"{'-' if r['movement'] is None else _fmt(r['movement'])} |"
             )
     return [*lines, ""]
 

@@ -19,7 +19,8 @@ def controller_from_payload(p: dict[str, Any]):
     Keys: ``controller`` (``random``, ``forward``, ``table``, ``lwr``, ``knn``,
     ``kernel``, ``nn``), ``run_dir`` for learned controllers, and the controller's
     parameters (``power``, ``degree``, ``kernel``, ``bandwidth``, ``k``, ``size``,
-    ``n_neighbors``).
+    ``n_neighbors``); ``episode`` takes an iterated-VQ run as it stood at the end of
+    that episode (:func:`qlwr.learn.iterated_vq.episode_result`).
     """
     from qlwr.control import (
         ForwardController,
@@ -39,6 +40,10 @@ def controller_from_payload(p: dict[str, Any]):
     if "run_dir" not in p:
         raise ValueError(f"payload: controller {name!r} needs run_dir, the trained Q-table")
     run = _run(str(p["run_dir"]))
+    if p.get("episode") is not None:
+        from qlwr.learn.iterated_vq import episode_result, load_episodes
+
+        run = episode_result(run, load_episodes(p["run_dir"]), int(p["episode"]))
     if name == "table":
         return TableController.from_run(run)
     if name == "lwr":

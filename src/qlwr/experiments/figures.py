@@ -286,3 +286,70 @@ def fig_switch_points(result: dict, path: os.PathLike) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def fig_methods(result: dict, path: os.PathLike) -> Path:
+    """The learning methods beyond the thesis (``qlwr reproduce --extended``): mean steps
+    to the first collision with 95% CIs per method and controller, and, when iterated
+    VQ ran, its table after each episode against the Q-learning table's mean (dashed)."""
+    plt = _plt()
+    rows = result["rows"]
+    episodes = result.get("episodes") or []
+    ncols = 2 if episodes else 1
+    fig, axes = plt.subplots(1, ncols, figsize=(11 if episodes else 7.5, 4.6), squeeze=False)
+    ax = axes[0, 0]
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    controllers = list(dict.fromkeys(r["controller"] for r in rows))
+    width = 0.8 / max(1, len(controllers))
+    for j, ctrl in enumerate(controllers):
+        for i, method in enumerate(methods):
+            r = next((x for x in rows if (x["method"], x["controller"]) == (method, ctrl)), None)
+            if r is None or not np.isfinite(r["mean"]):
+                continue
+            x = i + j * width
+            ax.bar(x, r["mean"], width, color=f"C{j}", label=ctrl if i == 0 else None)
+            ax.errorbar(
+                x,
+                r["mean"],
+                yerr=[[r["mean"] - r["lo"]], [r["hi"] - r["mean"]]],
+                color="k",
+                capsize=3,
+            )
+    names = [textwrap.fill(m, 14, break_long_words=False) for m in methods]
+    ax.set_xticks(np.arange(len(methods)) + width * (len(controllers) - 1) / 2, names, fontsize=8)
+    ax.set_ylabel("mean steps to first collision (95% CI)")
+    ax.set_title("learning methods, the same protocol", fontsize=10)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
+    if episodes:
+        ax = axes[0, 1]
+        for k, method in enumerate(dict.fromkeys(r["method"] for r in episodes)):
+            mine = [r for r in episodes if r["method"] == method]
+            e = np.array([r["episode"] for r in mine])
+            mean = np.array([r["mean"] for r in mine])
+            lo = np.array([r["lo"] for r in mine])
+            hi = np.array([r["hi"] for r in mine])
+            ax.errorbar(
+                e, mean, yerr=[mean - lo, hi - mean], marker="o", capsize=3, color=f"C{k + 2}"
+            )
+            ax.plot([], [], color=f"C{k + 2}", marker="o", label=f"{method}, table")
+        base = next(
+            (
+                r
+                for r in rows
+                if r["method"].startswith("Q-learning") and r["controller"] == "Q-table"
+            ),
+            None,
+        )
+        if base is not None and np.isfinite(base["mean"]):
+            ax.axhline(base["mean"], color="C0", ls="--", lw=1, label=f"{base['method']}, table")
+        ax.set_xticks(sorted({r["episode"] for r in episodes}))
+        ax.set_xlabel("episode (0: the grid of levels; then Voronoi cells of the centroids)")
+        ax.set_ylabel("mean steps to first collision (95% CI)")
+        ax.set_title("iterated VQ: the table after each episode", fontsize=10)
+        ax.set_ylim(bottom=0)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

@@ -955,6 +955,10 @@ def render_report(inputs: ReportInputs, out_dir: str | Path) -> Path:
         from qlwr.experiments.extended import extended_lines
 
         lines += ["", *extended_lines(inputs.extended)]
+        if inputs.extended.get("rows"):
+            figs["learning methods beyond the thesis, and iterated VQ per episode"] = (
+                figures.fig_methods(inputs.extended, fig_dir / "extended_methods.png").name
+            )
     rec = _recovery_lines(groups)
     if rec:
         lines += [

@@ -94,7 +94,6 @@ def _online_chunk(n_steps, world, robot, lrn, quant, spec, mode):
     """``n_steps`` of Q-learning whose greedy action (and, in ``_TARGET`` mode, whose
     bootstrap target) comes from the controller ``spec``; otherwise exactly
     :func:`qlwr.learn.qlearning._train_chunk`."""
-    thresholds, n_levels, bump_each = quant
     pose = robot.pose
     obs = robot.obs
     counters = lrn.counters
@@ -126,7 +125,7 @@ def _online_chunk(n_steps, world, robot, lrn, quant, spec, mode):
         collided = step_robot(world, robot, a)
         step += 1
         r = r_collision if collided else rewards[a]
-        s2 = _state_of(obs, thresholds, n_levels, bump_each)
+        s2 = _state_of(obs, quant)
         cached = -1
         if mode == _TARGET:
             cached = _policy_action(obs, r_agent, spec, work, iwork)

@@ -33,3 +33,13 @@ def bench_train(world: World, scale: float = 1.0) -> float:
 def bench_sarsa(world: World, scale: float = 1.0) -> float:
     """The same with SARSA(lambda) (lambda 0.9, cutoff 0.01: about 10 live traces)."""
     return updates_per_s(SarsaLearner(world, Quantizer(), QLearningConfig(), seed=0), scale)
+
+
+@benchmark("iterated_vq_updates_per_s")
+def bench_iterated_vq(world: World, scale: float = 1.0) -> float:
+    """Q-learning on the Voronoi cells of centroids (the later episodes of iterated VQ:
+    a nearest-point search over the 256 states of the bump code every step), one core."""
+    grid = QLearner(world, Quantizer(), QLearningConfig(), seed=1)
+    grid.run(max(1000, int(_WARMUP_STEPS * scale)))
+    voronoi = Quantizer().with_points(grid.centroids())
+    return updates_per_s(QLearner(world, voronoi, QLearningConfig(), seed=0), scale)

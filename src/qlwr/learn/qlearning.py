@@ -255,7 +255,6 @@ def _train_chunk(n_steps, world, robot, lrn, quant):
     :class:`LearnerArrays` and ``quant`` the quantiser's
     ``(thresholds, n_levels, bump_each)``.
     """
-    thresholds, n_levels, bump_each = quant
     pose = robot.pose
     obs = robot.obs
     counters = lrn.counters
@@ -279,7 +278,7 @@ def _train_chunk(n_steps, world, robot, lrn, quant):
         collided = step_robot(world, robot, a)
         step += 1
         r = r_collision if collided else rewards[a]
-        s2 = _state_of(obs, thresholds, n_levels, bump_each)
+        s2 = _state_of(obs, quant)
         q[s, a] = q[s, a] + alpha * (r + gamma * _row_max(q, s2) - q[s, a])
         n_collisions = _record(lrn, obs, pose, s2, collided, step, n_collisions, n_ir)
         s = s2
@@ -433,6 +432,11 @@ class QLearner:
 
     def method_summary(self) -> dict[str, Any]:
         """What a method adds to the run's summary in ``run.json`` (nothing here)."""
+        return {}
+
+    def method_outputs(self) -> dict[str, tuple[str, dict[str, np.ndarray]]]:
+        """Files a method adds to the run folder: ``name -> (kind, arrays)`` of
+        ``.npz`` archives (none here)."""
         return {}
 
     # ------------------------------------------------------------------ results

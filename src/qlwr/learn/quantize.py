@@ -23,12 +23,19 @@ State index (the row of the Q-table)::
 so sensor 0 (front left) is the fastest-varying digit. With the defaults (4 IR sensors,
 4 levels, ``bump="any"``) there are ``4**4 * 2 = 512`` states; states 0..255 are
 unbumped and 256..511 bumped. :meth:`Quantizer.decode` inverts the index.
+
+In the nearest-centroid mode (``points``, for iterated vector quantisation,
+:mod:`qlwr.learn.iterated_vq`) the bump code is found the same way, but the IR
+readings go to the state of that code whose point is nearest: the states become the
+Voronoi cells of the points, and the state indices keep their meaning as rows of
+the Q-table.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -40,13 +47,24 @@ BUMP_MODES: tuple[str, ...] = ("any", "each")
 _PRESSED = 0.5  # a switch reads 0 or 1; anything above this counts as pressed
 
 
-@jit
-def _state_of(obs, thresholds, n_levels, bump_each):
-    """State index of one observation (IR readings then switch states).
+class QuantizerArrays(NamedTuple):
+    """A quantiser as the one value the kernels read (:meth:`Quantizer.kernel_args`).
 
-    ``thresholds`` is ``(n_ir, n_levels - 1)``, ascending along each row; ``bump_each``
+    ``thresholds`` is ``(n_ir, n_levels - 1)``, ascending along each row; ``points``
+    is ``(0, n_ir)`` for the grid of levels, or ``(n_states, n_ir)`` in the
+    nearest-centroid mode (a row of NaN: the state has no point); ``bump_each``
     selects one bit per switch instead of one bit for any switch.
     """
+
+    thresholds: np.ndarray
+    points: np.ndarray
+    n_levels: int
+    bump_each: bool
+
+
+@jit
+def _grid_state(obs, thresholds, n_levels, bump_each):
+    """State of one observation (IR readings then switch states) on the grid of levels."""
     n_ir = thresholds.shape[0]
     n_thr = thresholds.shape[1]
     state = 0
@@ -71,10 +89,44 @@ def _state_of(obs, thresholds, n_levels, bump_each):
 
 
 @jit
-def _states_of(obs, thresholds, n_levels, bump_each, out):
+def _nearest_state(obs, points, grid_state, n_ir_states):
+    """The state whose point is nearest to the IR readings (squared Euclidean distance,
+    lowest index on ties) among the states of ``grid_state``'s bump code; the grid
+    state itself when no state of that code has a point."""
+    # A plain scan: an early exit from the distance sum once it exceeds the best so
+    # far measured six times slower here (its branches mispredict).
+    n_ir = points.shape[1]
+    lo = grid_state // n_ir_states * n_ir_states
+    best = -1
+    best_d = np.inf
+    for s in range(lo, lo + n_ir_states):
+        if np.isnan(points[s, 0]):
+            continue
+        d = 0.0
+        for i in range(n_ir):
+            diff = obs[i] - points[s, i]
+            d += diff * diff
+        if d < best_d:
+            best_d = d
+            best = s
+    return grid_state if best < 0 else best
+
+
+@jit
+def _state_of(obs, quant):
+    """State index of one observation under the quantiser ``quant`` (a
+    :class:`QuantizerArrays`)."""
+    s = _grid_state(obs, quant.thresholds, quant.n_levels, quant.bump_each)
+    if quant.points.shape[0] == 0:
+        return s
+    return _nearest_state(obs, quant.points, s, quant.n_levels ** quant.thresholds.shape[0])
+
+
+@jit
+def _states_of(obs, quant, out):
     """Fill ``out[m]`` with the state of row ``m`` of ``obs``."""
     for m in range(obs.shape[0]):
-        out[m] = _state_of(obs[m], thresholds, n_levels, bump_each)
+        out[m] = _state_of(obs[m], quant)
 
 
 @dataclass(frozen=True)
@@ -96,6 +148,14 @@ class Quantizer:
         ``"each"``: one bit per switch.
     ir_max
         Largest possible IR reading (the top of the top level), used for bin centres.
+    points
+        ``None`` (the default): the grid of levels above. Otherwise the
+        nearest-centroid mode of iterated vector quantisation (thesis 6.2): an
+        ``(n_states, n_ir)`` array of one point per state (a row of NaN for a state
+        without one), and an observation belongs to the state of the nearest point
+        (squared Euclidean distance over the IR readings, lowest index on ties) among
+        the states of its bump code, i.e. to that point's Voronoi cell; to its grid
+        state when no state of its bump code has a point. Not part of equality.
 
     Examples
     --------
@@ -113,7 +173,9 @@ class Quantizer:
     n_bump: int = 4
     bump: str = "any"
     ir_max: float = 255.0
+    points: np.ndarray | None = field(default=None, repr=False, compare=False)
     table: np.ndarray = field(init=False, repr=False, compare=False)
+    _points: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.n_ir < 1:
@@ -144,8 +206,28 @@ class Quantizer:
         shared = bool((table == table[0]).all())
         thr = tuple(float(v) for v in table[0]) if shared else tuple(map(tuple, table.tolist()))
         object.__setattr__(self, "thresholds", thr)
+        table = np.ascontiguousarray(table)
         table.setflags(write=False)
-        object.__setattr__(self, "table", np.ascontiguousarray(table))
+        object.__setattr__(self, "table", table)
+        if self.points is None:
+            pts = np.zeros((0, self.n_ir))
+        else:
+            pts = np.array(self.points, dtype=np.float64, order="C", copy=True)
+            if pts.shape != (self.n_states, self.n_ir):
+                raise ValueError(
+                    f"Quantizer.points: expected shape ({self.n_states}, {self.n_ir}) (one point "
+                    f"per state), got {pts.shape}"
+                )
+            nan = np.isnan(pts)
+            if (nan.any(axis=1) & ~nan.all(axis=1)).any() or np.isinf(pts).any():
+                raise ValueError(
+                    "Quantizer.points: expected rows of finite numbers, or rows all NaN for "
+                    "states without a point"
+                )
+            object.__setattr__(self, "points", pts)
+        # Read-only in both modes, so that every kernel compiles once for both.
+        pts.setflags(write=False)
+        object.__setattr__(self, "_points", pts)
 
     @property
     def n_levels(self) -> int:
@@ -179,9 +261,19 @@ class Quantizer:
         """Whether every switch has its own bit (the kernel flag)."""
         return self.bump == "each"
 
-    def kernel_args(self) -> tuple[np.ndarray, int, bool]:
-        """``(thresholds, n_levels, bump_each)``, the arguments of :func:`_state_of`."""
-        return self.table, self.n_levels, self.bump_each
+    @property
+    def nearest(self) -> bool:
+        """Whether states are the Voronoi cells of :attr:`points` (not the grid)."""
+        return self.points is not None
+
+    def with_points(self, points: np.ndarray | None) -> Quantizer:
+        """The same quantiser in the nearest-centroid mode of ``points`` (``None``: the
+        grid)."""
+        return replace(self, points=points)
+
+    def kernel_args(self) -> QuantizerArrays:
+        """The quantiser as the kernels read it (:func:`_state_of`)."""
+        return QuantizerArrays(self.table, self._points, self.n_levels, self.bump_each)
 
     def encode(self, obs) -> int | np.ndarray:
         """State index of one observation, or of every row of a 2-D array."""
@@ -191,9 +283,9 @@ class Quantizer:
                 f"obs: expected shape ({self.n_obs},) or (n, {self.n_obs}), got {x.shape}"
             )
         if x.ndim == 1:
-            return int(_state_of(np.ascontiguousarray(x), *self.kernel_args()))
+            return int(_state_of(np.ascontiguousarray(x), self.kernel_args()))
         out = np.empty(x.shape[0], dtype=np.int64)
-        _states_of(np.ascontiguousarray(x), *self.kernel_args(), out)
+        _states_of(np.ascontiguousarray(x), self.kernel_args(), out)
         return out
 
     def decode(self, state: int) -> tuple[tuple[int, ...], int]:
@@ -233,18 +325,27 @@ class Quantizer:
         return np.stack([mid[i, lv[:, i]] for i in range(self.n_ir)], 1)
 
     def to_dict(self) -> dict:
-        """The parameters as plain data (for run metadata)."""
-        return {
+        """The parameters as plain data (for run metadata); in the nearest-centroid
+        mode also ``points``, one list per state (``None`` for a state without one)."""
+        out = {
             "thresholds": [list(t) if isinstance(t, tuple) else t for t in self.thresholds],
             "n_ir": self.n_ir,
             "n_bump": self.n_bump,
             "bump": self.bump,
             "ir_max": self.ir_max,
         }
+        if self.points is not None:
+            out["points"] = [None if np.isnan(r[0]) else r.tolist() for r in self.points]
+        return out
 
     @classmethod
     def from_dict(cls, data: dict) -> Quantizer:
         """Rebuild a quantiser from :meth:`to_dict` output."""
         thr = data["thresholds"]
         thr = tuple(tuple(t) if isinstance(t, list) else t for t in thr)
-        return cls(thr, int(data["n_ir"]), int(data["n_bump"]), data["bump"], data["ir_max"])
+        n_ir = int(data["n_ir"])
+        points = None
+        if data.get("points") is not None:
+            nan = [np.nan] * n_ir
+            points = np.array([nan if r is None else r for r in data["points"]], dtype=float)
+        return cls(thr, n_ir, int(data["n_bump"]), data["bump"], data["ir_max"], points)

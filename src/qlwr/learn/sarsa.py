@@ -122,7 +122,6 @@ def _sarsa_chunk(n_steps, world, robot, lrn, quant, tr):
     ``world``, ``robot``, ``lrn`` and ``quant`` as for
     :func:`qlwr.learn.qlearning._train_chunk`; ``tr`` a :class:`TraceArrays`.
     """
-    thresholds, n_levels, bump_each = quant
     pose = robot.pose
     obs = robot.obs
     counters = lrn.counters
@@ -150,7 +149,7 @@ def _sarsa_chunk(n_steps, world, robot, lrn, quant, tr):
         collided = step_robot(world, robot, a)
         step += 1
         r = r_collision if collided else rewards[a]
-        s2 = _state_of(obs, thresholds, n_levels, bump_each)
+        s2 = _state_of(obs, quant)
         a2 = _choose(q, s2, epsilon, r_agent, n_actions)
         delta = r + gamma * q[s2, a2] - q[s, a]
         for b in range(n_actions):

@@ -35,6 +35,10 @@ Run folder (all ``.npz`` load with ``allow_pickle=False`` and carry checksums):
 ``samples.npz``
     Only with ``sample_cap > 0``: a uniform reservoir sample ``obs`` (IR readings)
     and ``state``, the data of further Lloyd iterations.
+``vq.npz``
+    Only for ``method="iterated-vq"``: every episode's partition, centroids, visits
+    and final Q-table (:mod:`qlwr.learn.iterated_vq`); ``qtable.npz`` then also
+    holds ``points``, the partition the final table was learned on.
 ``convergence.png``
     The convergence curve with the Kearns-Singh estimate.
 ``checkpoint.npz``
@@ -68,6 +72,7 @@ import numpy as np
 from qlwr._files import atomic_write_text
 from qlwr._workers import FolderLock
 from qlwr.learn.checkpoint import CheckpointError, load_npz, save_npz
+from qlwr.learn.iterated_vq import IteratedVQConfig, IteratedVQLearner
 from qlwr.learn.qlearning import ARRAY_NAMES, QLearner, QLearningConfig
 from qlwr.learn.quantize import Quantizer
 from qlwr.learn.sarsa import SarsaConfig, SarsaLearner
@@ -84,10 +89,12 @@ COLLISIONS_FILE = "collisions.npz"
 SAMPLES_FILE = "samples.npz"
 CONVERGENCE_FILE = "convergence.png"
 HISTORY_COLUMNS = ("step", "abs_q_sum", "collisions")
-METHODS: tuple[str, ...] = ("qlearning", "sarsa-lambda", "online-lwr")
+METHODS: tuple[str, ...] = ("qlearning", "sarsa-lambda", "online-lwr", "iterated-vq")
 """The tabular learning methods ``TrainConfig.method`` accepts: Q-learning (the
-thesis' Eq. 2-22), SARSA(lambda) with replacing traces (:mod:`qlwr.learn.sarsa`) and
-Q-learning acting on LWR while it learns (:mod:`qlwr.extended.online_lwr`)."""
+thesis' Eq. 2-22), SARSA(lambda) with replacing traces (:mod:`qlwr.learn.sarsa`),
+Q-learning acting on LWR while it learns (:mod:`qlwr.extended.online_lwr`) and
+Q-learning in episodes with the states redrawn by vector quantisation between them
+(:mod:`qlwr.learn.iterated_vq`)."""
 
 
 # --------------------------------------------------------------------------- config
@@ -152,6 +159,8 @@ class TrainConfig:
     online: dict[str, Any] = field(default_factory=dict)
     """For ``method="online-lwr"``: ``refit_every`` and ``mode`` of
     :class:`~qlwr.extended.online_lwr.OnlineLWRConfig` (its defaults where absent)."""
+    vq: IteratedVQConfig = field(default_factory=IteratedVQConfig)
+    """The number of episodes, for ``method="iterated-vq"``."""
 
     @classmethod
     def from_preset(cls, preset: Any = None, **changes: Any) -> TrainConfig:
@@ -199,6 +208,11 @@ class TrainConfig:
                 )
         elif self.online:
             raise ValueError("TrainConfig.online: only applies to method 'online-lwr'")
+        if self.method == "iterated-vq" and self.steps < self.vq.episodes:
+            raise ValueError(
+                f"TrainConfig.steps: expected at least one step per episode "
+                f"({self.vq.episodes}), got {self.steps}"
+            )
 
     def online_config(self):
         """The :class:`~qlwr.extended.online_lwr.OnlineLWRConfig` of :attr:`online`."""
@@ -243,13 +257,15 @@ class TrainConfig:
             "method": self.method,
             **({"sarsa": asdict(self.sarsa)} if self.method == "sarsa-lambda" else {}),
             **({"online": asdict(self.online_config())} if self.method == "online-lwr" else {}),
+            **({"vq": asdict(self.vq)} if self.method == "iterated-vq" else {}),
         }
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
         """Rebuild from :meth:`to_dict` output (a run without ``method`` is Q-learning)."""
         sarsa = SarsaConfig(**data["sarsa"]) if "sarsa" in data else SarsaConfig()
-        return cls(**{**data, **parts_from_dict(data), "sarsa": sarsa})
+        vq = IteratedVQConfig(**data["vq"]) if "vq" in data else IteratedVQConfig()
+        return cls(**{**data, **parts_from_dict(data), "sarsa": sarsa, "vq": vq})
 
     def new_learner(self, world: World) -> QLearner:
         """The learner of :attr:`method` for this run, placed at its start pose."""
@@ -262,6 +278,8 @@ class TrainConfig:
         args = (world, self.quantizer, self.qlearning, self.seed)
         if self.method == "sarsa-lambda":
             return SarsaLearner(*args, sarsa=self.sarsa, **kwargs)
+        if self.method == "iterated-vq":
+            return IteratedVQLearner(*args, steps=self.steps, vq=self.vq, **kwargs)
         if self.method == "online-lwr":
             # Imported here: qlwr.extended builds on qlwr.control, which imports this module.
             from qlwr.extended.online_lwr import OnlineLWRLearner
@@ -346,11 +364,17 @@ class TrainResult:
     """The contents of ``run.json`` (software versions, timings, summary)."""
     samples: tuple[np.ndarray, np.ndarray] | None = None
     """Reservoir sample ``(IR readings, states)`` if the run kept one."""
+    points: np.ndarray | None = None
+    """The points whose Voronoi cells were the states the table was learned on
+    (iterated VQ); ``None`` for the grid of levels."""
 
     @property
     def quantizer(self) -> Quantizer:
-        """The run's state quantiser."""
-        return self.config.quantizer
+        """The run's state quantiser: the configured grid, or the Voronoi cells of
+        :attr:`points`."""
+        if self.points is None:
+            return self.config.quantizer
+        return self.config.quantizer.with_points(self.points)
 
     def sample_points(self, min_visits: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Regression sample points of the states visited at least ``min_visits`` times.
@@ -648,7 +672,13 @@ class Trainer:
         except (KeyError, TypeError, ValueError) as exc:
             problem = f"config: cannot rebuild the run parameters: {exc}"
             raise CheckpointError(path, problem) from exc
-        if steps is not None:
+        if steps is not None and int(steps) != config.steps:
+            if config.method == "iterated-vq":
+                raise CheckpointError(
+                    path,
+                    f"steps: an iterated-vq run cannot change its steps ({config.steps} to "
+                    f"{steps}): its episodes are fixed fractions of them",
+                )
             config = replace(config, steps=int(steps))
         trainer = cls(config, path.parent if out_dir is None else out_dir)
         world = trainer.world
@@ -699,6 +729,7 @@ class Trainer:
             config=self.config,
             info=self.run_info(),
             samples=samples,
+            points=learner.quantizer.points,
         )
 
     def run_info(self) -> dict[str, Any]:
@@ -756,10 +787,13 @@ class Trainer:
                 "bin_centres": qz.bin_centres(),
                 "bump": qz.bump_codes(),
                 "thresholds": qz.table,
+                **({} if r.points is None else {"points": r.points}),
             },
             kind="qtable",
             attrs={"step": self.step, "quantizer": qz.to_dict()},
         )
+        for name, (kind, arrays) in self.learner.method_outputs().items():
+            save_npz(out / name, arrays, kind=kind)
         save_npz(
             out / COVERAGE_FILE,
             {"counts": r.coverage, "extent": r.coverage_extent},
@@ -907,6 +941,7 @@ def load_run(run_dir: os.PathLike[str] | str) -> TrainResult:
         config=config,
         info=info,
         samples=samples,
+        points=qt.get("points"),
     )
 
 

@@ -59,4 +59,4 @@ class DiscreteStateWrapper(gym.ObservationWrapper):
     def observation(self, observation) -> int:
         """The state index of ``observation``."""
         self._buf[:] = observation
-        return int(_state_of(self._buf, *self.quantizer.kernel_args()))
+        return int(_state_of(self._buf, self.quantizer.kernel_args()))

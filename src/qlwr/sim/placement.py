@@ -9,7 +9,6 @@ way.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from typing import Any
 
 import numba
@@ -131,7 +130,38 @@ def sense(world: World, robot: RobotState) -> None:
     _k.sense_robot(world.arrays, robot)
 
 
-def stepper(world: World, robot: RobotState) -> Callable[[int], int]:
+class Stepper:
+    """``action -> collided`` for one robot from Python, fast; see :func:`stepper`.
+
+    Pickles as its world and robot (a compiled entry point does not pickle) and binds
+    the entry point again when unpickled, so an env holding one can be copied to a
+    worker or saved with a model.
+    """
+
+    def __init__(self, world: World, robot: RobotState) -> None:
+        self.world = world
+        self.robot = robot
+        self._bind()
+
+    def _bind(self) -> None:
+        self._arrays = self.world.arrays
+        sig = (numba.typeof(self._arrays), numba.typeof(self.robot), numba.int64)
+        _k.step_robot.compile(sig)
+        self._entry = _k.step_robot.overloads[sig].entry_point
+
+    def __call__(self, action: int) -> int:
+        return self._entry(self._arrays, self.robot, action)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"world": self.world, "robot": self.robot}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.world = state["world"]
+        self.robot = state["robot"]
+        self._bind()
+
+
+def stepper(world: World, robot: RobotState) -> Stepper:
     """``action -> collided`` for one robot from Python, fast.
 
     It calls the compiled :func:`~qlwr.sim.kernels.step_robot` for these argument types
@@ -139,11 +169,7 @@ def stepper(world: World, robot: RobotState) -> Callable[[int], int]:
     arguments, which halves the rate of single steps from Python (the env's, the
     viewer's). The result is that of ``step_robot(world.arrays, robot, action)``.
     """
-    arrays = world.arrays
-    sig = (numba.typeof(arrays), numba.typeof(robot), numba.int64)
-    _k.step_robot.compile(sig)
-    entry = _k.step_robot.overloads[sig].entry_point
-    return lambda action: entry(arrays, robot, action)
+    return Stepper(world, robot)
 
 
 def sense_all(world: World, robots: RobotState) -> None:
