@@ -47,9 +47,14 @@ def sb3() -> Any:
 def tiny_run(sb3: Any, tmp_path_factory: pytest.TempPathFactory) -> Path:
     """One uninterrupted tiny run, shared: the reference of the resume tests."""
     out = tmp_path_factory.mktemp("dqn") / "run"
-    return train_dqn(
-        out, total_steps=STEPS, checkpoint_every=CHECKPOINT_EVERY, hyperparameters=TINY
-    )
+    logs = out.parent / "sb3-logs"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("SB3_LOGDIR", str(logs))  # where SB3's default logger would write
+        run = train_dqn(
+            out, total_steps=STEPS, checkpoint_every=CHECKPOINT_EVERY, hyperparameters=TINY
+        )
+    assert not logs.exists()  # no empty log folder left behind
+    return run
 
 
 @pytest.fixture(scope="module")

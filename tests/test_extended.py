@@ -30,7 +30,7 @@ TINY = ProtocolConfig(
 @pytest.fixture(scope="module")
 def extended_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("ext") / "out"
-    report = reproduce(out, TINY, extended=True, log=lambda _: None, command=["test"])
+    report = reproduce(out, TINY, extended=True, log=lambda _: None, command=["test"], dqn_steps=0)
     return out, report
 
 
@@ -67,6 +67,8 @@ def test_every_method_is_trained_evaluated_and_reported(extended_run):
     assert "refits: 1, taking" in text
     assert "Iterated vector quantisation, episode by episode" in text
     assert "| iterated VQ (4 episodes) | 3 | 1 |" in text
+    assert result["dqn_note"] == "not run (--dqn-steps 0)"
+    assert "DQN baseline: not run (--dqn-steps 0)." in text
     info = json.loads((out / "run.json").read_text())
     assert "extended" in info["stages"]
 
@@ -147,3 +149,27 @@ def test_the_methods_figure_draws_bars_and_the_episode_curve(tmp_path):
 
     right = mpimg.imread(full)[:, mpimg.imread(full).shape[1] // 2 :, :3]
     assert ((right.max(axis=2) - right.min(axis=2)) > 0.25).mean() > 0.002  # the curve
+
+
+@pytest.mark.deep
+def test_dqn_joins_the_comparison_when_the_extra_is_installed(extended_run):
+    pytest.importorskip("stable_baselines3", reason="needs the optional extra qlwr[deep]")
+    from qlwr.baselines.dqn import DEFAULT_STEPS
+    from qlwr.experiments.extended import DQN_STEPS, DQN_SWEEP_ID, dqn_label
+
+    assert DQN_STEPS == DEFAULT_STEPS  # the stage's budget is the baseline's documented one
+    out, _ = extended_run
+    log = []
+    report = reproduce(
+        out, TINY, resume=True, extended=True, log=log.append, command=["t"], dqn_steps=600
+    )
+    assert any("training DQN (600 env steps), seeds [0]" in line for line in log)
+    with ResultsStore(out / "results.sqlite", readonly=True) as store:
+        assert len(store.runs(DQN_SWEEP_ID)) == 4  # 1 seed x 4 runs to the first collision
+    result = json.loads((out / EXTENDED_FILE).read_text())
+    dqn = [r for r in result["rows"] if r["method"] == dqn_label(600)]
+    assert [r["controller"] for r in dqn] == ["Q-network"] and dqn[0]["n"] == 4
+    assert 0.0 <= dqn[0]["coverage"] <= 1.0
+    text = report.read_text()
+    assert "| DQN (600 env steps) | Q-network | 1 |" in text
+    assert "DQN (600 env steps), seed 0: 600 env steps in" in text

@@ -95,6 +95,13 @@ def _set_rng_state(model: DQN, state: dict[str, Any]) -> None:
     model.action_space.np_random.bit_generator.state = state["action_space"]
 
 
+def silent_logger() -> Any:
+    """An SB3 logger with no outputs and no folder."""
+    from stable_baselines3.common.logger import Logger
+
+    return Logger(folder=None, output_formats=[])
+
+
 def save_checkpoint(path: Path, model: DQN, meta: dict[str, Any]) -> None:
     """Write the checkpoint of ``model`` with ``meta`` to ``path`` atomically."""
     model_bytes = io.BytesIO()

@@ -7,7 +7,7 @@ a controller, so it goes through :func:`qlwr.control.evaluate.first_collision_ru
 and :func:`~qlwr.control.evaluate.recovery_run` like every other condition
 (``load_controller("dqn:RUN_DIR")`` builds one). Both need the optional extra
 ``qlwr[deep]``; without it they raise :class:`~qlwr.baselines.MissingExtraError`.
-From a shell: ``python -m qlwr.baselines.dqn --out runs/dqn --steps 200000``.
+From a shell: ``qlwr train --method dqn --out runs/dqn --steps 200000``.
 
 What the network sees: the env's observation divided by its upper bounds
 (:class:`ScaledObservation`; IR counts up to 255, switches 0 or 1), so every input
@@ -387,6 +387,9 @@ def train_dqn(
             callback = _sb3.RunCallback(checkpoint, checkpoint_every, report, report_every)
             # reset_num_timesteps=False: count on from the checkpoint's step, keep its
             # last observation (no new episode) and train to `target` in all.
+            # SB3's own logger setup would leave an empty SB3-<date> folder in the temp
+            # directory on every call; progress goes through `report` instead.
+            model.set_logger(_sb3.silent_logger())
             with _sb3.torch_threads(TORCH_THREADS):
                 model.learn(
                     target - model.num_timesteps, callback=callback, reset_num_timesteps=False

@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from qlwr.cli.train_cmd import parse_count
+
 
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser(
@@ -32,7 +34,15 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "--extended",
         action="store_true",
         help="also train and evaluate the methods beyond the thesis (SARSA(lambda), online "
-        "LWR in both modes) on the same protocol and compare them in the report",
+        "LWR in both modes, iterated VQ, and DQN when qlwr[deep] is installed) on the same "
+        "protocol and compare them in the report",
+    )
+    p.add_argument(
+        "--dqn-steps",
+        type=parse_count,
+        default=None,
+        metavar="N",
+        help="with --extended: env steps per DQN seed (default 200k; 0 leaves DQN out)",
     )
     p.add_argument(
         "--preset",
@@ -54,10 +64,14 @@ def add_parser(sub) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
+    from qlwr.cli import check_lowest
     from qlwr.experiments.protocol import ProtocolConfig
     from qlwr.experiments.reproduce import reproduce
     from qlwr.presets import DEFAULT_PRESET, load_preset
 
+    check_lowest(args, {"dqn_steps": 0})
+    if args.dqn_steps is not None and not args.extended:
+        raise ValueError("--dqn-steps: only applies with --extended")
     cfg = ProtocolConfig.quick() if args.quick else ProtocolConfig()
     preset = args.preset or DEFAULT_PRESET
     load_preset(preset)  # a bad name or file is refused before any work starts
@@ -70,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
         sensitivity=args.sensitivity,
         command=getattr(args, "command_line", None),
         extended=args.extended,
+        dqn_steps=args.dqn_steps,
     )
     print(f"report: {report}", file=sys.stderr)
     print(report)

@@ -34,6 +34,12 @@ from qlwr.experiments.protocol import (
 from qlwr.learn.iterated_vq import IteratedVQConfig
 
 SWEEP_ID = "extended"
+DQN_SWEEP_ID = "extended-dqn"
+"""The DQN baseline's conditions: a sweep of their own, since they need the optional
+extra ``qlwr[deep]`` and have a budget of their own (env steps)."""
+DQN_STEPS = 200_000
+"""Env steps per DQN seed (:data:`qlwr.baselines.dqn.DEFAULT_STEPS`, its documented
+budget): the network learns about a thousand times slower per step than a table."""
 EXTENDED_FILE = "extended.json"
 """The stage's result beside the store: the report's rows and each table's training summary."""
 
@@ -86,16 +92,77 @@ def train_methods(
     return dirs
 
 
+def dqn_label(steps: int) -> str:
+    """The report's name of the DQN baseline trained for ``steps`` env steps."""
+    return f"DQN ({steps:,} env steps)"
+
+
+def _train_dqn_one(run_dir: str, preset: str, arena: str, steps: int, seed: int) -> str:
+    from qlwr.baselines.dqn import train_dqn
+
+    return str(
+        train_dqn(run_dir, preset=preset, arena=arena, total_steps=steps, seed=seed, resume=True)
+    )
+
+
+def train_dqn_seeds(
+    cfg: ProtocolConfig, runs_dir: Path, steps: int, log: Callable[[str], None]
+) -> tuple[dict[tuple[str, int], str], str | None]:
+    """Train (or resume, or reuse) one DQN per protocol seed in the main arena, two at a
+    time; ``((label, seed) -> run folder, None)``, or ``({}, why)`` when the optional
+    extra is missing or ``steps`` is 0."""
+    import multiprocessing as mp
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    from qlwr._workers import worker_initializer
+    from qlwr.baselines import MissingExtraError, require_deep
+
+    if steps <= 0:
+        return {}, "not run (--dqn-steps 0)"
+    try:
+        require_deep()
+    except MissingExtraError as exc:
+        log(f"extended: DQN skipped: {exc}")
+        return {}, f"not run: {exc}"
+    main = cfg.arenas[0]
+    label = dqn_label(steps)
+    dirs = {(label, s): str(runs_dir / f"{Path(main).stem}__dqn__seed{s}") for s in cfg.seeds}
+    log(f"extended: training {label}, seeds {list(cfg.seeds)} ...")
+    workers = min(2, len(dirs), os.cpu_count() or 1)
+    ctx = mp.get_context("spawn")
+    pool = ProcessPoolExecutor(
+        workers, mp_context=ctx, initializer=worker_initializer, initargs=(os.getpid(),)
+    )
+    with pool:
+        futures = [
+            pool.submit(_train_dqn_one, d, cfg.preset, main, steps, seed)
+            for (_, seed), d in sorted(dirs.items())
+        ]
+        for f in futures:
+            f.result()
+    return dirs, None
+
+
 def build_extended_conditions(
     cfg: ProtocolConfig, dirs: dict[tuple[str, int], str]
 ) -> list[PlannedCondition]:
     """The table and the thesis' LWR controller over every extra table, to the first
     collision and in recovery runs, in the main arena; for iterated VQ also the table
-    at the end of every episode, to the first collision."""
+    at the end of every episode, to the first collision; a DQN run's network."""
     main = cfg.arenas[0]
     planned = []
     for (label, seed), run_dir in sorted(dirs.items()):
-        config = json.loads((Path(run_dir) / "run.json").read_text())["config"]
+        info = json.loads((Path(run_dir) / "run.json").read_text())
+        if info["method"] == "dqn":
+            tagged = {"method": label}
+            payload = table_payload(cfg, main, "dqn", run_dir, {})
+            planned.append(PlannedCondition(_condition("dqn", main, main, seed, tagged), payload))
+            rec = _condition("dqn", main, main, seed, {**tagged, "experiment": "recovery"})
+            rec_payload = recovery_payload(cfg, main, "dqn", run_dir, seed, {})
+            planned.append(PlannedCondition(rec, rec_payload, kind="recovery"))
+            continue
+        config = info["config"]
         for e in range(config["vq"]["episodes"] if config["method"] == "iterated-vq" else 0):
             cond = _condition("table", main, main, seed, {"method": label, "episode": e})
             payload = table_payload(cfg, main, "table", run_dir, {"episode": e})
@@ -119,36 +186,53 @@ def extended_stage(
     code: dict[str, Any],
     log: Callable[[str], None],
     progress: Any = None,
+    dqn_steps: int = DQN_STEPS,
 ) -> None:
-    """Train the extra tables and run the ``extended`` sweep into the store."""
+    """Train the extra tables (and the DQN baseline, ``dqn_steps`` env steps per seed; 0
+    or a missing ``qlwr[deep]`` skips it) and run their sweeps into the store."""
     from qlwr.experiments.protocol import work_first_collision, work_recovery
     from qlwr.experiments.runner import run_sweep
     from qlwr.experiments.store import ResultsStore
 
     dirs = train_methods(cfg, runs_dir, log)
+    dqn_dirs, dqn_note = train_dqn_seeds(cfg, runs_dir, dqn_steps, log)
+    sweeps = [(SWEEP_ID, {**cfg.to_dict(), "extended": True}, dirs)]
+    if dqn_dirs:
+        sweeps.append((DQN_SWEEP_ID, {**cfg.to_dict(), "dqn_steps": dqn_steps}, dqn_dirs))
     with ResultsStore(store_path) as store:
-        store.create_sweep(SWEEP_ID, {**cfg.to_dict(), "extended": True}, code, resume=True)
-        planned = build_extended_conditions(cfg, dirs)
-        ids = [(store.add_condition(SWEEP_ID, pc.condition), pc) for pc in planned]
-        chunks = plan_chunks(ids, cfg)
-        log(
-            f"extended: {len(chunks['first_collision'])} chunks, {len(chunks['recovery'])} recovery"
-        )
-        works = {"first_collision": work_first_collision, "recovery": work_recovery}
-        for kind, work in works.items():
-            run_sweep(
-                store,
-                SWEEP_ID,
-                chunks[kind],
-                work,
-                executor=executor,
-                progress=progress,
-                resume=True,
-            )
-        store.set_sweep_status(SWEEP_ID, "done")
+        for sweep_id, sweep_config, sweep_dirs in sweeps:
+            store.create_sweep(sweep_id, sweep_config, code, resume=True)
+            planned = build_extended_conditions(cfg, sweep_dirs)
+            ids = [(store.add_condition(sweep_id, pc.condition), pc) for pc in planned]
+            chunks = plan_chunks(ids, cfg)
+            n_first, n_rec = len(chunks["first_collision"]), len(chunks["recovery"])
+            log(f"{sweep_id}: {n_first} chunks, {n_rec} recovery")
+            works = {"first_collision": work_first_collision, "recovery": work_recovery}
+            for kind, work in works.items():
+                run_sweep(
+                    store,
+                    sweep_id,
+                    chunks[kind],
+                    work,
+                    executor=executor,
+                    progress=progress,
+                    resume=True,
+                )
+            store.set_sweep_status(sweep_id, "done")
     summaries = {f"{label}|{seed}": _run_summary(d) for (label, seed), d in dirs.items()}
+    summaries.update({f"{label}|{seed}": _dqn_summary(d) for (label, seed), d in dqn_dirs.items()})
     result = extended_result(store_path, summaries)
+    result["dqn_note"] = dqn_note
     atomic_write_text(store_path.parent / EXTENDED_FILE, json.dumps(result, indent=1) + "\n")
+
+
+def _dqn_summary(run_dir: str) -> dict[str, Any]:
+    info = json.loads((Path(run_dir) / "run.json").read_text())
+    return {
+        "env_steps": info["env_steps"],
+        "wall_seconds": info["wall_seconds"],
+        "env_steps_per_s": round(info["env_steps"] / max(info["wall_seconds"], 1e-9), 1),
+    }
 
 
 def _run_summary(run_dir: str) -> dict[str, Any]:
@@ -184,10 +268,12 @@ def extended_result(
     with ResultsStore(store_path, readonly=True) as store:
         main_groups = load_groups(store, "reproduce")
         ext_groups = load_groups(store, SWEEP_ID)
+        if DQN_SWEEP_ID in {s["sweep_id"] for s in store.sweeps()}:
+            ext_groups += load_groups(store, DQN_SWEEP_ID)
     gen = np.random.default_rng(rng)
     main = next((g.arena for g in ext_groups), None)
     rows = []
-    for name, label in (("table", "Q-table"), ("lwr", "LWR n=2")):
+    for name, label in (("table", "Q-table"), ("lwr", "LWR n=2"), ("dqn", "Q-network")):
         pairs = []
         base = _thesis_group(main_groups, name, main, "first_collision")
         if base is not None:
@@ -297,6 +383,17 @@ def extended_lines(result: dict[str, Any]) -> list[str]:
                 f"in all; max |Q| {v['max_abs_q']:.1f} against the tabular bound "
                 f"{v['q_bound']:.1f}: {flag}"
             )
+    dqn = {k: v for k, v in result.get("training", {}).items() if "env_steps" in v}
+    if dqn:
+        lines += ["", "DQN training, per seed (one PyTorch thread on this machine):", ""]
+        for key, v in sorted(dqn.items()):
+            label, seed = key.rsplit("|", 1)
+            lines.append(
+                f"- {label}, seed {seed}: {v['env_steps']:,} env steps in "
+                f"{v['wall_seconds']:,.0f} s ({v['env_steps_per_s']:,.0f} env steps/s)"
+            )
+    elif result.get("dqn_note"):
+        lines += ["", f"DQN baseline: {result['dqn_note']}."]
     episodes = result.get("episodes") or []
     if episodes:
         lines += [

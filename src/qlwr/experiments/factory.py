@@ -17,7 +17,7 @@ def controller_from_payload(p: dict[str, Any]):
     """The controller of a protocol payload (see :mod:`qlwr.experiments.protocol`).
 
     Keys: ``controller`` (``random``, ``forward``, ``table``, ``lwr``, ``knn``,
-    ``kernel``, ``nn``), ``run_dir`` for learned controllers, and the controller's
+    ``kernel``, ``nn``, ``dqn``), ``run_dir`` for learned controllers, and the controller's
     parameters (``power``, ``degree``, ``kernel``, ``bandwidth``, ``k``, ``size``,
     ``n_neighbors``); ``episode`` takes an iterated-VQ run as it stood at the end of
     that episode (:func:`qlwr.learn.iterated_vq.episode_result`).
@@ -39,6 +39,10 @@ def controller_from_payload(p: dict[str, Any]):
         return ForwardController()
     if "run_dir" not in p:
         raise ValueError(f"payload: controller {name!r} needs run_dir, the trained Q-table")
+    if name == "dqn":
+        from qlwr.baselines.dqn import DQNController
+
+        return DQNController.from_run(p["run_dir"])
     run = _run(str(p["run_dir"]))
     if p.get("episode") is not None:
         from qlwr.learn.iterated_vq import episode_result, load_episodes

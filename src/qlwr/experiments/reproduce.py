@@ -151,6 +151,7 @@ def reproduce(
     sensitivity: bool = False,
     command: Sequence[str] | None = None,
     extended: bool = False,
+    dqn_steps: int | None = None,
 ) -> Path:
     """Run the whole reproduction into ``out_dir``; return the report's path.
 
@@ -158,7 +159,10 @@ def reproduce(
     :mod:`qlwr.study.sensitivity` (the protocol's budget, its first two seeds) into
     ``out_dir/sensitivity`` and the report gains their verdicts. With ``extended``
     a stage trains and evaluates the methods beyond the thesis
-    (:mod:`qlwr.extended.protocol`) and the report gains their comparison.
+    (:mod:`qlwr.experiments.extended`) and the report gains their comparison;
+    ``dqn_steps`` is the DQN baseline's budget of env steps per seed (default
+    :data:`~qlwr.experiments.extended.DQN_STEPS`; 0, or a missing ``qlwr[deep]``,
+    leaves it out).
 
     ``command`` is recorded in ``out_dir/run.json`` as the command that ran (default:
     ``sys.argv``).
@@ -189,7 +193,7 @@ def reproduce(
     # One reproduction per folder at a time; the OS frees the lock if this one dies.
     with FolderLock(out, "qlwr reproduce"):
         record = RunRecord(out, cfg, list(sys.argv if command is None else command), cluster)
-        return _reproduce(out, cfg, cluster, resume, log, sensitivity, record, extended)
+        return _reproduce(out, cfg, cluster, resume, log, sensitivity, record, extended, dqn_steps)
 
 
 def refuse_other_protocol(store_path: Path, cfg: ProtocolConfig) -> None:
@@ -231,6 +235,7 @@ def _reproduce(
     sensitivity: bool,
     record: RunRecord,
     extended: bool = False,
+    dqn_steps: int | None = None,
 ) -> Path:
     from qlwr.experiments.report import write_report
     from qlwr.experiments.reproduce_figures import write_run_figures
@@ -273,7 +278,7 @@ def _reproduce(
         with _stage(record, "sensitivity", log) as stage:
             stage.status = _sensitivity_stage(out, cfg, log)
     if extended:
-        from qlwr.experiments.extended import extended_stage
+        from qlwr.experiments.extended import DQN_STEPS, extended_stage
 
         with _stage(record, "extended", log), executor_for(cluster) as executor:
             extended_stage(
@@ -284,6 +289,7 @@ def _reproduce(
                 code_version(),
                 log,
                 _labelled_progress("extended methods' runs"),
+                DQN_STEPS if dqn_steps is None else dqn_steps,
             )
     with _stage(record, "report", log):
         log("writing the report ...")
