@@ -145,10 +145,13 @@ class OnlineLWRLearner(QLearner):
 
     Parameters
     ----------
-    world, quantizer, config, seed, start_pose, coverage_cell_m, collision_cap, sample_cap
+    world, quantizer, config, seed
         As for :class:`~qlwr.learn.qlearning.QLearner`.
     online
         Refit interval and mode.
+    **options
+        ``start_pose``, ``coverage_cell_m``, ``collision_cap``, ``sample_cap``: as for
+        :class:`~qlwr.learn.qlearning.QLearner`.
 
     Examples
     --------
@@ -168,21 +171,9 @@ class OnlineLWRLearner(QLearner):
         config: QLearningConfig,
         seed: int,
         online: OnlineLWRConfig | None = None,
-        start_pose: tuple[float, float, float] | None = None,
-        coverage_cell_m: float = 0.05,
-        collision_cap: int = 100_000,
-        sample_cap: int = 0,
+        **options: Any,
     ) -> None:
-        super().__init__(
-            world,
-            quantizer,
-            config,
-            seed,
-            start_pose=start_pose,
-            coverage_cell_m=coverage_cell_m,
-            collision_cap=collision_cap,
-            sample_cap=sample_cap,
-        )
+        super().__init__(world, quantizer, config, seed, **options)
         self.online = online or OnlineLWRConfig()
         self.n_refits = 0
         """Refits so far in this process (a resumed run counts from its checkpoint)."""

@@ -111,13 +111,16 @@ class IteratedVQLearner(QLearner):
 
     Parameters
     ----------
-    world, quantizer, config, seed, start_pose, coverage_cell_m, collision_cap, sample_cap
+    world, quantizer, config, seed
         As for :class:`~qlwr.learn.qlearning.QLearner`; ``quantizer`` is the grid of
         the first episode.
     steps
         The run's total steps, cut into the episodes.
     vq
         The number of episodes.
+    **options
+        ``start_pose``, ``coverage_cell_m``, ``collision_cap``, ``sample_cap``: as for
+        :class:`~qlwr.learn.qlearning.QLearner`.
 
     Examples
     --------
@@ -149,23 +152,11 @@ class IteratedVQLearner(QLearner):
         seed: int,
         steps: int,
         vq: IteratedVQConfig | None = None,
-        start_pose: tuple[float, float, float] | None = None,
-        coverage_cell_m: float = 0.05,
-        collision_cap: int = 100_000,
-        sample_cap: int = 0,
+        **options: Any,
     ) -> None:
         if quantizer.nearest:
             raise ValueError("quantizer: expected the grid of levels for the first episode")
-        super().__init__(
-            world,
-            quantizer,
-            config,
-            seed,
-            start_pose=start_pose,
-            coverage_cell_m=coverage_cell_m,
-            collision_cap=collision_cap,
-            sample_cap=sample_cap,
-        )
+        super().__init__(world, quantizer, config, seed, **options)
         self.vq = vq or IteratedVQConfig()
         n_ep = self.vq.episodes
         if not isinstance(steps, (int, np.integer)) or steps < n_ep:

@@ -26,7 +26,7 @@ already chosen for the current state, -1 before the first step).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -190,11 +190,14 @@ class SarsaLearner(QLearner):
 
     Parameters
     ----------
-    world, quantizer, config, seed, start_pose, coverage_cell_m, collision_cap, sample_cap
+    world, quantizer, config, seed
         As for :class:`~qlwr.learn.qlearning.QLearner` (the same random streams, the
         same bookkeeping).
     sarsa
         lambda and the trace cutoff.
+    **options
+        ``start_pose``, ``coverage_cell_m``, ``collision_cap``, ``sample_cap``: as for
+        :class:`~qlwr.learn.qlearning.QLearner`.
 
     Examples
     --------
@@ -213,21 +216,9 @@ class SarsaLearner(QLearner):
         config: QLearningConfig,
         seed: int,
         sarsa: SarsaConfig | None = None,
-        start_pose: tuple[float, float, float] | None = None,
-        coverage_cell_m: float = 0.05,
-        collision_cap: int = 100_000,
-        sample_cap: int = 0,
+        **options: Any,
     ) -> None:
-        super().__init__(
-            world,
-            quantizer,
-            config,
-            seed,
-            start_pose=start_pose,
-            coverage_cell_m=coverage_cell_m,
-            collision_cap=collision_cap,
-            sample_cap=sample_cap,
-        )
+        super().__init__(world, quantizer, config, seed, **options)
         self.sarsa = sarsa or SarsaConfig()
         self.trace = np.zeros_like(self.q)
         self.active = np.zeros(self.q.size, dtype=np.int64)
