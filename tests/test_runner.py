@@ -346,7 +346,9 @@ from qlwr.experiments.store import ResultsStore
 
 if __name__ == "__main__":
     store = ResultsStore(sys.argv[1])
-    chunks = test_runner.setup_sweep(store, sleep_s=0.3)
+    # Slow enough chunks that the 9 left after the watcher's 3rd cannot all finish before
+    # the signal even on a loaded machine.
+    chunks = test_runner.setup_sweep(store, sleep_s=0.8)
     try:
         run_sweep(store, test_runner.SWEEP, chunks, test_runner.toy_work, max_workers=2,
                   progress=ProgressPrinter(0.0, sys.stdout))

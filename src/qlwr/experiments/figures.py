@@ -291,35 +291,33 @@ def fig_switch_points(result: dict, path: os.PathLike) -> Path:
 def fig_methods(result: dict, path: os.PathLike) -> Path:
     """The learning methods beyond the thesis (``qlwr reproduce --extended``): mean steps
     to the first collision with 95% CIs per method and controller, and, when iterated
-    VQ ran, its table after each episode against the Q-learning table's mean (dashed)."""
+    VQ ran, its table after each episode, next to the final averaged tables."""
     plt = _plt()
     rows = result["rows"]
     episodes = result.get("episodes") or []
     ncols = 2 if episodes else 1
-    fig, axes = plt.subplots(1, ncols, figsize=(11 if episodes else 7.5, 4.6), squeeze=False)
+    fig, axes = plt.subplots(1, ncols, figsize=(12 if episodes else 7.5, 4.8), squeeze=False)
     ax = axes[0, 0]
     methods = list(dict.fromkeys(r["method"] for r in rows))
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
     width = 0.8 / max(1, len(controllers))
+    labelled: set[str] = set()
     for j, ctrl in enumerate(controllers):
         for i, method in enumerate(methods):
             r = next((x for x in rows if (x["method"], x["controller"]) == (method, ctrl)), None)
             if r is None or not np.isfinite(r["mean"]):
                 continue
             x = i + j * width
-            ax.bar(x, r["mean"], width, color=f"C{j}", label=ctrl if i == 0 else None)
-            ax.errorbar(
-                x,
-                r["mean"],
-                yerr=[[r["mean"] - r["lo"]], [r["hi"] - r["mean"]]],
-                color="k",
-                capsize=3,
-            )
-    names = [textwrap.fill(m, 14, break_long_words=False) for m in methods]
-    ax.set_xticks(np.arange(len(methods)) + width * (len(controllers) - 1) / 2, names, fontsize=8)
+            label = None if ctrl in labelled else ctrl
+            labelled.add(ctrl)
+            ax.bar(x, r["mean"], width, color=f"C{j}", label=label)
+            err = [[r["mean"] - r["lo"]], [r["hi"] - r["mean"]]]
+            ax.errorbar(x, r["mean"], yerr=err, color="k", capsize=3)
+    ticks = np.arange(len(methods)) + width * (len(controllers) - 1) / 2
+    ax.set_xticks(ticks, methods, fontsize=8, rotation=25, ha="right")
     ax.set_ylabel("mean steps to first collision (95% CI)")
     ax.set_title("learning methods, the same protocol", fontsize=10)
-    if ax.get_legend_handles_labels()[0]:
+    if labelled:
         ax.legend(fontsize=8)
     if episodes:
         ax = axes[0, 1]
@@ -327,12 +325,29 @@ def fig_methods(result: dict, path: os.PathLike) -> Path:
             mine = [r for r in episodes if r["method"] == method]
             e = np.array([r["episode"] for r in mine])
             mean = np.array([r["mean"] for r in mine])
-            lo = np.array([r["lo"] for r in mine])
-            hi = np.array([r["hi"] for r in mine])
-            ax.errorbar(
-                e, mean, yerr=[mean - lo, hi - mean], marker="o", capsize=3, color=f"C{k + 2}"
+            yerr = [
+                mean - np.array([r["lo"] for r in mine]),
+                np.array([r["hi"] for r in mine]) - mean,
+            ]
+            color = f"C{k + 3}"
+            ax.errorbar(e, mean, yerr=yerr, marker="o", capsize=3, color=color)
+            ax.plot([], [], color=color, marker="o", label=f"{method}: last table of each episode")
+            final = next(
+                (r for r in rows if (r["method"], r["controller"]) == (method, "Q-table")), None
             )
-            ax.plot([], [], color=f"C{k + 2}", marker="o", label=f"{method}, table")
+            if final is not None and np.isfinite(final["mean"]):
+                err = [[final["mean"] - final["lo"]], [final["hi"] - final["mean"]]]
+                ax.errorbar(
+                    e.max() + 0.25,
+                    final["mean"],
+                    yerr=err,
+                    marker="s",
+                    capsize=3,
+                    color=color,
+                    mfc="white",
+                    ls="none",
+                    label=f"{method}: average of its last saved tables",
+                )
         base = next(
             (
                 r
@@ -342,13 +357,19 @@ def fig_methods(result: dict, path: os.PathLike) -> Path:
             None,
         )
         if base is not None and np.isfinite(base["mean"]):
-            ax.axhline(base["mean"], color="C0", ls="--", lw=1, label=f"{base['method']}, table")
+            ax.axhline(
+                base["mean"],
+                color="C0",
+                ls="--",
+                lw=1,
+                label=f"{base['method']}: average of its last saved tables",
+            )
         ax.set_xticks(sorted({r["episode"] for r in episodes}))
         ax.set_xlabel("episode (0: the grid of levels; then Voronoi cells of the centroids)")
         ax.set_ylabel("mean steps to first collision (95% CI)")
         ax.set_title("iterated VQ: the table after each episode", fontsize=10)
         ax.set_ylim(bottom=0)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
