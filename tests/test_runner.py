@@ -339,12 +339,16 @@ def test_chunk_metrics_reach_the_store(store: ResultsStore) -> None:
 
 
 DRIVER = """
+import signal
 import sys
 import test_runner
 from qlwr.experiments.runner import ProgressPrinter, SweepInterrupted, run_sweep
 from qlwr.experiments.store import ResultsStore
 
 if __name__ == "__main__":
+    # A terminal job starts with Python's Ctrl-C handler; a process started from a
+    # test worker may inherit SIGINT ignored, which Python then keeps.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     store = ResultsStore(sys.argv[1])
     # Slow enough chunks that the 9 left after the watcher's 3rd cannot all finish before
     # the signal even on a loaded machine.
