@@ -65,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from qlwr.cli import check_lowest
+    from qlwr.experiments.extended import DQN_STEPS
     from qlwr.experiments.protocol import ProtocolConfig
     from qlwr.experiments.reproduce import reproduce
     from qlwr.presets import DEFAULT_PRESET, load_preset
@@ -84,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
         sensitivity=args.sensitivity,
         command=getattr(args, "command_line", None),
         extended=args.extended,
-        dqn_steps=args.dqn_steps,
+        dqn_steps=DQN_STEPS if args.dqn_steps is None else args.dqn_steps,
     )
     print(f"report: {report}", file=sys.stderr)
     print(report)

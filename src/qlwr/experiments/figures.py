@@ -144,6 +144,13 @@ def fig_power(
     return Path(path)
 
 
+def _bar_with_ci(ax, x: float, row: dict, width: float, color: str, label: str | None) -> None:
+    """One bar of ``row["mean"]`` with its 95% CI (``lo``, ``hi``) as an error bar."""
+    ax.bar(x, row["mean"], width, color=color, label=label)
+    err = [[row["mean"] - row["lo"]], [row["hi"] - row["mean"]]]
+    ax.errorbar(x, row["mean"], yerr=err, color="k", capsize=3)
+
+
 def fig_arena_comparison(rows: list[dict], path: os.PathLike) -> Path:
     """Fig. 4-5: table against LWR in every arena (rows: arena, label, mean, lo, hi)."""
     plt = _plt()
@@ -156,15 +163,7 @@ def fig_arena_comparison(rows: list[dict], path: os.PathLike) -> Path:
             r = [x for x in rows if x["arena"] == arena and x["label"] == label]
             if not r:
                 continue
-            r = r[0]
-            ax.bar(i + j * width, r["mean"], width, color=f"C{j}", label=label if i == 0 else None)
-            ax.errorbar(
-                i + j * width,
-                r["mean"],
-                yerr=[[r["mean"] - r["lo"]], [r["hi"] - r["mean"]]],
-                color="k",
-                capsize=3,
-            )
+            _bar_with_ci(ax, i + j * width, r[0], width, f"C{j}", label if i == 0 else None)
     ax.set_xticks(np.arange(len(arenas)) + width * (len(labels) - 1) / 2, arenas)
     ax.set_ylabel("mean steps to first collision (95% CI)")
     ax.legend(fontsize=8)
@@ -307,12 +306,8 @@ def fig_methods(result: dict, path: os.PathLike) -> Path:
             r = next((x for x in rows if (x["method"], x["controller"]) == (method, ctrl)), None)
             if r is None or not np.isfinite(r["mean"]):
                 continue
-            x = i + j * width
-            label = None if ctrl in labelled else ctrl
+            _bar_with_ci(ax, i + j * width, r, width, f"C{j}", None if ctrl in labelled else ctrl)
             labelled.add(ctrl)
-            ax.bar(x, r["mean"], width, color=f"C{j}", label=label)
-            err = [[r["mean"] - r["lo"]], [r["hi"] - r["mean"]]]
-            ax.errorbar(x, r["mean"], yerr=err, color="k", capsize=3)
     ticks = np.arange(len(methods)) + width * (len(controllers) - 1) / 2
     ax.set_xticks(ticks, methods, fontsize=8, rotation=25, ha="right")
     ax.set_ylabel("mean steps to first collision (95% CI)")

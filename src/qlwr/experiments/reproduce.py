@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from qlwr._workers import FolderLock
+from qlwr.experiments.extended import DQN_STEPS
 from qlwr.experiments.protocol import (
     ProtocolConfig,
     build_conditions,
@@ -151,7 +152,7 @@ def reproduce(
     sensitivity: bool = False,
     command: Sequence[str] | None = None,
     extended: bool = False,
-    dqn_steps: int | None = None,
+    dqn_steps: int = DQN_STEPS,
 ) -> Path:
     """Run the whole reproduction into ``out_dir``; return the report's path.
 
@@ -160,9 +161,8 @@ def reproduce(
     ``out_dir/sensitivity`` and the report gains their verdicts. With ``extended``
     a stage trains and evaluates the methods beyond the thesis
     (:mod:`qlwr.experiments.extended`) and the report gains their comparison;
-    ``dqn_steps`` is the DQN baseline's budget of env steps per seed (default
-    :data:`~qlwr.experiments.extended.DQN_STEPS`; 0, or a missing ``qlwr[deep]``,
-    leaves it out).
+    ``dqn_steps`` is the DQN baseline's budget of env steps per seed (0, or a missing
+    ``qlwr[deep]``, leaves it out).
 
     ``command`` is recorded in ``out_dir/run.json`` as the command that ran (default:
     ``sys.argv``).
@@ -235,7 +235,7 @@ def _reproduce(
     sensitivity: bool,
     record: RunRecord,
     extended: bool = False,
-    dqn_steps: int | None = None,
+    dqn_steps: int = DQN_STEPS,
 ) -> Path:
     from qlwr.experiments.report import write_report
     from qlwr.experiments.reproduce_figures import write_run_figures
@@ -278,7 +278,7 @@ def _reproduce(
         with _stage(record, "sensitivity", log) as stage:
             stage.status = _sensitivity_stage(out, cfg, log)
     if extended:
-        from qlwr.experiments.extended import DQN_STEPS, extended_stage
+        from qlwr.experiments.extended import extended_stage
 
         with _stage(record, "extended", log), executor_for(cluster) as executor:
             extended_stage(
@@ -289,7 +289,7 @@ def _reproduce(
                 code_version(),
                 log,
                 _labelled_progress("extended methods' runs"),
-                DQN_STEPS if dqn_steps is None else dqn_steps,
+                dqn_steps,
             )
     with _stage(record, "report", log):
         log("writing the report ...")
