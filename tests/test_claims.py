@@ -1,16 +1,19 @@
-"""The verdict on "LWR beats the table", in steps and in metres, both ways."""
+"""The verdicts on the thesis' claims, each both ways, on seed-clustered groups."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from qlwr.experiments.report import _verdict, acceptance_rows, evaluate_claims
+from qlwr.experiments.claims import evaluate_claims, verdict_of
+from qlwr.experiments.report import acceptance_rows
 from qlwr.experiments.results import ConditionGroup, SeedRuns
 from qlwr.sim.arena import load_arena
 
 N = 60
+CAP = 20_000
 ARENA = load_arena("arena1")
+SEEDS = 5
 
 
 def group(
@@ -24,71 +27,124 @@ def group(
     arena="arena1",
     xy=None,
     params=None,
+    seeds=SEEDS,
+    spread=0.1,
+    censored=0.0,
 ):
-    """A condition whose runs take ``steps`` and travel ``metres`` (arrays or scalars)
-    and end at ``xy``; the first ``stalled`` share of its runs reach the cap without
-    moving."""
+    """A condition over ``seeds`` training seeds whose runs take about ``steps`` and
+    travel about ``metres`` (seed ``s`` scaled by 1 + spread * (s - mid) / seeds) and
+    end at ``xy``; the first ``stalled`` share of each seed's runs reach the cap without
+    moving, the next ``censored`` share reach it moving."""
     rng = np.random.default_rng(seed)
-    steps = np.asarray(steps, dtype=np.int64) + rng.integers(0, 5, N)
-    metres = np.asarray(metres, dtype=np.float64) + rng.uniform(0, 0.01, N)
-    censored = np.zeros(N, bool)
-    tail = np.full(N, np.nan)
-    k = int(stalled * N)
-    censored[:k] = True
-    steps[:k] = 20_000
-    tail[:k] = 0.0
-    where = np.ones((N, 2)) if xy is None else np.asarray(xy, dtype=float)
-    where = np.where(censored[:, None], np.nan, where)
-    runs = SeedRuns(np.arange(N), steps, censored, where, metres, tail)
+    by_seed = {}
+    for s in range(seeds):
+        scale = 1.0 + spread * (s - (seeds - 1) / 2) / max(seeds, 1)
+        st = (np.asarray(steps, dtype=np.float64) * scale + rng.integers(0, 50, N)).astype(np.int64)
+        me = np.asarray(metres, dtype=np.float64) * scale + rng.uniform(0, 0.5, N)
+        cens = np.zeros(N, bool)
+        tail = np.full(N, np.nan)
+        k, m = int(stalled * N), int((stalled + censored) * N)
+        cens[:m] = True
+        st[:m] = CAP
+        tail[:k] = 0.0
+        tail[k:m] = 5.0
+        st = np.minimum(st, CAP)
+        where = np.ones((N, 2)) if xy is None else np.asarray(xy, dtype=float)
+        where = np.where(cens[:, None], np.nan, where)
+        by_seed[s] = SeedRuns(np.arange(N), st, cens, where, me, tail)
     kernel = "inverse_distance" if controller == "lwr" else None
-    train = None if controller in ("random", "forward") else "arena1"
+    no_table = controller in ("random", "forward")
+    if no_table:
+        by_seed = {-1: by_seed[0]}
     return ConditionGroup(
         controller,
         arena,
-        train,
+        None if no_table else "arena1",
         power,
         0 if power else None,
         kernel,
         dict(params or {}),
-        {0: runs},
-        {0: metrics} if metrics else {},
+        by_seed,
+        {s: metrics for s in by_seed} if metrics else {},
     )
 
 
-def claim(groups, measure):
+def named(groups, start, arenas=(ARENA,)):
+    claims = evaluate_claims(groups, list(arenas), "arena1")
+    return next(c for c in claims if c.text.startswith(start))
+
+
+def claim(groups, measure, stalls=False):
     text = "LWR (n = 2) beats the Q-table in every arena"
     if measure == "metres":
         text += ", in metres travelled before the first collision"
+    if stalls:
+        text += " (stalled runs scored as failures)"
     return next(c for c in evaluate_claims(groups, [ARENA], "arena1") if c.text == text)
 
 
-def test_lwr_better_in_both_measures():
+def test_lwr_better_in_both_measures_is_reproduced():
     groups = [group("table", 3000, 20.0), group("lwr", 5000, 35.0, power=2.0, seed=1)]
-    assert claim(groups, "steps").verdict == "reproduced"
-    assert claim(groups, "metres").verdict == "reproduced"
-
-
-def test_table_better_is_not_reproduced():
-    groups = [group("table", 5000, 35.0), group("lwr", 3000, 20.0, power=2.0, seed=1)]
-    assert claim(groups, "steps").verdict == "not reproduced"
-    assert claim(groups, "metres").verdict == "not reproduced"
-
-
-@pytest.mark.parametrize("lwr_metres", [8.0, 60.0])
-def test_a_stalling_comparison_is_not_judged(lwr_metres):
-    # LWR "survives" longer by stopping in half of its runs; spinning travels nothing,
-    # an advance-retreat loop travels a lot: neither measure can be trusted then
-    groups = [group("table", 3000, 20.0), group("lwr", 3000, lwr_metres, stalled=0.5, power=2.0)]
     for measure in ("steps", "metres"):
         c = claim(groups, measure)
-        assert c.verdict == "inconclusive" and "stall" in c.evidence
+        assert c.verdict == "reproduced", c.evidence
+        assert "5 seeds" in c.evidence and "CI" in c.evidence
 
 
-def test_verdict_rules():
-    assert _verdict([]) == "inconclusive"
-    assert _verdict([True, None]) == "inconclusive"
-    assert _verdict([True, True]) == "reproduced"
-    assert _verdict([True, None, False]) == "not reproduced"
+def test_table_better_is_contradicted():
+    groups = [group("table", 5000, 35.0), group("lwr", 3000, 20.0, power=2.0, seed=1)]
+    for measure in ("steps", "metres"):
+        c = claim(groups, measure)
+        assert c.verdict == "contradicted", c.evidence
+        assert c.evidence.startswith("the other way")
+
+
+def test_equal_controllers_are_not_shown():
+    groups = [group("table", 3000, 20.0, spread=0.5), group("lwr", 3020, 20.1, power=2.0)]
+    c = claim(groups, "steps")
+    assert c.verdict == "not shown" and "includes no effect" in c.evidence
+
+
+def test_two_seeds_are_not_judged_whatever_the_difference():
+    groups = [
+        group("table", 3000, 20.0, seeds=2),
+        group("lwr", 9000, 60.0, power=2.0, seed=1, seeds=2),
+    ]
+    c = claim(groups, "steps")
+    assert c.verdict == "not judged" and "2 training seeds" in c.evidence
+
+
+def test_a_ceiling_at_the_cap_is_not_judged():
+    # LWR reaches the cap in half of its runs: the difference is the cap's as well
+    groups = [
+        group("table", 3000, 20.0),
+        group("lwr", 5000, 35.0, power=2.0, seed=1, censored=0.5),
+    ]
+    c = claim(groups, "steps")
+    assert c.verdict == "not judged" and "ceiling at the cap" in c.evidence
+
+
+def test_stalls_scored_as_failures_judge_what_the_ceiling_hid():
+    # LWR "survives" by stopping in 40% of its runs: kept censored they put it at the
+    # ceiling (not judged); scored as failures where their stall window began, LWR's
+    # other runs are compared on their merits
+    groups = [
+        group("table", 13000, 60.0),
+        group("lwr", 12000, 40.0, stalled=0.4, power=2.0, seed=1),
+    ]
+    primary = claim(groups, "steps")
+    scored = claim(groups, "steps", stalls=True)
+    assert primary.verdict == "not judged" and "ceiling" in primary.evidence
+    assert scored.verdict == "reproduced", scored.evidence
+    worse = [group("table", 16000, 60.0), groups[1]]
+    assert claim(worse, "steps", stalls=True).verdict == "contradicted"
+
+
+def test_verdict_rules_without_intervals():
+    assert verdict_of([]) == "not judged"
+    assert verdict_of([True, None]) == "not judged"
+    assert verdict_of([True, True]) == "reproduced"
+    assert verdict_of([True, None, False]) == "not shown"
 
 
 @pytest.mark.parametrize(
@@ -109,15 +165,10 @@ def test_acceptance_rows(coverage, stuck, stalled, ok):
     (row,) = acceptance_rows(groups, [ARENA], "arena1")
     assert row["accepted"] is ok
     assert row["lwr"]["coverage"] == coverage and row["table"]["coverage"] == 0.9
+    assert row["tables"] == ((SEEDS if ok else 0), SEEDS)
 
 
-def named(groups, start, arenas=(ARENA,)):
-    claims = evaluate_claims(groups, list(arenas), "arena1")
-    return next(c for c in claims if c.text.startswith(start))
-
-
-def curve(means, table=3000):
-    powers = (0.5, 1.0, 2.0, 3.0, 6.0)
+def curve(means, powers=(0.5, 1.0, 2.0, 3.0, 6.0), table=3000):
     pairs = enumerate(zip(powers, means, strict=True))
     lwr = [group("lwr", m, 20.0, power=n, seed=i) for i, (n, m) in pairs]
     return [group("table", table, 20.0), *lwr]
@@ -127,26 +178,39 @@ def curve(means, table=3000):
     ("means", "verdict"),
     [
         ((2000, 4000, 6000, 5000, 3100), "reproduced"),
-        ((6000, 4000, 3000, 3500, 9000), "not reproduced"),
+        ((6000, 4000, 3000, 3500, 9000), "contradicted"),
     ],
 )
 def test_the_power_curve_claims_both_ways(means, verdict):
     groups = curve(means)
     assert named(groups, "the best power n lies").verdict == verdict
-    assert named(groups, "n above 3 tends").verdict == verdict
     assert named(groups, "n below 1 degrades").verdict == verdict
 
 
+def test_best_power_needs_five_powers():
+    groups = curve((2000, 6000, 3000), powers=(1.0, 2.0, 3.0))
+    c = named(groups, "the best power n lies")
+    assert c.verdict == "not judged" and "3 powers evaluated" in c.evidence
+
+
+def test_high_power_tends_to_table_is_not_judged_on_steps():
+    c = named(curve((2000, 4000, 6000, 5000, 3100)), "n above 3 tends")
+    assert c.verdict == "not judged" and "agree" in c.evidence
+
+
 @pytest.mark.parametrize(
-    ("nn", "rnd", "verdict"),
-    [(400, 3000, "reproduced"), (8000, 3000, "not reproduced"), (400, 20, "not reproduced")],
+    ("nn", "verdict"), [(400, "reproduced"), (8000, "contradicted"), (60, "contradicted")]
 )
-def test_nn_hundreds_random_thousands(nn, rnd, verdict):
-    groups = [
-        group("nn", nn, 1.0, params={"size": "rule_of_thumb"}),
-        group("random", rnd, 1.0, seed=1),
-    ]
+def test_the_network_manages_hundreds(nn, verdict):
+    groups = [group("nn", nn, 1.0, params={"size": "rule_of_thumb"})]
     assert named(groups, "the neural network manages").verdict == verdict
+
+
+@pytest.mark.parametrize(("rnd", "verdict"), [(3000, "reproduced"), (20, "contradicted")])
+def test_random_manages_thousands(rnd, verdict):
+    groups = [group("random", rnd, 1.0, seed=1)]
+    c = named(groups, "a random controller manages")
+    assert c.verdict == verdict and "runs are the unit" in c.evidence
 
 
 def test_collisions_at_corners_both_ways():
@@ -158,15 +222,22 @@ def test_collisions_at_corners_both_ways():
     at_corner = group("table", 3000, 20.0, xy=np.tile(near, (N, 1)))
     mid_wall = group("table", 3000, 20.0, xy=np.tile(mid, (N, 1)))
     assert named([at_corner], "collisions happen at corners").verdict == "reproduced"
-    assert named([mid_wall], "collisions happen at corners").verdict == "not reproduced"
+    assert named([mid_wall], "collisions happen at corners").verdict == "contradicted"
 
 
-@pytest.mark.parametrize(("other", "verdict"), [(5000, "reproduced"), (1000, "not reproduced")])
+@pytest.mark.parametrize(
+    ("other", "verdict"),
+    [(5000, "reproduced"), (2950, "reproduced"), (1000, "contradicted"), (2400, "not shown")],
+)
 def test_other_arenas_do_no_worse_both_ways(other, verdict):
+    # margin 10% of arena1's 3,000 steps: 2,950 is no worse, 1,000 is worse, 2,400 is
+    # 20% below but the seeds' spread keeps it from being shown worse
     arena2 = load_arena("arena2")
+    # seeds that do well in arena1 do badly in arena2 in the "not shown" case
+    spread = 1.2 if verdict == "not shown" else 0.1
     groups = [
-        group("lwr", 3000, 20.0, power=2.0),
-        group("lwr", other, 20.0, power=2.0, arena="arena2", seed=1),
+        group("lwr", 3000, 20.0, power=2.0, spread=spread),
+        group("lwr", other, 20.0, power=2.0, arena="arena2", seed=1, spread=-spread),
     ]
     found = named(groups, "the other arenas do no worse", arenas=(ARENA, arena2))
-    assert found.verdict == verdict
+    assert found.verdict == verdict, found.evidence

@@ -60,10 +60,10 @@ def test_the_verdict_both_ways():
     assert mechanism_claim(earlier).verdict == "reproduced"
     later = result([150.0, 90.0], [101.0, 101.0])
     assert earlier_than_table(later) == [False, True]
-    assert mechanism_claim(later).verdict == "not reproduced"
+    assert mechanism_claim(later).verdict == "not shown"
     unknown = result([float("nan"), 90.0], [101.0, 101.0])
     assert earlier_than_table(unknown) == [None, True]
-    assert mechanism_claim(unknown).verdict == "inconclusive"
+    assert mechanism_claim(unknown).verdict == "not judged"
     assert "earlier on 1 of 1 lines" in mechanism_claim(unknown).evidence
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from qlwr.cli import main
+from qlwr.experiments.compare import VERDICTS
 from qlwr.experiments.protocol import ProtocolConfig, build_conditions
 from qlwr.experiments.results import load_groups
 from qlwr.experiments.store import ResultsStore
@@ -86,10 +87,8 @@ def test_report_lists_claims_tables_and_figures(tiny_run):
     assert any("in metres travelled" in line for line in verdicts)
     assert "## Does the learned behaviour do the task? (4.1)" in report
     assert "| stalled | mean metres |" in report
-    assert all(
-        any(v in line for v in ("**reproduced**", "**not reproduced**", "**inconclusive**"))
-        for line in verdicts
-    )
+    assert "stalled runs scored as failures" in claims
+    assert all(any(f"**{v}**" in line for v in VERDICTS) for line in verdicts)
     assert "## arena3, Q-tables learned in arena1" in report
     assert "## arena3, Q-tables learned in arena3" in report
     figs = tiny_run / "out" / "figures"

@@ -171,23 +171,47 @@ def test_tune_runs_trials_and_resumes(tmp_path):
     assert len(again.trials) == 2  # the second call added to the same study
 
 
-def _result(lwr_mean, table_mean, diff, p, stalled=0.0):
-    pair = {"lwr_mean": lwr_mean, "table_mean": table_mean, "median_difference": diff, "p_value": p}
+def _result(diff, low, high, p, seeds=5, reason=None):
+    pair = {
+        "lwr_mean": 900.0,
+        "table_mean": 900.0 - diff,
+        "difference": diff,
+        "low": low,
+        "high": high,
+        "p_value": p,
+        "seeds": seeds,
+        "reason": reason,
+    }
     return {
-        "table": {"stalled_fraction": 0.0},
-        "lwr": {"stalled_fraction": stalled},
+        "seeds": seeds,
+        "accepted": True,
+        "table": {"coverage": 0.9, "stuck_fraction": 0.0, "stalled_fraction": 0.0},
+        "lwr": {"coverage": 0.9, "stuck_fraction": 0.0, "stalled_fraction": 0.0},
         "lwr_vs_table_steps": pair,
         "lwr_vs_table_metres": pair,
     }
 
 
 def test_lwr_wins_verdicts():
-    assert lwr_wins(_result(900, 500, 300, 0.001), "steps") == "yes"
-    assert lwr_wins(_result(500, 900, -300, 0.001), "steps") == "no (table better)"
-    assert lwr_wins(_result(900, 880, 5, 0.4), "metres") == "no (no difference)"
-    stalled = _result(900, 500, 300, 0.001, stalled=0.5)
-    assert lwr_wins(stalled, "steps") == "not judged (stalls)"
-    assert lwr_wins(stalled, "metres") == "not judged (stalls)"
+    assert lwr_wins(_result(300, 100, 500, 0.001), "steps") == "yes"
+    assert lwr_wins(_result(-300, -500, -100, 0.001), "steps") == "no (table better)"
+    assert lwr_wins(_result(5, -50, 60, 0.4), "metres") == "not shown"
+    # Holm across the variants can take a nominal win back
+    assert lwr_wins(_result(300, 100, 500, 0.02), "steps", p_adjusted=0.08) == "not shown"
+    ceiling = _result(300, 100, 500, 0.001, reason="ceiling at the cap: 60% ...")
+    assert lwr_wins(ceiling, "steps") == "not judged (ceiling at the cap: 60% ...)"
+    # results recorded before the seed-level rules: judged by their seed count only
+    old = {"seeds": 2, "lwr_vs_table_steps": {"lwr_mean": 1.0, "p_value": 0.001}}
+    assert lwr_wins(old, "steps") == "not judged (2 seeds; at least 3 needed)"
+
+
+def test_sensitivity_lines_correct_across_variants():
+    res = {f"v{i}": _result(300, 10, 600, p) for i, p in enumerate((0.01, 0.03, 0.04))}
+    lines = sensitivity_lines(res)
+    # Holm: 0.01 x 3 = 0.03 holds, 0.03 x 2 = 0.06 does not
+    assert lines[2].endswith("| yes | yes |")
+    assert lines[3].endswith("| not shown | not shown |")
+    assert "+300.0, 95% CI +10.0 to +600.0, 5 seeds" in lines[2]
 
 
 def test_sensitivity_variants_and_a_small_run(tmp_path):

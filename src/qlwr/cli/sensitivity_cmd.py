@@ -44,8 +44,9 @@ def run(args: argparse.Namespace) -> int:
             "",
             f"Each variant: {args.seeds} tables of {args.steps:,} updates in arena1; "
             "acceptance from 4 recovery runs of 300,000 steps and 100 runs to the first "
-            "collision (cap 20,000 steps) per table, LWR n = 2 against the table paired over "
-            "the same start poses (Wilcoxon signed-rank).",
+            "collision (cap 20,000 steps) per table, LWR n = 2 against the table over the "
+            "same start poses: the restricted-mean difference with the training seed as the "
+            "unit, Holm-corrected across the variants (fewer than 3 seeds: not judged).",
             "",
             *sensitivity_lines(results),
             "",

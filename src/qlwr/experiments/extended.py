@@ -349,7 +349,7 @@ def _episode_rows(groups: list[Any], summaries: dict[str, Any], gen: Any) -> lis
 
 def extended_lines(result: dict[str, Any]) -> list[str]:
     """The report section rendered from :func:`extended_result`."""
-    from qlwr.experiments.report import _fmt
+    from qlwr.experiments.claims import fmt as _fmt
 
     lines = [
         "## Beyond the thesis: other learning methods on the same protocol",

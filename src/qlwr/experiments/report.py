@@ -2,34 +2,27 @@
 
 from __future__ import annotations
 
-import functools
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from qlwr.experiments import compare as cmp
 from qlwr.experiments import figures, stats
-from qlwr.experiments.results import ConditionGroup, find, load_groups
+from qlwr.experiments.claims import (
+    RNG_SEED,
+    Claim,
+    evaluate_claims,
+    fmt,
+    lwr_group,
+    one,
+    verdict_of,
+)
+from qlwr.experiments.results import STALL_EXTENT_M, ConditionGroup, find, load_groups
 from qlwr.experiments.store import ResultsStore
-from qlwr.study.acceptance import MAX_STALLED, MAX_STUCK, MIN_COVERAGE, accepted, judged_better
-
-
-@dataclass
-class Claim:
-    """One of the thesis' claims with what we measured."""
-
-    text: str
-    verdict: str  # "reproduced", "not reproduced" or "inconclusive"
-    evidence: str
-
-
-def _fmt(x: float) -> str:
-    if x is None or not math.isfinite(x):
-        return "n/a"
-    return f"{x:,.0f}" if abs(x) >= 100 else f"{x:.3g}"
+from qlwr.study.acceptance import MAX_STALLED, MAX_STUCK, MIN_COVERAGE, accepted
 
 
 def summarize_group(g: ConditionGroup, rng) -> dict[str, Any]:
@@ -58,43 +51,10 @@ def summarize_group(g: ConditionGroup, rng) -> dict[str, Any]:
     }
 
 
-def paired_vs(
-    a: ConditionGroup, b: ConditionGroup, measure: str = "steps"
-) -> dict[str, Any] | None:
-    """Paired test of ``a`` against ``b`` over runs with the same seed and run index,
-    on ``measure`` (``"steps"`` or ``"metres"`` to the first collision)."""
-    xa, xb = [], []
-    for seed in sorted(set(a.seeds) & set(b.seeds) or ({-1} & set(a.seeds))):
-        ra, rb = a.seeds.get(seed), b.seeds.get(seed, b.seeds.get(-1))
-        if ra is None or rb is None:
-            continue
-        _, ia, ib = np.intersect1d(ra.run_index, rb.run_index, return_indices=True)
-        xa.append(getattr(ra, measure)[ia])
-        xb.append(getattr(rb, measure)[ib])
-    if not xa or sum(len(x) for x in xa) < 5:
-        return None
-    if not all(np.isfinite(x).all() for x in xa + xb):
-        return None  # a store written before metres were recorded
-    return stats.paired_test(np.concatenate(xa), np.concatenate(xb))
-
-
-def _one(groups, **kw) -> ConditionGroup | None:
-    found = [g for g in find(groups, **kw) if g.experiment != "recovery"]
-    return found[0] if found else None
-
-
-def _lwr(groups, arena, train_arena, power, degree=0) -> ConditionGroup | None:
-    for g in find(groups, controller="lwr", arena=arena, train_arena=train_arena):
-        if g.experiment == "recovery" or g.kernel != "inverse_distance":
-            continue
-        if g.degree == degree and g.power is not None and abs(g.power - power) < 1e-9:
-            return g
-    return None
-
-
 def _arena_table(groups, arena: str, train_arena: str, rng) -> tuple[list[str], list[dict]]:
     rows_out: list[dict] = []
-    table = _one(groups, controller="table", arena=arena, train_arena=train_arena)
+    table = one(groups, controller="table", arena=arena, train_arena=train_arena)
+    table_sample = None if table is None else cmp.sample_of(table)
     chosen = [g for g in groups if g.arena == arena and g.experiment != "recovery"]
     chosen = [g for g in chosen if g.train_arena in (None, train_arena)]
     order = {"random": 0, "forward": 1, "table": 2, "nn": 3, "knn": 4, "kernel": 5, "lwr": 6}
@@ -108,17 +68,20 @@ def _arena_table(groups, arena: str, train_arena: str, rng) -> tuple[list[str], 
         )
     )
     lines = [
-        "| controller | runs | seeds | mean steps | 95% CI | median | censored | stalled "
-        "| mean metres | vs Q-table (paired, steps) |",
+        "| controller | runs | seeds | restricted mean (steps) | 95% CI | median | censored "
+        "| stalled | mean metres | vs Q-table: restricted-mean difference |",
         "| --- | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | --- |",
     ]
     for g in chosen:
         s = summarize_group(g, rng)
-        test = "" if table is None or g is table else _paired_text(paired_vs(g, table))
+        test = ""
+        if table is not None and g is not table:
+            c = cmp.compare(cmp.sample_of(g), table_sample, rng=RNG_SEED, cox=False)
+            test = cmp.comparison_text(c)
         lines.append(
-            f"| {s['label']} | {s['n']} | {s['seeds']} | {_fmt(s['mean'])} | "
-            f"{_fmt(s['lo'])} to {_fmt(s['hi'])} | {_fmt(s['median'])} | "
-            f"{s['censored']:.0%} | {_pct(s['stalled'])} | {_fmt(s['metres'])} | {test} |"
+            f"| {s['label']} | {s['n']} | {s['seeds']} | {fmt(s['mean'])} | "
+            f"{fmt(s['lo'])} to {fmt(s['hi'])} | {fmt(s['median'])} | "
+            f"{s['censored']:.0%} | {_pct(s['stalled'])} | {fmt(s['metres'])} | {test} |"
         )
         rows_out.append({**s, "group": g})
     return lines, rows_out
@@ -128,339 +91,14 @@ def _pct(x: float) -> str:
     return "n/a" if x is None or not math.isfinite(x) else f"{x:.0%}"
 
 
-def _paired_text(t: dict | None, unit: str = "") -> str:
-    if t is None:
+def _seed_interval(values: list[float]) -> str:
+    """The mean of per-table values with a bootstrap interval over the tables."""
+    if not values:
         return "n/a"
-    d = t["median_difference"]
-    diff = f"{d:+,.0f}" if abs(d) >= 100 or not unit else f"{d:+.3g}"
-    return f"median diff {diff}{unit}, Wilcoxon p = {t['p_value']:.2g}"
-
-
-def _near_corner_fraction(arena, xy: np.ndarray, dist_m: float = 0.1) -> tuple[float, float]:
-    """Where the robot touched the wall at its collisions, against where it could have.
-
-    Returns the fraction of contact points (the wall point nearest the robot's centre
-    at each collision) within ``dist_m`` of a polygon vertex, and the fraction of the
-    total wall length within ``dist_m`` of a vertex, which is what contacts spread
-    uniformly along the walls would give.
-    """
-    if not len(xy):
-        return float("nan"), float("nan")
-    verts = np.vstack([arena.wall, *arena.obstacles])
-    seg = arena.segments
-    a, e = seg[None, :, :2], seg[None, :, 2:] - seg[None, :, :2]
-    w = xy[:, None, :] - a
-    t = np.clip((w * e).sum(-1) / np.maximum((e * e).sum(-1), 1e-300), 0.0, 1.0)
-    foot = a + t[..., None] * e
-    nearest = np.argmin(np.linalg.norm(xy[:, None, :] - foot, axis=-1), axis=1)
-    contact = foot[np.arange(len(xy)), nearest]
-    d = np.min(np.linalg.norm(contact[:, None, :] - verts[None, :, :], axis=-1), axis=1)
-    s = np.linspace(0.0, 1.0, 400)
-    pts = seg[:, None, :2] + s[None, :, None] * (seg[:, None, 2:] - seg[:, None, :2])
-    lengths = np.repeat(np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1]), s.size)
-    dv = np.min(np.linalg.norm(pts.reshape(-1, 1, 2) - verts[None], axis=-1), axis=1)
-    return float(np.mean(d < dist_m)), float(lengths[dv < dist_m].sum() / lengths.sum())
-
-
-def _mean_of(g: ConditionGroup | None, measure: str = "steps") -> float:
-    """The point estimate of :func:`summarize_group`: the mean of all runs pooled (no
-    resampling needed for a verdict)."""
-    if g is None:
-        return float("nan")
-    x, _ = g.all_steps() if measure == "steps" else g.all_metres()
-    return float(x.mean()) if len(x) else float("nan")
-
-
-def _lwr_beats_table(
-    groups: list[ConditionGroup], arenas: list, main: str, measure: str, unit: str
-) -> Claim:
-    # A comparison in which either controller stalls in more than MAX_STALLED of its
-    # runs is judged on neither measure: in steps both "survive" by not moving, and an
-    # advance-retreat loop piles up metres (a centimetre forward, a centimetre back)
-    # while going nowhere.
-    parts, ok = [], []
-    for arena in arenas:
-        table = _one(groups, controller="table", arena=arena.name, train_arena=main)
-        lwr = _lwr(groups, arena.name, main, 2.0)
-        if table is None or lwr is None:
-            continue
-        t = paired_vs(lwr, table, measure)
-        if t is None:
-            continue
-        mt, ml = _mean_of(table, measure), _mean_of(lwr, measure)
-        stalls = max(table.stalled_fraction(), lwr.stalled_fraction())
-        better = judged_better(ml, mt, t, stalls)
-        ok.append(better)
-        note = "" if better is not None else f", not judged: {stalls:.0%} of runs stall"
-        parts.append(
-            f"{arena.name}: LWR n=2 {_fmt(ml)}{unit} vs table {_fmt(mt)}{unit} "
-            f"({_paired_text(t, unit)}{note})"
-        )
-    text = "LWR (n = 2) beats the Q-table in every arena"
-    if measure == "metres":
-        text += ", in metres travelled before the first collision"
-    return Claim(text, _verdict(ok), "; ".join(parts))
-
-
-def claim_lwr_beats_table(groups: list[ConditionGroup], arenas: list, main: str) -> Claim:
-    """LWR (n = 2) beats the Q-table in every arena, in steps (the thesis' measure).
-
-    Parameters
-    ----------
-    groups, arenas, main
-        As for :func:`evaluate_claims`.
-
-    Returns
-    -------
-    Claim
-    """
-    return _lwr_beats_table(groups, arenas, main, "steps", "")
-
-
-def claim_lwr_beats_table_in_metres(groups: list[ConditionGroup], arenas: list, main: str) -> Claim:
-    """LWR (n = 2) beats the Q-table in every arena, in metres before the first collision
-    (which a robot turning in place cannot win).
-
-    Parameters
-    ----------
-    groups, arenas, main
-        As for :func:`evaluate_claims`.
-
-    Returns
-    -------
-    Claim
-    """
-    return _lwr_beats_table(groups, arenas, main, "metres", " m")
-
-
-def _power_curve(groups: list[ConditionGroup], main: str) -> list[tuple[float, float]]:
-    """``(n, mean steps)`` of LWR (degree 0, 1/distance**n) in the main arena, by n."""
-    curve = []
-    for g in find(groups, controller="lwr", arena=main, train_arena=main):
-        if g.experiment != "recovery" and g.kernel == "inverse_distance" and g.degree == 0:
-            curve.append((g.power, _mean_of(g)))
-    curve.sort()
-    return curve
-
-
-def claim_best_power(groups: list[ConditionGroup], arenas: list, main: str) -> Claim | None:
-    """The best power n lies in 1.5 to 2.5 (in the main arena).
-
-    Parameters
-    ----------
-    groups, arenas, main
-        As for :func:`evaluate_claims`.
-
-    Returns
-    -------
-    Claim or None
-        None if no power was measured.
-    """
-    curve = _power_curve(groups, main)
-    if not curve:
-        return None
-    ns, ms = np.array(curve).T
-    best = float(ns[int(np.nanargmax(ms))])
-    return Claim(
-        "the best power n lies in 1.5 to 2.5",
-        _verdict([1.5 <= best <= 2.5]),
-        f"best n = {best:g} ({_fmt(float(np.nanmax(ms)))} steps); "
-        + ", ".join(f"n={n:g}: {_fmt(m)}" for n, m in curve),
-    )
-
-
-def claim_high_power_tends_to_table(
-    groups: list[ConditionGroup], arenas: list, main: str
-) -> Claim | None:
-    """n above 3 tends to the table: the largest n is nearer the table than the best of
-    1.5 to 2.5.
-
-    Parameters
-    ----------
-    groups, arenas, main
-        As for :func:`evaluate_claims`.
-
-    Returns
-    -------
-    Claim or None
-        None without an n above 3, an n in 1.5 to 2.5 or a table result.
-    """
-    curve = _power_curve(groups, main)
-    table_mean = _mean_of(_one(groups, controller="table", arena=main, train_arena=main))
-    high = [(n, m) for n, m in curve if n > 3]
-    mid = [(n, m) for n, m in curve if 1.5 <= n <= 2.5]
-    if not (high and mid and math.isfinite(table_mean)):
-        return None
-    n_hi, m_hi = high[-1]
-    m_mid = max(m for _, m in mid)
-    closer = abs(m_hi - table_mean) < abs(m_mid - table_mean)
-    return Claim(
-        "n above 3 tends to the table",
-        _verdict([closer]),
-        f"n={n_hi:g}: {_fmt(m_hi)}, best of 1.5-2.5: {_fmt(m_mid)}, table: {_fmt(table_mean)}",
-    )
-
-
-def claim_low_power_degrades(groups: list[ConditionGroup], arenas: list, main: str) -> Claim | None:
-    """n below 1 degrades: the smallest n does worse than every n in 1 to 2.5.
-
-    Parameters
-    ----------
-    groups, arenas, main
-        As for :func:`evaluate_claims`.
-
-    Returns
-    -------
-    Claim or None
-        None without an n below 1 and one in 1 to 2.5.
-    """
-    curve = _power_curve(groups, main)
-    low = [(n, m) for n, m in curve if n < 1]
-    ref = [(n, m) for n, m in curve if 1 <= n <= 2.5]
-    if not (low and ref):
-        return None
-    n_lo, m_lo = low[0]
-    degrade = m_lo < min(m for _, m in ref)
-    return Claim(
-        "n below 1 degrades",
-        _verdict([degrade]),
-        f"n={n_lo:g}: {_fmt(m_lo)} vs " + ", ".join(f"n={n:g}: {_fmt(m)}" for n, m in ref),
-    )
-
-
-def claim_nn_hundreds_random_thousands(
-    groups: list[ConditionGroup], arenas: list, main: str
-) -> Claim | None:
-    """The neural network manages hundreds of steps, a random controller thousands.
-
-    Parameters
-    ----------
-    groups, arenas, main
-        As for :func:`evaluate_claims`.
-
-    Returns
-    -------
-    Claim or None
-        None unless both the rule-of-thumb network and the random controller ran.
-    """
-    nn = _one(groups, controller="nn", arena=main, train_arena=main, size="rule_of_thumb")
-    rnd = _one(groups, controller="random", arena=main)
-    if nn is None or rnd is None:
-        return None
-    m_nn, m_rnd = _mean_of(nn), _mean_of(rnd)
-    return Claim(
-        "the neural network manages hundreds of steps, a random controller thousands",
-        _verdict([100 <= m_nn < 1000, 1000 <= m_rnd < 10000]),
-        f"NN (rule of thumb): {_fmt(m_nn)}; random: {_fmt(m_rnd)}",
-    )
-
-
-def claim_collisions_at_corners(groups: list[ConditionGroup], arenas: list, main: str) -> Claim:
-    """Collisions happen at corners: the Q-table's contacts lie within 10 cm of a vertex
-    at 1.5 times or more the rate of contacts spread uniformly along the walls.
-
-    Parameters
-    ----------
-    groups, arenas, main
-        As for :func:`evaluate_claims`.
-
-    Returns
-    -------
-    Claim
-    """
-    parts, ok = [], []
-    for arena in arenas:
-        table = _one(groups, controller="table", arena=arena.name, train_arena=main)
-        if table is None:
-            continue
-        frac, base = _near_corner_fraction(arena, table.collisions())
-        if math.isfinite(frac) and base > 0:
-            ok.append(frac >= 1.5 * base)
-            parts.append(
-                f"{arena.name}: {frac:.0%} of Q-table contacts within 10 cm of a corner, "
-                f"{frac / base:.1f}x the {base:.0%} of wall length there"
-            )
-    return Claim(
-        "collisions happen at corners (contacts near a vertex at 1.5x or more "
-        "the rate of uniform contacts)",
-        _verdict(ok),
-        "; ".join(parts),
-    )
-
-
-def claim_other_arenas_no_worse(groups: list[ConditionGroup], arenas: list, main: str) -> Claim:
-    """The other arenas do no worse than the main one (LWR n = 2, table from the main
-    arena).
-
-    Parameters
-    ----------
-    groups, arenas, main
-        As for :func:`evaluate_claims`.
-
-    Returns
-    -------
-    Claim
-    """
-    main_lwr = _mean_of(_lwr(groups, main, main, 2.0))
-    parts, ok = [], []
-    for arena in arenas[1:]:
-        m = _mean_of(_lwr(groups, arena.name, main, 2.0))
-        if math.isfinite(m) and math.isfinite(main_lwr):
-            ok.append(m >= main_lwr)
-            parts.append(f"{arena.name}: {_fmt(m)} vs {main}: {_fmt(main_lwr)}")
-    return Claim(
-        "the other arenas do no worse than arena1 (LWR n = 2, table from arena1)",
-        _verdict(ok),
-        "; ".join(parts),
-    )
-
-
-ClaimCheck = Callable[[list[ConditionGroup], list, str], Claim | None]
-"""A claim's check: ``(groups, arenas, main) -> Claim``, or None when nothing measured
-bears on it."""
-
-CLAIMS: tuple[ClaimCheck, ...] = (
-    claim_lwr_beats_table,
-    claim_lwr_beats_table_in_metres,
-    claim_best_power,
-    claim_high_power_tends_to_table,
-    claim_low_power_degrades,
-    claim_nn_hundreds_random_thousands,
-    claim_collisions_at_corners,
-    claim_other_arenas_no_worse,
-)
-"""The thesis' claims in the order of the report."""
-
-
-def evaluate_claims(groups: list[ConditionGroup], arenas: list, main: str) -> list[Claim]:
-    """Check each of the thesis' claims (:data:`CLAIMS`) against the measurements.
-
-    Parameters
-    ----------
-    groups
-        The store's conditions (:func:`~qlwr.experiments.results.load_groups`).
-    arenas
-        The arenas evaluated, the main one first.
-    main
-        Name of the main arena, where the Q-tables were learned.
-
-    Returns
-    -------
-    list of Claim
-        One per claim that the measurements bear on, in the order of :data:`CLAIMS`.
-    """
-    claims = (check(groups, arenas, main) for check in CLAIMS)
-    return [c for c in claims if c is not None]
-
-
-def _verdict(oks: list[bool | None]) -> str:
-    """``not reproduced`` if any part fails, ``reproduced`` if every part holds,
-    else (no parts, or parts that could not be judged) ``inconclusive``."""
-    if any(ok is False for ok in oks):
-        return "not reproduced"
-    if oks and all(ok is True for ok in oks):
-        return "reproduced"
-    return "inconclusive"
+    if len(values) < 2:
+        return f"{fmt(values[0])}"
+    est, lo, hi = stats.bootstrap_ci_flat(np.asarray(values), n_boot=2000, rng=RNG_SEED)
+    return f"{fmt(est)} ({fmt(lo)}-{fmt(hi)})"
 
 
 def _recovery_lines(groups: list[ConditionGroup]) -> list[str]:
@@ -468,16 +106,21 @@ def _recovery_lines(groups: list[ConditionGroup]) -> list[str]:
     if not rec:
         return []
     lines = [
-        "| arena | controller | seeds | collisions / 10k steps | stuck windows "
-        "| coverage of reachable area |",
+        "| arena | controller | tables | collisions / 10k steps (95% CI) | stuck windows "
+        "(95% CI) | coverage of reachable area |",
         "| --- | --- | ---: | ---: | ---: | ---: |",
     ]
     rec.sort(key=lambda g: (g.arena, g.controller))
     for g in rec:
-        avg = functools.partial(_recovery_mean, g)
+
+        def per_table(name: str, g: ConditionGroup = g) -> list[float]:
+            return [m[name] for _, m in sorted(g.metrics.items()) if name in m]
+
         lines.append(
-            f"| {g.arena} | {g.label} | {len(g.metrics)} | {avg('collisions_per_10k'):.1f} | "
-            f"{avg('stuck_windows'):.1f} | {avg('coverage_fraction'):.0%} |"
+            f"| {g.arena} | {g.label} | {len(g.metrics)} | "
+            f"{_seed_interval(per_table('collisions_per_10k'))} | "
+            f"{_seed_interval(per_table('stuck_windows'))} | "
+            f"{_pct(_recovery_mean(g, 'coverage_fraction'))} |"
         )
     return lines
 
@@ -498,9 +141,9 @@ def acceptance_rows(groups: list[ConditionGroup], arenas: list, main: str) -> li
             (
                 "table",
                 {"controller": "table"},
-                _one(groups, controller="table", arena=arena.name, train_arena=main),
+                one(groups, controller="table", arena=arena.name, train_arena=main),
             ),
-            ("lwr", {"controller": "lwr", "power": 2.0}, _lwr(groups, arena.name, main, 2.0)),
+            ("lwr", {"controller": "lwr", "power": 2.0}, lwr_group(groups, arena.name, main, 2.0)),
         ):
             rec = [
                 g for g in find(groups, arena=arena.name, **rec_kw) if g.experiment == "recovery"
@@ -514,24 +157,74 @@ def acceptance_rows(groups: list[ConditionGroup], arenas: list, main: str) -> li
             }
         measured = all(math.isfinite(v) for k in ("table", "lwr") for v in row[k].values())
         row["accepted"] = accepted(row["table"], row["lwr"]) if measured else None
+        row["tables"] = _tables_accepted(groups, arena.name, main)
         out.append(row)
     return out
+
+
+def _tables_accepted(groups: list[ConditionGroup], arena: str, main: str) -> tuple[int, int]:
+    """``(accepted, judged)``: the acceptance bar applied to each table on its own (its
+    recovery runs and its first-collision runs)."""
+    from qlwr.control.evaluate import stalled_runs
+
+    fc = {
+        "table": one(groups, controller="table", arena=arena, train_arena=main),
+        "lwr": lwr_group(groups, arena, main, 2.0),
+    }
+    rec = {}
+    for key, kw in (
+        ("table", {"controller": "table"}),
+        ("lwr", {"controller": "lwr", "power": 2.0}),
+    ):
+        found = [g for g in find(groups, arena=arena, **kw) if g.experiment == "recovery"]
+        rec[key] = found[0] if found else None
+    if any(v is None for v in (*fc.values(), *rec.values())):
+        return 0, 0
+    k = n = 0
+    for seed in sorted(set(rec["lwr"].metrics) & set(rec["table"].metrics)):
+        parts = {}
+        for key in ("table", "lwr"):
+            m, runs = rec[key].metrics[seed], fc[key].seeds.get(seed)
+            if runs is None or "coverage_fraction" not in m or "stuck_fraction" not in m:
+                break
+            stalled = stalled_runs(runs.censored, runs.tail_extent_m, STALL_EXTENT_M)
+            parts[key] = {
+                "coverage": m["coverage_fraction"],
+                "stuck_fraction": m["stuck_fraction"],
+                "stalled_fraction": float(stalled.mean()) if len(stalled) else math.nan,
+            }
+        if len(parts) == 2:
+            n += 1
+            k += bool(accepted(parts["table"], parts["lwr"]))
+    return k, n
+
+
+def _share_interval(k: int, n: int) -> str:
+    """``k of n`` with its Clopper-Pearson 95% interval."""
+    if not n:
+        return "n/a"
+    from scipy.stats import binomtest
+
+    ci = binomtest(k, n).proportion_ci(0.95, method="exact")
+    return f"{k} of {n} ({ci.low:.0%}-{ci.high:.0%})"
 
 
 def _acceptance_lines(rows: list[dict]) -> list[str]:
     lines = [
         "| arena | controller | coverage | stuck windows | collisions / 10k steps "
-        "| stalled first-collision runs | accepted |",
-        "| --- | --- | ---: | ---: | ---: | ---: | --- |",
+        "| stalled first-collision runs | accepted | tables accepted (95% CI) |",
+        "| --- | --- | ---: | ---: | ---: | ---: | --- | --- |",
     ]
     for row in rows:
         verdict = {True: "**yes**", False: "**no**", None: "n/a"}[row["accepted"]]
+        tables = _share_interval(*row.get("tables", (0, 0)))
         for key, label in (("table", "Q-table"), ("lwr", "LWR n=2")):
             m = row[key]
             lines.append(
                 f"| {row['arena']} | {label} | {_pct(m['coverage'])} | "
-                f"{_pct(m['stuck_fraction'])} | {_fmt(m['collisions_per_10k'])} | "
-                f"{_pct(m['stalled_fraction'])} | {verdict if key == 'lwr' else ''} |"
+                f"{_pct(m['stuck_fraction'])} | {fmt(m['collisions_per_10k'])} | "
+                f"{_pct(m['stalled_fraction'])} | {verdict if key == 'lwr' else ''} | "
+                f"{tables if key == 'lwr' else ''} |"
             )
     return lines
 
@@ -625,7 +318,7 @@ def mechanism_claim(result: dict[str, Any]) -> Claim:
     lwr = "LWR n=2 (centroids)"
     oks = earlier_than_table(result, lwr)
     parts = [
-        f"{line}: LWR {_fmt(row[lwr])} vs table {_fmt(row['table'])}"
+        f"{line}: LWR {fmt(row[lwr])} vs table {fmt(row['table'])}"
         for line, row in result["switch_points"].items()
     ]
     n_yes = sum(ok is True for ok in oks)
@@ -633,14 +326,14 @@ def mechanism_claim(result: dict[str, Any]) -> Claim:
     t, w = result["turns"]["table"], result["turns"][lwr]
     behaviour = (
         f"in runs, median larger front reading when turning away: LWR "
-        f"{_fmt(w['median_front_reading_at_turn'])} vs table "
-        f"{_fmt(t['median_front_reading_at_turn'])}, gap to the wall "
-        f"{_fmt(100 * w['median_gap_at_turn_m'])} vs {_fmt(100 * t['median_gap_at_turn_m'])} cm"
+        f"{fmt(w['median_front_reading_at_turn'])} vs table "
+        f"{fmt(t['median_front_reading_at_turn'])}, gap to the wall "
+        f"{fmt(100 * w['median_gap_at_turn_m'])} vs {fmt(100 * t['median_gap_at_turn_m'])} cm"
     )
     return Claim(
         "LWR turns away earlier than the table (boundary smoothing, 5.6): the reading at "
         "which the greedy action leaves forward, along lines through input space",
-        _verdict(oks),
+        verdict_of(oks),
         f"earlier on {n_yes} of {n_judged} lines; " + "; ".join(parts) + f"; {behaviour}",
     )
 
@@ -658,7 +351,7 @@ def _mechanism_lines(result: dict[str, Any]) -> list[str]:
         "| --- | " + " | ".join("---:" for _ in names) + " |",
     ]
     for line, row in result["switch_points"].items():
-        lines.append(f"| {line} | " + " | ".join(_fmt(row[n]) for n in names) + " |")
+        lines.append(f"| {line} | " + " | ".join(fmt(row[n]) for n in names) + " |")
     lines += [
         "",
         f"The same controllers to the first collision ({result['runs']} start poses, cap "
@@ -669,7 +362,7 @@ def _mechanism_lines(result: dict[str, Any]) -> list[str]:
     ]
     for name, r in result["first_collision"].items():
         lines.append(
-            f"| {name} | {_fmt(r['mean_steps'])} | {_fmt(r['mean_metres'])} | "
+            f"| {name} | {fmt(r['mean_steps'])} | {fmt(r['mean_metres'])} | "
             f"{_pct(r['stalled_fraction'])} |"
         )
     lines += [
@@ -685,17 +378,17 @@ def _mechanism_lines(result: dict[str, Any]) -> list[str]:
     ]
     for name, t in result["turns"].items():
         reading = (
-            f"{_fmt(t['median_front_reading_at_turn'])} ({_fmt(t['q25_front_reading_at_turn'])}"
-            f" to {_fmt(t['q75_front_reading_at_turn'])})"
+            f"{fmt(t['median_front_reading_at_turn'])} ({fmt(t['q25_front_reading_at_turn'])}"
+            f" to {fmt(t['q75_front_reading_at_turn'])})"
         )
         gap = (
-            f"{_fmt(100 * t['median_gap_at_turn_m'])} ({_fmt(100 * t['q25_gap_at_turn_m'])} to "
-            f"{_fmt(100 * t['q75_gap_at_turn_m'])})"
+            f"{fmt(100 * t['median_gap_at_turn_m'])} ({fmt(100 * t['q25_gap_at_turn_m'])} to "
+            f"{fmt(100 * t['q75_gap_at_turn_m'])})"
         )
         lines.append(
-            f"| {name} | {_fmt(t['turns'])} | {reading} | {gap} | {_fmt(t['collisions'])} | "
-            f"{_fmt(t['median_front_reading_before_collision'])} | "
-            f"{_fmt(100 * t['median_gap_before_collision_m'])} |"
+            f"| {name} | {fmt(t['turns'])} | {reading} | {gap} | {fmt(t['collisions'])} | "
+            f"{fmt(t['median_front_reading_before_collision'])} | "
+            f"{fmt(100 * t['median_gap_before_collision_m'])} |"
         )
     return lines
 
@@ -852,11 +545,23 @@ def render_report(inputs: ReportInputs, out_dir: str | Path) -> Path:
         f"Protocol: {config.get('runs')} runs per condition, capped at "
         f"{config.get('max_steps'):,} steps (a capped run is censored), training seeds "
         f"{config.get('seeds')}, {config.get('train_steps'):,} Q-learning updates per "
-        "table. Means are over runs with censored runs counted at the cap (a restricted "
-        "mean); confidence intervals are a hierarchical bootstrap over training seeds, "
-        "then runs. Paired tests compare runs with the same start pose. A controller "
-        "that stops moving never collides, so read the times together with the recovery "
-        "and coverage table (stuck windows, area covered).",
+        "table. The training seed (one Q-table) is the unit of replication. Each "
+        "condition's score is its restricted mean: the area under its Kaplan-Meier curve "
+        "up to the cap, i.e. the mean of the step counts with a censored run counted at "
+        "the cap. Intervals are a bootstrap clustered on the seed: seeds drawn with "
+        "replacement, then start poses within each drawn seed (the same poses for both "
+        "controllers of a comparison). Beside each difference, a hazard ratio from a Cox "
+        "model with the seed as cluster (below 1: fewer collisions). A claim is "
+        f"**{cmp.REPRODUCED}** when every interval of its family (Holm-corrected, e.g. "
+        f"across arenas) excludes no effect in the thesis' direction, **{cmp.CONTRADICTED}"
+        f"** when one excludes it the other way, **{cmp.NOT_SHOWN}** otherwise, and **"
+        f"{cmp.NOT_JUDGED}** when the data cannot support a verdict: fewer than "
+        f"{cmp.MIN_SEEDS} seeds, or the better condition reaching the cap in more than "
+        f"{cmp.CEILING_CENSORED:.0%} of its runs (a ceiling: the difference is the cap's). "
+        "The per-arena tables' differences are descriptive and not corrected for their "
+        "number. A controller that stops moving never collides, so read the times "
+        "together with the stalls, the recovery and coverage table (stuck windows, area "
+        "covered), and the claim that scores stalls as failures.",
         "",
     ]
     lines += [f"> {n}" for n in notes or []]
@@ -915,10 +620,10 @@ def render_report(inputs: ReportInputs, out_dir: str | Path) -> Path:
     for arena in arenas:
         pts = {}
         for name in ("table",):
-            g = _one(groups, controller=name, arena=arena.name, train_arena=main)
+            g = one(groups, controller=name, arena=arena.name, train_arena=main)
             if g is not None:
                 pts["Q-table"] = g.collisions()
-        g = _lwr(groups, arena.name, main, 2.0)
+        g = lwr_group(groups, arena.name, main, 2.0)
         if g is not None:
             pts["LWR n=2"] = g.collisions()
         figs[f"collision positions, {arena.name} (Figs 5-7 to 5-9)"] = figures.fig_collisions(

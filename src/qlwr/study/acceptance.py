@@ -136,18 +136,6 @@ def accepted(table: dict[str, float], lwr: dict[str, float]) -> bool:
     )
 
 
-def judged_better(
-    a_mean: float, b_mean: float, test: dict[str, Any], stalled: float
-) -> bool | None:
-    """Whether ``a`` beats ``b`` in a paired comparison of runs to the first collision:
-    a higher mean, a positive median paired difference and Wilcoxon p < 0.05. ``None``
-    (not judged) when either stalls in more than :data:`MAX_STALLED` of its runs: then
-    steps reward not moving, and an advance-retreat loop piles up metres."""
-    if stalled > MAX_STALLED:
-        return None
-    return bool(a_mean > b_mean and test["p_value"] < 0.05 and test["median_difference"] > 0)
-
-
 def measure(run: Any, world: World, budget: AcceptanceBudget | None = None) -> Acceptance:
     """The acceptance measures of a trained run (a ``TrainResult`` or run folder).
 

@@ -7,7 +7,8 @@ train tables (several seeds, resumable run folders), then measure, in arena1:
 
 * whether the behaviour does its task (:func:`qlwr.study.acceptance.measure`);
 * whether LWR n = 2 beats the table to the first collision, in steps and in metres,
-  paired over the same start poses (Wilcoxon signed-rank over all seeds' runs).
+  as a restricted-mean difference over the same start poses with the training seed as
+  the unit (:func:`qlwr.experiments.compare.compare`), Holm-corrected across variants.
 
 ``sensitivity.json`` keeps every number; :func:`sensitivity_lines` renders the
 table for ``report.md``.
@@ -24,9 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from qlwr.experiments.stats import paired_test
+from qlwr.experiments import compare as cmp
 from qlwr.presets import Preset, load_preset
-from qlwr.study.acceptance import AcceptanceBudget, judged_better, measure
+from qlwr.study.acceptance import AcceptanceBudget, measure
 
 SENSITIVITY_FILE = "sensitivity.json"
 
@@ -78,28 +79,61 @@ def measure_variant(runs: list[Any], budget: AcceptanceBudget) -> dict[str, Any]
     for measure_name in ("steps", "metres"):
         lw = np.concatenate([getattr(a.lwr_runs, measure_name) for a in accs])
         tb = np.concatenate([getattr(a.table_runs, measure_name) for a in accs])
-        t = paired_test(lw.astype(float), tb.astype(float))
+        c = cmp.compare(
+            _sample("LWR n=2", [a.lwr_runs for a in accs], measure_name),
+            _sample("Q-table", [a.table_runs for a in accs], measure_name),
+            float(budget.max_steps) if measure_name == "steps" else None,
+            measure_name,
+            rng=0,
+        )
         out[f"lwr_vs_table_{measure_name}"] = {
             "lwr_mean": float(lw.mean()),
             "table_mean": float(tb.mean()),
-            "median_difference": float(t["median_difference"]),
-            "p_value": float(t["p_value"]),
+            "difference": c.estimate,
+            "low": c.low,
+            "high": c.high,
+            "p_value": c.p_value,
+            "seeds": c.seeds,
+            "reason": c.reason,
         }
     return out
 
 
-def lwr_wins(result: dict[str, Any], measure_name: str) -> str:
-    """The verdict on "LWR beats the table" for one variant, by the report's rule
-    (:func:`qlwr.study.acceptance.judged_better`), telling a loss from a tie."""
+def _sample(label: str, per_seed: list[Any], measure_name: str) -> cmp.Sample:
+    """First-collision runs of one controller, one entry per training seed."""
+    seeds = {}
+    for seed, runs in enumerate(per_seed):
+        t = np.asarray(getattr(runs, measure_name), dtype=np.float64)
+        seeds[seed] = (np.arange(len(t)), t, ~np.asarray(runs.censored, dtype=bool))
+    cens = np.concatenate([np.asarray(r.censored, dtype=bool) for r in per_seed])
+    return cmp.Sample(label, seeds, float(cens.mean()) if len(cens) else math.nan)
+
+
+def lwr_wins(result: dict[str, Any], measure_name: str, p_adjusted: float | None = None) -> str:
+    """The verdict on "LWR beats the table" for one variant, by the report's rules
+    (:mod:`qlwr.experiments.compare`): the restricted-mean difference with the training
+    seed as the unit, its p-value Holm-adjusted across the table's variants
+    (``p_adjusted``, default the variant's own).
+
+    Returns
+    -------
+    str
+        ``"yes"``, ``"no (table better)"``, ``"not shown"`` (the interval includes no
+        difference) or ``"not judged (REASON)"``.
+    """
     r = result[f"lwr_vs_table_{measure_name}"]
-    stalls = max(result["table"]["stalled_fraction"], result["lwr"]["stalled_fraction"])
-    better = judged_better(r["lwr_mean"], r["table_mean"], r, stalls)
-    if better is None:
-        return "not judged (stalls)"
-    if better:
-        return "yes"
-    worse = r["lwr_mean"] < r["table_mean"] and r["median_difference"] < 0
-    return "no (table better)" if worse and r["p_value"] < 0.05 else "no (no difference)"
+    if "difference" not in r:
+        # Measured before the seed-level rules: only the number of seeds can be judged.
+        seeds = int(result.get("seeds", 0))
+        if seeds < cmp.MIN_SEEDS:
+            return f"not judged ({seeds} seeds; at least {cmp.MIN_SEEDS} needed)"
+        return "not judged (no seed-level result recorded; measure again)"
+    if r.get("reason"):
+        return f"not judged ({r['reason']})"
+    p = r["p_value"] if p_adjusted is None else p_adjusted
+    if p < cmp.ALPHA:
+        return "yes" if r["difference"] > 0 else "no (table better)"
+    return "not shown"
 
 
 def run_sensitivity(
@@ -153,8 +187,18 @@ def run_sensitivity(
     return results
 
 
+def _interval_text(r: dict[str, Any], unit: str) -> str:
+    if "difference" not in r or not math.isfinite(r["difference"]):
+        return ""
+    return (
+        f" ({r['difference']:+,.1f}{unit}, 95% CI {r['low']:+,.1f} to {r['high']:+,.1f}, "
+        f"{r['seeds']} seeds)"
+    )
+
+
 def sensitivity_lines(results: dict[str, Any]) -> list[str]:
-    """The Markdown table of the report's sensitivity section."""
+    """The Markdown table of the report's sensitivity section: the verdicts are
+    Holm-corrected across the variants, per measure."""
 
     def pct(x: float) -> str:
         return f"{x:.0%}" if math.isfinite(x) else "n/a"
@@ -165,6 +209,19 @@ def sensitivity_lines(results: dict[str, Any]) -> list[str]:
         "| LWR beats table: steps | metres |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
+    adjusted = {}
+    for measure_name in ("steps", "metres"):
+        judged = [
+            (name, r[f"lwr_vs_table_{measure_name}"]["p_value"])
+            for name, r in results.items()
+            if "difference" in r[f"lwr_vs_table_{measure_name}"]
+            and not r[f"lwr_vs_table_{measure_name}"].get("reason")
+        ]
+        if judged:
+            from statsmodels.stats.multitest import multipletests
+
+            p = multipletests([x for _, x in judged], method="holm")[1]
+            adjusted[measure_name] = {n: float(q) for (n, _), q in zip(judged, p, strict=True)}
     for name, r in results.items():
         s, m = r["lwr_vs_table_steps"], r["lwr_vs_table_metres"]
         lines.append(
@@ -172,8 +229,9 @@ def sensitivity_lines(results: dict[str, Any]) -> list[str]:
             f"{pct(r['lwr']['coverage'])} / {pct(r['lwr']['stuck_fraction'])} | "
             f"{pct(r['table']['coverage'])} / {pct(r['table']['stuck_fraction'])} | "
             f"{pct(r['table']['stalled_fraction'])}, {pct(r['lwr']['stalled_fraction'])} | "
-            f"{s['lwr_mean']:,.0f} vs {s['table_mean']:,.0f} (p = {s['p_value']:.2g}) | "
-            f"{m['lwr_mean']:.1f} vs {m['table_mean']:.1f} (p = {m['p_value']:.2g}) | "
-            f"{lwr_wins(r, 'steps')} | {lwr_wins(r, 'metres')} |"
+            f"{s['lwr_mean']:,.0f} vs {s['table_mean']:,.0f}{_interval_text(s, '')} | "
+            f"{m['lwr_mean']:.1f} vs {m['table_mean']:.1f}{_interval_text(m, ' m')} | "
+            f"{lwr_wins(r, 'steps', adjusted.get('steps', {}).get(name))} | "
+            f"{lwr_wins(r, 'metres', adjusted.get('metres', {}).get(name))} |"
         )
     return lines

@@ -1,0 +1,564 @@
+"""The thesis' claims, one function each, judged with the training seed as the unit.
+
+Every claim's verdict comes from intervals (:mod:`qlwr.experiments.compare`): a
+restricted-mean contrast with a bootstrap clustered on the training seed, Holm-corrected
+across the family the claim names (e.g. its arenas). The verdict is one of
+``reproduced``, ``contradicted``, ``not shown`` and ``not judged``, and the row always
+says why.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from qlwr.experiments import compare as cmp
+from qlwr.experiments.results import ConditionGroup, find
+
+RNG_SEED = 0
+"""Seed of every bootstrap of the claims (a report renders the same twice)."""
+NO_WORSE_MARGIN = 0.10
+"""Non-inferiority margin of "no worse", as a share of the reference's restricted mean."""
+MIN_POWERS = 5
+"""Powers n a claim about the best n needs."""
+
+
+@dataclass
+class Claim:
+    """One of the thesis' claims with what we measured."""
+
+    text: str
+    verdict: str
+    """One of :data:`qlwr.experiments.compare.VERDICTS`."""
+    evidence: str
+    """The reason for the verdict, then the numbers."""
+
+
+def fmt(x: float | None) -> str:
+    """A number for the report: thousands separated, three digits below 100."""
+    if x is None or not math.isfinite(x):
+        return "n/a"
+    return f"{x:,.0f}" if abs(x) >= 100 else f"{x:.3g}"
+
+
+def one(groups: list[ConditionGroup], **kw) -> ConditionGroup | None:
+    """The first first-collision group matching ``kw``."""
+    found = [g for g in find(groups, **kw) if g.experiment != "recovery"]
+    return found[0] if found else None
+
+
+def lwr_group(groups, arena, train_arena, power, degree=0) -> ConditionGroup | None:
+    """LWR with 1/d**power weights and a local model of ``degree``."""
+    for g in find(groups, controller="lwr", arena=arena, train_arena=train_arena):
+        if g.experiment == "recovery" or g.kernel != "inverse_distance":
+            continue
+        if g.degree == degree and g.power is not None and abs(g.power - power) < 1e-9:
+            return g
+    return None
+
+
+def _cap(*groups: ConditionGroup | None) -> float | None:
+    """The longest run of the groups: the step cap when any run reached it."""
+    longest = [float(r.steps.max()) for g in groups if g for r in g.seeds.values() if len(r.steps)]
+    return max(longest) if longest else None
+
+
+def _claim(text: str, verdict: cmp.Verdict, parts: list[str]) -> Claim:
+    return Claim(text, verdict.verdict, f"{verdict.reason}. " + "; ".join(parts))
+
+
+def _member_text(arena: str, c: cmp.Comparison, level: float, unit: str) -> str:
+    return (
+        f"{arena}: {c.a} {fmt(c.rmst_a)}{unit} vs {c.b} {fmt(c.rmst_b)}{unit}, "
+        f"{cmp.comparison_text(c, unit, level, reason=False)}"
+    )
+
+
+def _lwr_beats_table(
+    groups: list[ConditionGroup], arenas: list, main: str, measure: str, stalls: bool
+) -> Claim:
+    members, names = [], []
+    unit = " m" if measure == "metres" else ""
+    for arena in arenas:
+        table = one(groups, controller="table", arena=arena.name, train_arena=main)
+        lwr = lwr_group(groups, arena.name, main, 2.0)
+        if table is None or lwr is None:
+            continue
+        tau = _cap(table, lwr) if measure == "steps" else None
+        a = cmp.sample_of(lwr, measure, stalls_as_failures=stalls)
+        b = cmp.sample_of(table, measure, stalls_as_failures=stalls)
+        cox = measure == "steps" and not stalls
+        members.append(cmp.compare(a, b, tau, measure, rng=RNG_SEED, cox=cox))
+        names.append(arena.name)
+    verdict = cmp.judge(members, +1)
+    parts = [
+        _member_text(n, c, lv, unit)
+        for n, c, lv in zip(names, members, verdict.levels, strict=True)
+    ]
+    text = "LWR (n = 2) beats the Q-table in every arena"
+    if measure == "metres":
+        text += ", in metres travelled before the first collision"
+    if stalls:
+        text += " (stalled runs scored as failures)"
+    return _claim(text, verdict, parts)
+
+
+def claim_lwr_beats_table(groups: list[ConditionGroup], arenas: list, main: str) -> Claim:
+    """LWR (n = 2) beats the Q-table in every arena, in steps (the thesis' measure).
+
+    The restricted-mean difference per arena, Holm across the arenas.
+
+    Parameters
+    ----------
+    groups
+        The store's conditions (:func:`~qlwr.experiments.results.load_groups`).
+    arenas
+        The arenas evaluated, the main one first.
+    main
+        Name of the main arena, where the Q-tables were learned.
+
+    Returns
+    -------
+    Claim
+    """
+    return _lwr_beats_table(groups, arenas, main, "steps", False)
+
+
+def claim_lwr_beats_table_in_metres(groups: list[ConditionGroup], arenas: list, main: str) -> Claim:
+    """LWR (n = 2) beats the Q-table in every arena, in metres before the first collision
+    (which a robot turning in place cannot win).
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`claim_lwr_beats_table`.
+
+    Returns
+    -------
+    Claim
+    """
+    return _lwr_beats_table(groups, arenas, main, "metres", False)
+
+
+def claim_lwr_beats_table_stalls_failing(
+    groups: list[ConditionGroup], arenas: list, main: str
+) -> Claim:
+    """The steps claim again with every stalled run scored as a failure where its stall
+    window began (a sensitivity analysis: a controller that stops moving loses).
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`claim_lwr_beats_table`.
+
+    Returns
+    -------
+    Claim
+    """
+    return _lwr_beats_table(groups, arenas, main, "steps", True)
+
+
+def _powers(groups: list[ConditionGroup], main: str) -> list[tuple[float, ConditionGroup]]:
+    """``(n, group)`` of LWR (degree 0, 1/distance**n) in the main arena, by n."""
+    out = [
+        (float(g.power), g)
+        for g in find(groups, controller="lwr", arena=main, train_arena=main)
+        if g.experiment != "recovery" and g.kernel == "inverse_distance" and g.degree == 0
+    ]
+    return sorted(out, key=lambda x: x[0])
+
+
+def claim_best_power(groups: list[ConditionGroup], arenas: list, main: str) -> Claim | None:
+    """The best power n lies in 1.5 to 2.5 (in the main arena).
+
+    The contrast: the best restricted mean of the powers in 1.5-2.5 minus the best of
+    the others, bootstrapped jointly over seeds and start poses. Needs
+    :data:`MIN_POWERS` powers, some inside the range and some outside.
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`claim_lwr_beats_table`.
+
+    Returns
+    -------
+    Claim or None
+        None if no power was measured.
+    """
+    curve = _powers(groups, main)
+    if not curve:
+        return None
+    text = "the best power n lies in 1.5 to 2.5"
+    ns = np.array([n for n, _ in curve])
+    inside = (ns >= 1.5) & (ns <= 2.5)
+    samples = [cmp.sample_of(g) for _, g in curve]
+    if len(curve) < MIN_POWERS or inside.all() or not inside.any():
+        why = (
+            f"{len(curve)} power{'s' if len(curve) != 1 else ''} evaluated (n = "
+            + ", ".join(f"{n:g}" for n in ns)
+            + f"; at least {MIN_POWERS}, inside and outside 1.5-2.5, needed)"
+        )
+        return Claim(text, cmp.NOT_JUDGED, why)
+    tau = _cap(*(g for _, g in curve))
+    try:
+        (est,), (boot,) = cmp.bootstrap_rmst([samples], tau, rng=RNG_SEED)
+    except ValueError as exc:
+        return Claim(text, cmp.NOT_JUDGED, str(exc))
+    best = samples[int(np.argmax(est))]
+    reason = cmp.seeds_reason(*samples) or cmp.ceiling_reason(best)
+    stat = est[inside].max() - est[~inside].max()
+    dist = boot[:, inside].max(axis=1) - boot[:, ~inside].max(axis=1)
+    c = cmp.from_boot("best of 1.5-2.5", "best other n", "steps", stat, dist, best.n_seeds, reason)
+    verdict = cmp.judge([c], +1)
+    curve_text = ", ".join(f"n={n:g}: {fmt(m)}" for n, m in zip(ns, est, strict=True))
+    return _claim(
+        text,
+        verdict,
+        [f"best n = {ns[int(np.argmax(est))]:g}; {cmp.comparison_text(c)}; {curve_text}"],
+    )
+
+
+def claim_high_power_tends_to_table(
+    groups: list[ConditionGroup], arenas: list, main: str
+) -> Claim | None:
+    """n above 3 tends to the table: judged by how often LWR's greedy action equals the
+    table's over visited states, which needs the action agreement measured; steps to
+    the first collision cannot tell it.
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`claim_lwr_beats_table`.
+
+    Returns
+    -------
+    Claim or None
+        None without an n above 3.
+    """
+    high = [n for n, _ in _powers(groups, main) if n > 3]
+    if not high:
+        return None
+    return Claim(
+        "n above 3 tends to the table (the greedy actions agree)",
+        cmp.NOT_JUDGED,
+        "the share of visited states in which LWR's greedy action equals the table's is "
+        "not measured by this run; steps to the first collision do not say whether the "
+        "actions agree",
+    )
+
+
+def claim_low_power_degrades(groups: list[ConditionGroup], arenas: list, main: str) -> Claim | None:
+    """n below 1 degrades: the restricted mean of the smallest n below 1 minus that of
+    n = 1 (or the smallest n in 1 to 2.5) is below 0.
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`claim_lwr_beats_table`.
+
+    Returns
+    -------
+    Claim or None
+        None without an n below 1 and one in 1 to 2.5.
+    """
+    curve = _powers(groups, main)
+    low = [(n, g) for n, g in curve if n < 1]
+    ref = [(n, g) for n, g in curve if 1 <= n <= 2.5]
+    if not (low and ref):
+        return None
+    (n_lo, g_lo), (n_ref, g_ref) = low[0], ref[0]
+    c = cmp.compare(cmp.sample_of(g_lo), cmp.sample_of(g_ref), _cap(g_lo, g_ref), rng=RNG_SEED)
+    verdict = cmp.judge([c], -1)
+    return _claim(
+        "n below 1 degrades",
+        verdict,
+        [f"n={n_lo:g} {fmt(c.rmst_a)} vs n={n_ref:g} {fmt(c.rmst_b)}: {cmp.comparison_text(c)}"],
+    )
+
+
+def _in_range(text: str, g: ConditionGroup, low: float, high: float, unit_note: str) -> Claim:
+    """A claim that a condition's restricted mean lies in ``[low, high)``: reproduced
+    when its interval does, contradicted when the interval lies wholly outside."""
+    s = cmp.sample_of(g)
+    reason = cmp.seeds_reason(s)
+    try:
+        (est,), (boot,) = cmp.bootstrap_rmst([[s]], _cap(g), rng=RNG_SEED)
+    except ValueError as exc:
+        return Claim(text, cmp.NOT_JUDGED, str(exc))
+    c = cmp.from_boot(s.label, "", "steps", est[0], boot[:, 0], s.n_seeds, runs=s.n_runs)
+    lo, hi = c.interval()
+    numbers = f"{fmt(est[0])} steps (95% CI {fmt(lo)} to {fmt(hi)}; {unit_note})"
+    if reason is not None:
+        return Claim(text, cmp.NOT_JUDGED, f"{reason}. {numbers}")
+    if lo >= low and hi < high:
+        return Claim(
+            text, cmp.REPRODUCED, f"the interval lies in {fmt(low)}-{fmt(high)}. {numbers}"
+        )
+    if hi < low or lo >= high:
+        return Claim(
+            text, cmp.CONTRADICTED, f"the interval lies outside {fmt(low)}-{fmt(high)}. {numbers}"
+        )
+    return Claim(text, cmp.NOT_SHOWN, f"the interval straddles {fmt(low)}-{fmt(high)}. {numbers}")
+
+
+def claim_nn_hundreds(groups: list[ConditionGroup], arenas: list, main: str) -> Claim | None:
+    """The neural network (rule of thumb) manages hundreds of steps, [100, 1,000).
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`claim_lwr_beats_table`.
+
+    Returns
+    -------
+    Claim or None
+        None unless the rule-of-thumb network ran.
+    """
+    nn = one(groups, controller="nn", arena=main, train_arena=main, size="rule_of_thumb")
+    if nn is None:
+        return None
+    per_seed = ", ".join(
+        f"seed {s}: {fmt(float(np.mean(r.steps)))}" for s, r in sorted(nn.seeds.items())
+    )
+    return _in_range(
+        "the neural network manages hundreds of steps",
+        nn,
+        100,
+        1000,
+        f"{len(nn.seeds)} seeds; {per_seed}",
+    )
+
+
+def claim_random_thousands(groups: list[ConditionGroup], arenas: list, main: str) -> Claim | None:
+    """A random controller manages thousands of steps, [1,000, 10,000).
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`claim_lwr_beats_table`.
+
+    Returns
+    -------
+    Claim or None
+        None unless the random controller ran.
+    """
+    rnd = one(groups, controller="random", arena=main)
+    if rnd is None:
+        return None
+    n = sum(len(r.steps) for r in rnd.seeds.values())
+    return _in_range(
+        "a random controller manages thousands of steps",
+        rnd,
+        1000,
+        10000,
+        f"{n} runs; no training seed, so the runs are the unit",
+    )
+
+
+def near_corner_fraction(arena, xy: np.ndarray, dist_m: float = 0.1) -> tuple[np.ndarray, float]:
+    """Which contacts lie near a corner, against how much of the wall does.
+
+    Returns
+    -------
+    near, base
+        Per collision position (the wall point nearest the robot's centre), whether it
+        lies within ``dist_m`` of a polygon vertex; and the fraction of the total wall
+        length within ``dist_m`` of a vertex, which contacts spread uniformly along the
+        walls would give.
+    """
+    verts = np.vstack([arena.wall, *arena.obstacles])
+    seg = arena.segments
+    s = np.linspace(0.0, 1.0, 400)
+    pts = seg[:, None, :2] + s[None, :, None] * (seg[:, None, 2:] - seg[:, None, :2])
+    lengths = np.repeat(np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1]), s.size)
+    dv = np.min(np.linalg.norm(pts.reshape(-1, 1, 2) - verts[None], axis=-1), axis=1)
+    base = float(lengths[dv < dist_m].sum() / lengths.sum())
+    if not len(xy):
+        return np.zeros(0, bool), base
+    a, e = seg[None, :, :2], seg[None, :, 2:] - seg[None, :, :2]
+    w = xy[:, None, :] - a
+    t = np.clip((w * e).sum(-1) / np.maximum((e * e).sum(-1), 1e-300), 0.0, 1.0)
+    foot = a + t[..., None] * e
+    nearest = np.argmin(np.linalg.norm(xy[:, None, :] - foot, axis=-1), axis=1)
+    contact = foot[np.arange(len(xy)), nearest]
+    d = np.min(np.linalg.norm(contact[:, None, :] - verts[None, :, :], axis=-1), axis=1)
+    return d < dist_m, base
+
+
+def _corner_member(arena, table: ConditionGroup) -> tuple[cmp.Comparison, float, float] | None:
+    """Near-corner share minus 1.5 x the uniform share, bootstrapped over seeds and
+    contacts."""
+    flags = {}
+    for s, r in sorted(table.seeds.items()):
+        xy = r.collision_xy[np.isfinite(r.collision_xy[:, 0])]
+        flags[s], base = near_corner_fraction(arena, xy)
+    flags = {s: f for s, f in flags.items() if len(f)}
+    if not flags or base <= 0:
+        return None
+    pooled = np.concatenate(list(flags.values()))
+    frac = float(pooled.mean())
+    gen = np.random.default_rng(RNG_SEED)
+    keys = list(flags)
+    boot = np.empty(cmp.N_BOOT)
+    for i in range(cmp.N_BOOT):
+        drawn = [flags[keys[j]] for j in gen.integers(0, len(keys), len(keys))]
+        boot[i] = np.mean(np.concatenate([f[gen.integers(0, len(f), len(f))] for f in drawn]))
+    n_seeds = sum(1 for s in flags if s != cmp.NO_SEED)
+    reason = None
+    if n_seeds < cmp.MIN_SEEDS:
+        reason = f"{n_seeds} training seed{'s' if n_seeds != 1 else ''} (at least 3 needed)"
+    c = cmp.from_boot(
+        "near-corner share",
+        "1.5 x uniform",
+        "contacts",
+        frac - 1.5 * base,
+        boot - 1.5 * base,
+        n_seeds,
+        reason,
+        len(pooled),
+    )
+    return c, frac, base
+
+
+def claim_collisions_at_corners(groups: list[ConditionGroup], arenas: list, main: str) -> Claim:
+    """Collisions happen at corners: the Q-table's contacts lie within 10 cm of a vertex
+    at 1.5 times or more the rate of contacts spread uniformly along the walls, in
+    every arena (Holm across arenas).
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`claim_lwr_beats_table`.
+
+    Returns
+    -------
+    Claim
+    """
+    members, found = [], []
+    for arena in arenas:
+        table = one(groups, controller="table", arena=arena.name, train_arena=main)
+        got = None if table is None else _corner_member(arena, table)
+        if got is not None:
+            members.append(got[0])
+            found.append((arena.name, *got))
+    verdict = cmp.judge(members, +1)
+    parts = []
+    for (name, c, frac, base), level in zip(found, verdict.levels, strict=True):
+        lo, hi = c.interval(level)
+        parts.append(
+            f"{name}: {frac:.0%} of Q-table contacts within 10 cm of a corner, "
+            f"{frac / base:.1f}x the {base:.0%} of wall length there (share minus 1.5x: "
+            f"{c.estimate:+.2f}, {level:.1%} CI {lo:+.2f} to {hi:+.2f}, {c.seeds} seeds)"
+        )
+    return _claim(
+        "collisions happen at corners (contacts near a vertex at 1.5x or more "
+        "the rate of uniform contacts)",
+        verdict,
+        parts,
+    )
+
+
+def claim_other_arenas_no_worse(
+    groups: list[ConditionGroup], arenas: list, main: str
+) -> Claim | None:
+    """The other arenas do no worse than the main one (LWR n = 2, tables from the main
+    arena): non-inferiority with a margin of :data:`NO_WORSE_MARGIN` of the main
+    arena's restricted mean, the seeds drawn together, the start poses apart.
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`claim_lwr_beats_table`.
+
+    Returns
+    -------
+    Claim or None
+        None without LWR n = 2 in the main arena and another.
+    """
+    ref = lwr_group(groups, main, main, 2.0)
+    members: list[cmp.Comparison] = []
+    nulls: list[float] = []
+    names: list[str] = []
+    for arena in arenas[1:]:
+        g = lwr_group(groups, arena.name, main, 2.0)
+        if g is None or ref is None:
+            continue
+        c = cmp.compare(
+            replace(cmp.sample_of(g), label=arena.name),
+            replace(cmp.sample_of(ref), label=main),
+            _cap(g, ref),
+            rng=RNG_SEED,
+            paired=False,
+            cox=False,
+        )
+        members.append(c)
+        nulls.append(-NO_WORSE_MARGIN * c.rmst_b if math.isfinite(c.rmst_b) else 0.0)
+        names.append(arena.name)
+    if not members:
+        return None
+    verdict = cmp.judge(members, +1, null=nulls, against=nulls)
+    parts = [
+        f"{n}: {fmt(c.rmst_a)} vs {main}: {fmt(c.rmst_b)}, "
+        f"{cmp.comparison_text(c, '', lv, reason=False)}"
+        for n, c, lv in zip(names, members, verdict.levels, strict=True)
+    ]
+    return _claim(
+        f"the other arenas do no worse than {main} (LWR n = 2, table from {main}; margin "
+        f"{NO_WORSE_MARGIN:.0%})",
+        verdict,
+        parts,
+    )
+
+
+ClaimCheck = Callable[[list[ConditionGroup], list, str], Claim | None]
+"""A claim's check: ``(groups, arenas, main) -> Claim``, or None when nothing measured
+bears on it."""
+
+CLAIMS: tuple[ClaimCheck, ...] = (
+    claim_lwr_beats_table,
+    claim_lwr_beats_table_in_metres,
+    claim_lwr_beats_table_stalls_failing,
+    claim_best_power,
+    claim_high_power_tends_to_table,
+    claim_low_power_degrades,
+    claim_nn_hundreds,
+    claim_random_thousands,
+    claim_collisions_at_corners,
+    claim_other_arenas_no_worse,
+)
+"""The thesis' claims in the order of the report."""
+
+
+def evaluate_claims(groups: list[ConditionGroup], arenas: list, main: str) -> list[Claim]:
+    """Check each of the thesis' claims (:data:`CLAIMS`) against the measurements.
+
+    Parameters
+    ----------
+    groups
+        The store's conditions (:func:`~qlwr.experiments.results.load_groups`).
+    arenas
+        The arenas evaluated, the main one first.
+    main
+        Name of the main arena, where the Q-tables were learned.
+
+    Returns
+    -------
+    list of Claim
+        One per claim that the measurements bear on, in the order of :data:`CLAIMS`.
+    """
+    claims = (check(groups, arenas, main) for check in CLAIMS)
+    return [c for c in claims if c is not None]
+
+
+def verdict_of(oks: list[bool | None]) -> str:
+    """The verdict of a claim judged part by part without intervals (the mechanism's
+    switch points): ``reproduced`` if every part holds, ``not shown`` if some part
+    fails, ``not judged`` when nothing could be judged or some part could not."""
+    if any(ok is False for ok in oks):
+        return cmp.NOT_SHOWN
+    if oks and all(ok is True for ok in oks):
+        return cmp.REPRODUCED
+    return cmp.NOT_JUDGED
