@@ -451,7 +451,8 @@ def claim_collisions_at_corners(groups: list[ConditionGroup], arenas: list, main
         parts.append(
             f"{name}: {frac:.0%} of Q-table contacts within 10 cm of a corner, "
             f"{frac / base:.1f}x the {base:.0%} of wall length there (share minus 1.5x: "
-            f"{c.estimate:+.2f}, {level:.1%} CI {lo:+.2f} to {hi:+.2f}, {c.seeds} seeds)"
+            f"{c.estimate:+.2f}, {cmp.level_text(level)} CI {lo:+.2f} to {hi:+.2f}, "
+            f"{c.seeds} seeds)"
         )
     return _claim(
         "collisions happen at corners (contacts near a vertex at 1.5x or more "

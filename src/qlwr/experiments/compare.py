@@ -669,9 +669,14 @@ def _side(interval: tuple[float, float], at: float) -> int:
     return 0
 
 
+def level_text(level: float) -> str:
+    """A confidence level as a percentage: ``95%``, ``98.3%``."""
+    return f"{level:.1%}".replace(".0%", "%")
+
+
 def _describe(c: Comparison, level: float) -> str:
     lo, hi = c.interval(level)
-    return f"{c.a} - {c.b} {_fmt(c.estimate)} ({level:.1%} CI {_fmt(lo)} to {_fmt(hi)})"
+    return f"{c.a} - {c.b} {_fmt(c.estimate)} ({level_text(level)} CI {_fmt(lo)} to {_fmt(hi)})"
 
 
 def comparison_text(
@@ -683,7 +688,7 @@ def comparison_text(
         return f"not judged: {c.reason}"
     lo, hi = c.interval(level)
     text = (
-        f"{_signed(c.estimate)}{unit} ({level:.0%} CI {_signed(lo)} to {_signed(hi)}), "
+        f"{_signed(c.estimate)}{unit} ({level_text(level)} CI {_signed(lo)} to {_signed(hi)}), "
         f"{c.seeds} seeds"
     )
     if math.isfinite(c.hazard_ratio):

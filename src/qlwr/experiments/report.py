@@ -26,15 +26,16 @@ from qlwr.study.acceptance import MAX_STALLED, MAX_STUCK, MIN_COVERAGE, accepted
 
 
 def summarize_group(g: ConditionGroup, rng) -> dict[str, Any]:
-    """Mean, median, hierarchical-bootstrap CI and censored fraction of a group."""
+    """Restricted mean with its seed-clustered interval (:mod:`~qlwr.experiments.compare`),
+    median and censored fraction of a group."""
     steps, cens = g.all_steps()
     by_seed = [s for s in g.steps_by_seed() if len(s)]
-    if len(by_seed) > 1:
-        est, lo, hi = stats.bootstrap_ci(by_seed, n_boot=2000, rng=rng)
-    elif by_seed:
-        est, lo, hi = stats.bootstrap_ci_flat(by_seed[0], n_boot=2000, rng=rng)
-    else:
-        est = lo = hi = float("nan")
+    est = lo = hi = float("nan")
+    if len(steps):
+        s = cmp.sample_of(g)
+        (rmst,), (boot,) = cmp.bootstrap_rmst([[s]], float(steps.max()), rng=rng)
+        c = cmp.from_boot(s.label, "", "steps", rmst[0], boot[:, 0], s.n_seeds, runs=s.n_runs)
+        est, (lo, hi) = c.estimate, c.interval()
     summary = stats.summarize(steps, cens) if len(steps) else {}
     metres, _ = g.all_metres()
     return {
