@@ -7,9 +7,11 @@ import math
 import numpy as np
 import pytest
 
+from qlwr.experiments.claims import claim_high_power_tends_to_table
 from qlwr.experiments.report import mechanism_claim
 from qlwr.learn import TrainConfig, Trainer
 from qlwr.sim.robot import Action
+from qlwr.study.agreement import action_agreement
 from qlwr.study.mechanism import (
     Line,
     default_lines,
@@ -81,3 +83,37 @@ def test_measure_mechanism_on_a_trained_table(run):
     assert 0 < fc["mean_steps"] <= 1_500 and fc["mean_metres"] >= 0
     turns = res["turns"]["LWR n=2 (centroids)"]
     assert turns["turns"] >= 0 and set(res["turns"]) == {"table", "LWR n=2 (centroids)"}
+
+
+def test_action_agreement_on_a_trained_table(run):
+    res = action_agreement(run, powers=(2.0, 1e6), n_runs=1, n_steps=300)
+    assert res["states"] == 300 and res["powers"] == [2.0, 1e6]
+    assert all(0.0 <= a <= 1.0 for a in res["agreement"])
+    # with an enormous power the nearest centroid dominates: LWR reads its own state's
+    # Q-values back wherever the centroid lies in the observation's cell
+    assert res["agreement"][1] >= res["agreement"][0] - 0.05
+    again = action_agreement(run, powers=(2.0, 1e6), n_runs=1, n_steps=300)
+    assert again == res  # seeded: the same states and shares
+
+
+def agreement(rows):
+    """``{seed: {...}}`` with agreement at n = 2 and n = 20 per seed."""
+    return {
+        str(s): {"powers": [2.0, 20.0], "agreement": [a, b], "states": 100}
+        for s, (a, b) in enumerate(rows)
+    }
+
+
+@pytest.mark.parametrize(
+    ("rows", "verdict"),
+    [
+        ([(0.80, 0.97), (0.82, 0.96), (0.79, 0.98), (0.81, 0.97)], "reproduced"),
+        ([(0.95, 0.70), (0.96, 0.72), (0.94, 0.69), (0.95, 0.71)], "contradicted"),
+        ([(0.90, 0.99), (0.95, 0.85), (0.80, 0.97), (0.93, 0.88)], "not shown"),
+        ([(0.80, 0.97), (0.82, 0.96)], "not judged"),
+    ],
+)
+def test_the_agreement_claim_both_ways(rows, verdict):
+    c = claim_high_power_tends_to_table([], [], "arena1", agreement(rows))
+    assert c.verdict == verdict, c.evidence
+    assert "agreement at n=20" in c.evidence

@@ -24,6 +24,8 @@ NO_WORSE_MARGIN = 0.10
 """Non-inferiority margin of "no worse", as a share of the reference's restricted mean."""
 MIN_POWERS = 5
 """Powers n a claim about the best n needs."""
+AGREEMENT_FLOOR = 0.9
+"""The agreement with the table that "tends to the table" needs at the largest n."""
 
 
 @dataclass
@@ -222,32 +224,78 @@ def claim_best_power(groups: list[ConditionGroup], arenas: list, main: str) -> C
 
 
 def claim_high_power_tends_to_table(
-    groups: list[ConditionGroup], arenas: list, main: str
+    groups: list[ConditionGroup], arenas: list, main: str, agreement: dict | None = None
 ) -> Claim | None:
-    """n above 3 tends to the table: judged by how often LWR's greedy action equals the
-    table's over visited states, which needs the action agreement measured; steps to
-    the first collision cannot tell it.
+    """n above 3 tends to the table: the share of visited states in which LWR's greedy
+    action equals the table's (:mod:`qlwr.study.agreement`) rises from n = 2 to the
+    largest n measured, towards 1.
+
+    Reproduced when the seed-level interval of agreement(largest n) - agreement(2) lies
+    above 0 and that of agreement(largest n) above :data:`AGREEMENT_FLOOR`;
+    contradicted when the difference's interval lies below 0.
 
     Parameters
     ----------
     groups, arenas, main
         As for :func:`claim_lwr_beats_table`.
+    agreement
+        ``{seed: {"powers": [...], "agreement": [...], "states": n}}``; None when not
+        measured.
 
     Returns
     -------
     Claim or None
-        None without an n above 3.
+        None without an n above 3, in the evaluation or the agreement.
     """
-    high = [n for n, _ in _powers(groups, main) if n > 3]
-    if not high:
-        return None
-    return Claim(
-        "n above 3 tends to the table (the greedy actions agree)",
-        cmp.NOT_JUDGED,
-        "the share of visited states in which LWR's greedy action equals the table's is "
-        "not measured by this run; steps to the first collision do not say whether the "
-        "actions agree",
+    text = "n above 3 tends to the table (the greedy actions agree)"
+    if not agreement:
+        if not [n for n, _ in _powers(groups, main) if n > 3]:
+            return None
+        return Claim(
+            text,
+            cmp.NOT_JUDGED,
+            "the share of visited states in which LWR's greedy action equals the table's "
+            "is not measured by this run; steps to the first collision do not say whether "
+            "the actions agree",
+        )
+    per_seed = {
+        int(s): dict(zip(r["powers"], r["agreement"], strict=True)) for s, r in agreement.items()
+    }
+    powers = sorted(set.intersection(*(set(v) for v in per_seed.values())))
+    high = [n for n in powers if n > 3]
+    if not high or 2.0 not in powers:
+        return Claim(text, cmp.NOT_JUDGED, "the agreement was not measured at n = 2 and n > 3")
+    n_hi = high[-1]
+    seeds = sorted(per_seed)
+    diff = np.array([per_seed[s][n_hi] - per_seed[s][2.0] for s in seeds])
+    top = np.array([per_seed[s][n_hi] for s in seeds])
+    gen = np.random.default_rng(RNG_SEED)
+    draws = gen.integers(0, len(seeds), (cmp.N_BOOT, len(seeds)))
+    reason = cmp.too_few_seeds(len(seeds))
+    c_diff = cmp.from_boot(
+        f"n={n_hi:g}", "n=2", "agreement", diff.mean(), diff[draws].mean(axis=1), len(seeds), reason
     )
+    c_top = cmp.from_boot(
+        f"n={n_hi:g}", "", "agreement", top.mean(), top[draws].mean(axis=1), len(seeds), reason
+    )
+    lo_d, hi_d = c_diff.interval()
+    lo_t, hi_t = c_top.interval()
+    curve = ", ".join(f"n={n:g}: {np.mean([per_seed[s][n] for s in seeds]):.0%}" for n in powers)
+    numbers = (
+        f"agreement at n={n_hi:g} {top.mean():.1%} (95% CI {lo_t:.1%} to {hi_t:.1%}), minus "
+        f"n=2: {diff.mean():+.1%} (95% CI {lo_d:+.1%} to {hi_d:+.1%}), {len(seeds)} seeds; " + curve
+    )
+    if reason is not None:
+        return Claim(text, cmp.NOT_JUDGED, f"{reason}. {numbers}")
+    if hi_d < 0:
+        return Claim(text, cmp.CONTRADICTED, f"the agreement falls as n grows. {numbers}")
+    if lo_d > 0 and lo_t >= AGREEMENT_FLOOR:
+        return Claim(
+            text,
+            cmp.REPRODUCED,
+            f"the agreement rises and stays above {AGREEMENT_FLOOR:.0%}. {numbers}",
+        )
+    return Claim(text, cmp.NOT_SHOWN, f"the intervals do not show it. {numbers}")
 
 
 def claim_low_power_degrades(groups: list[ConditionGroup], arenas: list, main: str) -> Claim | None:
@@ -407,9 +455,7 @@ def _corner_member(arena, table: ConditionGroup) -> tuple[cmp.Comparison, float,
         drawn = [flags[keys[j]] for j in gen.integers(0, len(keys), len(keys))]
         boot[i] = np.mean(np.concatenate([f[gen.integers(0, len(f), len(f))] for f in drawn]))
     n_seeds = sum(1 for s in flags if s != cmp.NO_SEED)
-    reason = None
-    if n_seeds < cmp.MIN_SEEDS:
-        reason = f"{n_seeds} training seed{'s' if n_seeds != 1 else ''} (at least 3 needed)"
+    reason = cmp.too_few_seeds(n_seeds)
     c = cmp.from_boot(
         "near-corner share",
         "1.5 x uniform",
@@ -533,7 +579,9 @@ CLAIMS: tuple[ClaimCheck, ...] = (
 """The thesis' claims in the order of the report."""
 
 
-def evaluate_claims(groups: list[ConditionGroup], arenas: list, main: str) -> list[Claim]:
+def evaluate_claims(
+    groups: list[ConditionGroup], arenas: list, main: str, agreement: dict | None = None
+) -> list[Claim]:
     """Check each of the thesis' claims (:data:`CLAIMS`) against the measurements.
 
     Parameters
@@ -544,14 +592,24 @@ def evaluate_claims(groups: list[ConditionGroup], arenas: list, main: str) -> li
         The arenas evaluated, the main one first.
     main
         Name of the main arena, where the Q-tables were learned.
+    agreement
+        The action agreement per seed (:func:`qlwr.study.agreement.action_agreement`),
+        for :func:`claim_high_power_tends_to_table`; None when not measured.
 
     Returns
     -------
     list of Claim
         One per claim that the measurements bear on, in the order of :data:`CLAIMS`.
     """
-    claims = (check(groups, arenas, main) for check in CLAIMS)
-    return [c for c in claims if c is not None]
+    out = []
+    for check in CLAIMS:
+        if check is claim_high_power_tends_to_table:
+            c = claim_high_power_tends_to_table(groups, arenas, main, agreement)
+        else:
+            c = check(groups, arenas, main)
+        if c is not None:
+            out.append(c)
+    return out
 
 
 def verdict_of(oks: list[bool | None]) -> str:

@@ -743,18 +743,20 @@ def from_boot(
     )
 
 
+def too_few_seeds(k: int) -> str | None:
+    """Why ``k`` training seeds cannot be judged (None if they can)."""
+    if k < MIN_SEEDS:
+        return f"{k} training seed{'s' if k != 1 else ''} (at least {MIN_SEEDS} needed)"
+    return None
+
+
 def seeds_reason(*samples: Sample) -> str | None:
     """Why samples with too few training seeds cannot be judged (None if they can).
 
     A condition without a training seed (random, always forward) has none to count.
     """
     seeded = [s.n_seeds for s in samples if s.n_seeds]
-    if not seeded:
-        return None
-    k = min(seeded)
-    if k < MIN_SEEDS:
-        return f"{k} training seed{'s' if k != 1 else ''} (at least {MIN_SEEDS} needed)"
-    return None
+    return too_few_seeds(min(seeded)) if seeded else None
 
 
 def ceiling_reason(best: Sample) -> str | None:

@@ -566,8 +566,8 @@ def render_report(inputs: ReportInputs, out_dir: str | Path) -> Path:
         "",
     ]
     lines += [f"> {n}" for n in notes or []]
-    claims = evaluate_claims(groups, arenas, main)
     mechanism = inputs.mechanism
+    claims = evaluate_claims(groups, arenas, main, (mechanism or {}).get("agreement"))
     if mechanism is not None:
         claims.append(mechanism_claim(mechanism))
     lines += [

@@ -125,9 +125,12 @@ def mechanism_stage(
     out: Path, cfg: ProtocolConfig, run_dirs: dict, log: Callable[[str], None] = _log
 ) -> Path:
     """Switch points, turn moments and sample-point variants (5.6) of the first table
-    of the main arena, into ``out/mechanism.json`` (kept if already there)."""
+    of the main arena, and the action agreement of LWR with every table of the main
+    arena (4.4, :mod:`qlwr.study.agreement`), into ``out/mechanism.json`` (kept if
+    already there)."""
     from qlwr._files import atomic_write_text
     from qlwr.learn.trainer import load_run
+    from qlwr.study.agreement import action_agreement
     from qlwr.study.mechanism import MECHANISM_FILE, measure_mechanism
 
     path = out / MECHANISM_FILE
@@ -139,6 +142,15 @@ def mechanism_stage(
     result = measure_mechanism(
         run, n_runs=min(cfg.runs, 100), max_steps=cfg.max_steps, seed=cfg.base_seed
     )
+    log("mechanism: action agreement of LWR with the table, per seed ...")
+    result["agreement"] = {
+        str(seed): action_agreement(
+            load_run(run_dirs[(cfg.arenas[0], seed)]),
+            n_neighbors=cfg.n_neighbors,
+            seed=cfg.base_seed,
+        )
+        for seed in cfg.seeds
+    }
     atomic_write_text(path, json.dumps(result, indent=1) + "\n")
     return path
 
