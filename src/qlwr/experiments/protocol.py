@@ -94,6 +94,26 @@ class ProtocolConfig:
     preset: str = "default"
     """Robot, sensors, learner and quantiser: a shipped preset name or a preset file
     (see :mod:`qlwr.presets`); every table is trained and evaluated with it."""
+    approximators: tuple[str, ...] = ("knn", "kernel")
+    """Approximators over the main tables besides LWR and the network: ``knn`` (plain
+    k-NN, :attr:`knn_k`) and ``kernel`` (Nadaraya-Watson, :attr:`kernel_bandwidth`)."""
+    linear_powers: tuple[float, ...] | None = None
+    """The powers evaluated with degree 1 when :attr:`degrees` holds 1 (``None``: every
+    power of :attr:`powers`)."""
+    control_seeds: tuple[int, ...] | None = None
+    """Seeds of the tables learned in the other arenas with :attr:`train_in_each_arena`
+    (``None``: every seed of :attr:`seeds`)."""
+    recovery_arenas: tuple[str, ...] | None = None
+    """Arenas of the recovery and coverage runs (``None``: every arena; empty: none)."""
+    recovery_runs: int = 1
+    """Recovery runs per table and controller, from start poses 0, 1, ...; the stored
+    metrics are their means."""
+    agreement_powers: tuple[float, ...] = ()
+    """Powers whose action agreement with the table is to be measured (recorded with the
+    protocol; no stage measures it yet)."""
+    cell: str | None = None
+    """The cell of a multi-cell design (:mod:`qlwr.experiments.design`) this protocol
+    belongs to: every condition's ``params["cell"]`` (``None``: a single protocol)."""
 
     def __post_init__(self) -> None:
         """Check every field before anything is trained, stored or connected."""
@@ -127,9 +147,14 @@ class ProtocolConfig:
             "control_powers",
             "gaussian_bandwidths",
             "nn_sizes",
+            "approximators",
+            "agreement_powers",
         ):
             if not isinstance(getattr(self, name), tuple):
                 fail(name, "a list")
+        for name in ("linear_powers", "control_seeds", "recovery_arenas"):
+            if getattr(self, name) is not None and not isinstance(getattr(self, name), tuple):
+                fail(name, "a list, or none")
         if not self.arenas or not all(isinstance(a, str) and a for a in self.arenas):
             fail("arenas", "a non-empty list of arena names or paths")
         if not self.seeds or not all(is_int(v) and v >= 0 for v in self.seeds):
@@ -152,6 +177,24 @@ class ProtocolConfig:
             fail("train_in_each_arena", "true or false")
         if not (isinstance(self.preset, str) and self.preset):
             fail("preset", "a preset name or path")
+        if not all(v in ("knn", "kernel") for v in self.approximators):
+            fail("approximators", "'knn' and/or 'kernel'")
+        if not all(is_num(v) and v > 0 for v in self.agreement_powers):
+            fail("agreement_powers", "numbers > 0")
+        if self.linear_powers is not None and not all(
+            is_num(v) and v > 0 for v in self.linear_powers
+        ):
+            fail("linear_powers", "numbers > 0, or none for every power")
+        if self.control_seeds is not None and not (
+            self.control_seeds and set(self.control_seeds) <= set(self.seeds)
+        ):
+            fail("control_seeds", "a non-empty list of seeds among seeds, or none for all")
+        if self.recovery_arenas is not None and not set(self.recovery_arenas) <= set(self.arenas):
+            fail("recovery_arenas", "arenas among arenas, or none for all")
+        if not is_int(self.recovery_runs) or self.recovery_runs < 1:
+            fail("recovery_runs", "an integer >= 1")
+        if self.cell is not None and not (isinstance(self.cell, str) and self.cell):
+            fail("cell", "a cell name, or none")
 
     def check_inputs(self) -> None:
         """Load every arena and the preset: what the work will read, read first."""
@@ -184,8 +227,16 @@ class ProtocolConfig:
         )
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain data (stored with the sweep)."""
-        return asdict(self)
+        """Plain data (stored with the sweep).
+
+        The fields added for multi-cell designs (:data:`OPTIONAL_FIELDS`) are left out
+        at their defaults, so a single protocol's record is what it always was.
+        """
+        data = asdict(self)
+        for name in OPTIONAL_FIELDS:
+            if data[name] == self.__dataclass_fields__[name].default:
+                del data[name]
+        return data
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ProtocolConfig:
@@ -195,6 +246,19 @@ class ProtocolConfig:
         if unknown:
             raise ValueError(f"protocol: unknown keys {unknown}; expected some of {sorted(known)}")
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+
+
+OPTIONAL_FIELDS: tuple[str, ...] = (
+    "approximators",
+    "linear_powers",
+    "control_seeds",
+    "recovery_arenas",
+    "recovery_runs",
+    "agreement_powers",
+    "cell",
+)
+"""Fields of :class:`ProtocolConfig` that :meth:`~ProtocolConfig.to_dict` writes only
+when they differ from their defaults."""
 
 
 @dataclass(frozen=True)
@@ -214,13 +278,16 @@ def _controller_conditions(cfg: ProtocolConfig, main: bool) -> list[tuple[str, d
         return out
     out = [("table", {})]
     for d in cfg.degrees:
-        out += [("lwr", {"power": p, "degree": d}) for p in cfg.powers]
+        powers = cfg.powers if d == 0 or cfg.linear_powers is None else cfg.linear_powers
+        out += [("lwr", {"power": p, "degree": d}) for p in powers]
     out += [
         ("lwr", {"power": 0.0, "degree": 0, "kernel": "gaussian", "bandwidth": b})
         for b in cfg.gaussian_bandwidths
     ]
-    out.append(("knn", {"k": cfg.knn_k}))
-    out.append(("kernel", {"bandwidth": cfg.kernel_bandwidth}))
+    if "knn" in cfg.approximators:
+        out.append(("knn", {"k": cfg.knn_k}))
+    if "kernel" in cfg.approximators:
+        out.append(("kernel", {"bandwidth": cfg.kernel_bandwidth}))
     out += [("nn", {"size": s}) for s in cfg.nn_sizes]
     return out
 
@@ -267,6 +334,7 @@ def recovery_payload(
         "base_seed": cfg.base_seed,
         "preset": cfg.preset,
         "seed": seed,
+        **({} if cfg.recovery_runs == 1 else {"recovery_runs": cfg.recovery_runs}),
         **params,
     }
 
@@ -285,21 +353,24 @@ def build_conditions(
     """
     main = cfg.arenas[0]
     common = {"max_steps": cfg.max_steps, "base_seed": cfg.base_seed, "preset": cfg.preset}
+    # A cell's conditions carry its name, so that groups of two cells never mix.
+    tag = {} if cfg.cell is None else {"cell": cfg.cell}
     planned: list[PlannedCondition] = []
     for arena in cfg.arenas:
         for name in ("random", "forward"):
-            cond = _condition(name, arena, None, None, {})
+            cond = _condition(name, arena, None, None, tag)
             planned.append(PlannedCondition(cond, {**common, "arena": arena, "controller": name}))
         sources = [main] + ([arena] if cfg.train_in_each_arena and arena != main else [])
         for train_arena in sources:
-            for seed in cfg.seeds:
+            for seed in cfg.seeds if train_arena == main else control_seeds(cfg):
                 run_dir = run_dirs[(train_arena, seed)]
                 for name, params in _controller_conditions(cfg, train_arena == main):
-                    cond = _condition(name, arena, train_arena, seed, params)
+                    cond = _condition(name, arena, train_arena, seed, {**params, **tag})
                     payload = table_payload(cfg, arena, name, run_dir, params)
                     planned.append(PlannedCondition(cond, payload))
     # Recovery and coverage (5.5, 4.1): long runs that continue after collisions.
-    for arena in cfg.arenas:
+    recovery_arenas = cfg.arenas if cfg.recovery_arenas is None else cfg.recovery_arenas
+    for arena in recovery_arenas:
         for seed in cfg.seeds:
             run_dir = run_dirs[(main, seed)]
             for name, params in (
@@ -308,10 +379,16 @@ def build_conditions(
                 ("table", {}),
                 ("lwr", {"power": 2.0, "degree": 0}),
             ):
-                cond = _condition(name, arena, main, seed, {**params, "experiment": "recovery"})
+                tagged = {**params, "experiment": "recovery", **tag}
+                cond = _condition(name, arena, main, seed, tagged)
                 payload = recovery_payload(cfg, arena, name, run_dir, seed, params)
                 planned.append(PlannedCondition(cond, payload, kind="recovery"))
     return planned
+
+
+def control_seeds(cfg: ProtocolConfig) -> tuple[int, ...]:
+    """The seeds of the tables learned in each arena other than the first."""
+    return cfg.seeds if cfg.control_seeds is None else cfg.control_seeds
 
 
 def plan_chunks(planned: list[tuple[str, PlannedCondition]], cfg: ProtocolConfig) -> dict:
@@ -414,16 +491,26 @@ def work_recovery(chunk: Chunk) -> ChunkResult:
     world = _world(p["arena"], p.get("preset"))
     controller = _controller(_payload_key(p))
     radius = world.robot.radius_m
-    pose = start_poses(p["arena"], int(p["base_seed"]), range(1), radius, p.get("preset"))[0]
-    res = recovery_run(
-        world, controller, tuple(pose), int(p["recovery_steps"]), seed=int(p["seed"])
-    )
-    metrics = {
-        "steps": float(res.steps),
-        "collisions": float(res.collisions),
-        "collisions_per_10k": float(res.collisions_per_10k),
-        "coverage_fraction": float(res.coverage_fraction),
-        "stuck_windows": float(res.stuck_windows),
-        "stuck_fraction": float(res.stuck_fraction),
-    }
-    return ChunkResult(runs=[], metrics={k: v for k, v in metrics.items() if math.isfinite(v)})
+    n_runs = int(p.get("recovery_runs", 1))
+    poses = start_poses(p["arena"], int(p["base_seed"]), range(n_runs), radius, p.get("preset"))
+    per_run: list[dict[str, float]] = []
+    for r, pose in enumerate(poses):
+        # Run 0 is the single run of a protocol with one recovery run per table.
+        seed = int(p["seed"]) if r == 0 else start_seed(int(p["seed"]), r)
+        res = recovery_run(world, controller, tuple(pose), int(p["recovery_steps"]), seed=seed)
+        per_run.append(
+            {
+                "steps": float(res.steps),
+                "collisions": float(res.collisions),
+                "collisions_per_10k": float(res.collisions_per_10k),
+                "coverage_fraction": float(res.coverage_fraction),
+                "stuck_windows": float(res.stuck_windows),
+                "stuck_fraction": float(res.stuck_fraction),
+            }
+        )
+    metrics = {}
+    for name in per_run[0]:
+        values = [m[name] for m in per_run if math.isfinite(m[name])]
+        if values:
+            metrics[name] = float(np.mean(values)) if len(values) > 1 else values[0]
+    return ChunkResult(runs=[], metrics=metrics)
