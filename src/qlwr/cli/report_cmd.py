@@ -57,6 +57,7 @@ def _source(path: Path) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
+    from qlwr.experiments.design_report import is_design_sweep, write_design_report
     from qlwr.experiments.export import is_export, write_export
     from qlwr.experiments.report import (
         saved_report_context,
@@ -86,6 +87,10 @@ def run(args: argparse.Namespace) -> int:
     if args.parquet:
         n = write_export(source, args.parquet, sweep_id)
         print(f"{n} runs -> {args.parquet}", file=sys.stderr)
+    if is_design_sweep(next((s for s in sweeps if s["sweep_id"] == sweep_id), {})):
+        # A design's report: a section per cell, from the store and its folder.
+        print(write_design_report(source, out))
+        return 0
     # A reproduction's report has notes and figures of its trained tables: keep them.
     context = saved_report_context(source.parent, sweep_id)
     report = write_report(

@@ -19,6 +19,15 @@ def add_parser(sub) -> argparse.ArgumentParser:
     )
     p.add_argument("--out", type=Path, default=Path("reproduction"), help="output folder")
     p.add_argument(
+        "--design",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="a multi-cell design (TOML: shared evaluation fields and [[cells]] with a "
+        "preset, budget and seeds each; see docs/guide.md), trained, evaluated into one "
+        "store and reported cell by cell",
+    )
+    p.add_argument(
         "--quick",
         action="store_true",
         help="the same pipeline on a small budget (minutes on two cores)",
@@ -71,6 +80,8 @@ def run(args: argparse.Namespace) -> int:
     from qlwr.presets import DEFAULT_PRESET, load_preset
 
     check_lowest(args, {"dqn_steps": 0})
+    if args.design is not None:
+        return _design(args)
     if args.dqn_steps is not None and not args.extended:
         raise ValueError("--dqn-steps: only applies with --extended")
     cfg = ProtocolConfig.quick() if args.quick else ProtocolConfig()
@@ -86,6 +97,40 @@ def run(args: argparse.Namespace) -> int:
         command=getattr(args, "command_line", None),
         extended=args.extended,
         dqn_steps=DQN_STEPS if args.dqn_steps is None else args.dqn_steps,
+    )
+    print(f"report: {report}", file=sys.stderr)
+    print(report)
+    return 0
+
+
+def _design(args: argparse.Namespace) -> int:
+    """``--design FILE``: the design's cells, in one store."""
+    from qlwr.experiments.design import load_design
+    from qlwr.experiments.reproduce_design import reproduce_design
+
+    given = [
+        flag
+        for flag, value in (
+            ("--quick", args.quick),
+            ("--preset", args.preset),
+            ("--sensitivity", args.sensitivity),
+            ("--extended", args.extended),
+            ("--dqn-steps", args.dqn_steps),
+        )
+        if value
+    ]
+    if given:
+        raise ValueError(
+            f"--design: does not combine with {', '.join(given)}; the design file sets "
+            "every cell's preset and budget"
+        )
+    design = load_design(args.design)
+    report = reproduce_design(
+        args.out,
+        design,
+        cluster=args.cluster,
+        resume=args.resume,
+        command=getattr(args, "command_line", None),
     )
     print(f"report: {report}", file=sys.stderr)
     print(report)

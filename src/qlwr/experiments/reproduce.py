@@ -69,40 +69,38 @@ def train_stage(
 ) -> dict[tuple[str, int], str]:
     """Train (or resume, or reuse) every Q-table the protocol needs.
 
-    Each arena's training is one stage of ``record`` (``train_ARENA``).
+    Each arena's training is one stage of ``record`` (``train_ARENA``; a cell's
+    protocol prefixes its name, ``CELL/train_ARENA``).
     """
+    from qlwr.experiments.protocol import control_seeds
     from qlwr.learn.parallel import run_dir_for, train_seeds
-    from qlwr.learn.trainer import CHECKPOINT_FILE, TrainConfig, load_run
+    from qlwr.learn.trainer import CHECKPOINT_FILE, TrainConfig
 
     main = cfg.arenas[0]
     needed = [main] + ([a for a in cfg.arenas if a != main] if cfg.train_in_each_arena else [])
     run_dirs: dict[tuple[str, int], str] = {}
+    prefix = "" if cfg.cell is None else f"{cfg.cell}/"
     for arena in needed:
-        with _stage(record, f"train_{Path(arena).stem}", log) as stage:
+        with _stage(record, f"{prefix}train_{Path(arena).stem}", log) as stage:
             base = TrainConfig.from_preset(
                 cfg.preset, arena=arena, steps=cfg.train_steps, seed=cfg.seeds[0]
             )
+            seeds = cfg.seeds if arena == main else control_seeds(cfg)
             todo, begun = [], 0
-            for seed in cfg.seeds:
+            for seed in seeds:
                 wanted = replace(base, seed=seed)
                 d = run_dir_for(wanted, runs_dir)
                 run_dirs[(arena, seed)] = str(d)
-                try:
-                    # A finished table is reused only if every parameter matches; a table
-                    # of another preset or budget is resumed (and refused if it differs).
-                    done = load_run(d).config.to_dict() == wanted.to_dict()
-                except (FileNotFoundError, ValueError):
-                    done = False
-                if not done:
+                if not is_trained(wanted, d):
                     todo.append(seed)
                     begun += (d / CHECKPOINT_FILE).exists()
             if not todo:
-                log(f"training {arena}: {len(cfg.seeds)} tables already trained")
+                log(f"training {prefix}{arena}: {len(seeds)} tables already trained")
                 stage.status = ALREADY_DONE
                 continue
-            if begun or len(todo) < len(cfg.seeds):
+            if begun or len(todo) < len(seeds):
                 stage.status = CONTINUED
-            log(f"training {arena}: seeds {todo}, {cfg.train_steps:,} updates each ...")
+            log(f"training {prefix}{arena}: seeds {todo}, {cfg.train_steps:,} updates each ...")
             last = [0.0]
             n_todo = len(todo)
 
@@ -119,6 +117,20 @@ def train_stage(
 
             train_seeds(base, todo, runs_dir, resume=True, progress=progress)
     return run_dirs
+
+
+def is_trained(wanted: Any, run_dir: str | Path) -> bool:
+    """Whether ``run_dir`` holds the finished run of ``wanted`` (a ``TrainConfig``).
+
+    A finished table is reused only if every parameter matches; a table of another
+    preset or budget is resumed by the training (and refused if it differs).
+    """
+    from qlwr.learn.trainer import load_run
+
+    try:
+        return load_run(run_dir).config.to_dict() == wanted.to_dict()
+    except (FileNotFoundError, ValueError):
+        return False
 
 
 def mechanism_stage(
@@ -207,6 +219,26 @@ def refuse_other_protocol(store_path: Path, cfg: ProtocolConfig) -> None:
     StoreError
         (a ValueError) if the store's reproduction sweep has another configuration.
     """
+    refuse_other_config(store_path, cfg.to_dict(), "protocol")
+
+
+def refuse_other_config(store_path: Path, config: dict[str, Any], what: str) -> None:
+    """Refuse to continue a store whose reproduction sweep has another ``config``.
+
+    Parameters
+    ----------
+    store_path
+        The results store.
+    config
+        The configuration the reproduction would store (plain data).
+    what
+        What the configuration is, in the message (``protocol``, ``design``).
+
+    Raises
+    ------
+    StoreError
+        Naming every differing field with the stored and the given value.
+    """
     if store_path.stat().st_size == 0:
         return  # created but never written: the writer makes it a store
     # Not read-only: a read-only connection to a WAL database leaves -shm and -wal files
@@ -216,12 +248,12 @@ def refuse_other_protocol(store_path: Path, cfg: ProtocolConfig) -> None:
             stored = store.sweep(SWEEP_ID)["config"]
         except StoreError:
             return  # no reproduction in it yet
-    given = json.loads(canonical_json(cfg.to_dict()))
+    given = json.loads(canonical_json(config))
     differences = config_differences(stored, given)
     if differences:
         raise StoreError(
-            f"{store_path}: holds a reproduction of another protocol "
-            f"({'; '.join(differences)}); --resume continues the same protocol only: "
+            f"{store_path}: holds a reproduction of another {what} "
+            f"({'; '.join(differences)}); --resume continues the same {what} only: "
             "use another --out, or the stored settings"
         )
 

@@ -1,0 +1,172 @@
+"""The report of a multi-cell design: one section per cell.
+
+Each cell's section is the single-protocol report (:mod:`qlwr.experiments.report`)
+rendered from that cell's groups and the shared random and always-forward groups,
+written on its own to ``OUT/cells/<cell>/report.md`` (with its figures) and, with its
+headings one level down and its figure paths relative to ``OUT``, into
+``OUT/report.md``. Everything is read from the store and ``OUT/run.json``, so
+``qlwr report OUT`` renders the same report again without the design file.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+from qlwr.experiments.results import ConditionGroup, load_groups
+from qlwr.experiments.store import ResultsStore
+
+CELLS_DIR = "cells"
+"""``OUT/cells/<cell>/``: each cell's report, figures and mechanism results."""
+_BASELINES = ("random", "forward")
+
+
+def is_design_sweep(sweep: dict[str, Any]) -> bool:
+    """Whether a stored sweep record is a design's (its config holds ``design``)."""
+    config = sweep.get("config")
+    return isinstance(config, dict) and isinstance(config.get("design"), dict)
+
+
+def cell_groups(groups: list[ConditionGroup], cell: str) -> list[ConditionGroup]:
+    """The groups of ``cell``: its own and the shared (cell-less) random and forward
+    groups, unless the cell has random and forward groups of its own."""
+    own = [g for g in groups if g.params.get("cell") == cell]
+    has_baselines = any(g.controller in _BASELINES and g.train_arena is None for g in own)
+    shared = [g for g in groups if "cell" not in g.params and not has_baselines]
+    return shared + own
+
+
+def cell_config(design: dict[str, Any], cell: str) -> dict[str, Any]:
+    """The protocol fields a cell's report quotes: the shared ones and the cell's."""
+    c = design["cells"][cell]
+    return {
+        **design["shared"],
+        "seeds": c["seeds"],
+        "train_steps": c["train_steps"],
+        "preset": c["preset"],
+        "cell": cell,
+    }
+
+
+def cell_notes(cell: Any) -> list[str]:
+    """The notes of a cell's section: its preset, budget and what it continues.
+
+    Parameters
+    ----------
+    cell
+        A :class:`qlwr.experiments.design.Cell`.
+    """
+    budget = (
+        "the thesis' budget" if cell.train_steps >= 650_000_000 else "fewer than the thesis' 650 M"
+    )
+    notes = [
+        f"Cell `{cell.name}`: preset `{cell.preset}`, {len(cell.seeds)} tables of "
+        f"{cell.train_steps:,} Q-learning updates ({budget}), seeds {list(cell.seeds)}."
+    ]
+    if cell.extends is not None:
+        notes.append(
+            f"Its seeds shared with cell `{cell.extends}` continue that cell's runs "
+            f"to {cell.train_steps:,} updates."
+        )
+    return notes
+
+
+def _saved_context(folder: Path) -> dict[str, Any]:
+    """The report notes and figures the reproduction recorded in ``run.json``."""
+    from qlwr.experiments.reproduce import RUN_FILE
+
+    path = folder / RUN_FILE
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return record.get("report") or {} if isinstance(record, dict) else {}
+
+
+def demote(text: str, cell: str) -> list[str]:
+    """A cell's report as a section of the design's: its title replaced by the cell's,
+    headings one level down, figure paths from the design's folder."""
+    lines = text.splitlines()
+    out = [f"## Cell `{cell}`"]
+    for line in lines[1:]:
+        if line.startswith("#"):
+            line = "#" + line
+        out.append(re.sub(r"`figures/", f"`{CELLS_DIR}/{cell}/figures/", line))
+    return out
+
+
+def write_design_report(store_path: str | Path, out_dir: str | Path | None = None) -> Path:
+    """Render ``OUT/report.md`` and ``OUT/cells/<cell>/report.md`` of a design's store.
+
+    Parameters
+    ----------
+    store_path
+        The design's results store (``OUT/results.sqlite``).
+    out_dir
+        Where to write (default: the store's folder, whose ``cells/`` and ``run.json``
+        give the cells' figures and notes).
+
+    Returns
+    -------
+    Path
+        ``out_dir/report.md``.
+
+    Raises
+    ------
+    ValueError
+        If the store holds no design.
+    """
+    from qlwr.experiments.report import ReportInputs, folder_results, render_report
+    from qlwr.experiments.reproduce import SWEEP_ID
+    from qlwr.sim.arena import load_arena
+
+    store_path = Path(store_path)
+    out = Path(out_dir) if out_dir is not None else store_path.parent
+    with ResultsStore(store_path, readonly=True) as store:
+        sweep = store.sweep(SWEEP_ID)
+        groups = load_groups(store, SWEEP_ID)
+    if not is_design_sweep(sweep):
+        raise ValueError(f"{store_path}: sweep {SWEEP_ID!r} is not a design's")
+    design = sweep["config"]["design"]
+    context = _saved_context(store_path.parent)
+    names = list(design["shared"]["arenas"])
+    arenas = [load_arena(a) for a in names]
+    lines = [
+        f"# qlwr design report: {design['name']}",
+        "",
+        f"Sweep `{SWEEP_ID}` in `{store_path.name}`, code version `{sweep.get('code_version')}`, "
+        f"created {sweep.get('created')}. {len(design['order'])} cells, each a section below "
+        "(and on its own in `cells/<cell>/report.md`); the random and always-forward "
+        "controllers use no table and are shared by the cells with the same robot.",
+        "",
+        *[f"> {n}" for n in context.get("notes", [])],
+        "",
+        "| cell | preset | updates per table | seeds |",
+        "| --- | --- | ---: | --- |",
+    ]
+    for name in design["order"]:
+        c = design["cells"][name]
+        lines.append(f"| {name} | `{c['preset']}` | {c['train_steps']:,} | {c['seeds']} |")
+    for name in design["order"]:
+        saved = (context.get("cells") or {}).get(name, {})
+        source = store_path.parent / CELLS_DIR / name
+        target = out / CELLS_DIR / name
+        inputs = ReportInputs(
+            store_file=store_path.name,
+            sweep_id=SWEEP_ID,
+            sweep={**sweep, "config": cell_config(design, name)},
+            groups=cell_groups(groups, name),
+            arena_names=names,
+            arenas=arenas,
+            mechanism=folder_results(source)["mechanism"],
+            notes=list(saved.get("notes", [])),
+            extra_figures=dict(saved.get("figures", {})),
+            figure_source=source,
+        )
+        cell_report = render_report(inputs, target)
+        lines += ["", *demote(cell_report.read_text(encoding="utf-8"), name)]
+    report = out / "report.md"
+    report.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return report

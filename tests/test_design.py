@@ -1,0 +1,437 @@
+"""Multi-cell designs (qlwr reproduce --design) on tiny budgets: the file's checks, the
+adoption of tables trained by qlwr train, extended runs, one store, the report and
+run.json, the refusal of another design on resume, and the Dask path."""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from qlwr.cli import main
+from qlwr.experiments.design import DesignError, load_design
+from qlwr.experiments.protocol import ProtocolConfig
+from qlwr.experiments.results import load_groups
+from qlwr.experiments.store import ResultsStore
+
+REPO = Path(__file__).resolve().parents[1]
+CELL_PRESET = REPO / "docs/results/thesis-scale/design/cells/thesis-fans-thesis-rewards.toml"
+LOOPBACK = "127.0.0.1"
+
+TINY = """
+name = "tiny"
+arenas = ["arena1"]
+runs = 3
+max_steps = 300
+base_seed = 11
+recovery_steps = 500
+recovery_runs = 2
+chunk_size = 3
+
+[[cells]]
+name = "small"
+preset = "cells/tt.toml"
+train_steps = 50_000
+seeds = [0, 1]
+recovery = true
+
+[[cells]]
+name = "big"
+preset = "cells/tt.toml"
+train_steps = 100_000
+seeds = [0, 2]
+extends = "small"
+powers = [2.0, 3.0]
+
+[[cells]]
+name = "lit"
+preset = "thesis-literal"
+train_steps = 20_000
+seeds = [0]
+"""
+
+
+def _write_design(folder: Path, text: str = TINY) -> Path:
+    (folder / "cells").mkdir(parents=True, exist_ok=True)
+    shutil.copy(CELL_PRESET, folder / "cells" / "tt.toml")
+    (folder / "design.toml").write_text(text)
+    return folder / "design.toml"
+
+
+def _digest(folder: Path) -> dict[str, str]:
+    return {
+        p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.iterdir())
+        if p.is_file() and p.name != ".qlwr.lock"
+    }
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """A design reproduced after its first cell was trained by `qlwr train`."""
+    d = tmp_path_factory.mktemp("design")
+    design = _write_design(d)
+    out = d / "out"
+    # Cell "small" trained the way the thesis-scale cells are: qlwr train --seeds.
+    rc = main(
+        [
+            "train",
+            "--arena",
+            "arena1",
+            "--steps",
+            "50_000",
+            "--seeds",
+            "2",
+            "--seed",
+            "0",
+            "--preset",
+            str(d / "cells" / "tt.toml"),
+            "--out",
+            str(out / "runs" / "small"),
+            "--workers",
+            "2",
+            "--quiet",
+        ]
+    )
+    assert rc == 0
+    small = out / "runs" / "small" / "arena1__qlearning__seed0"
+    before = _digest(small)
+    assert main(["reproduce", "--design", str(design), "--out", str(out)]) == 0
+    return {"dir": d, "design": design, "out": out, "small_before": before}
+
+
+# --------------------------------------------------------------------------- the file
+def _refused(tmp_path: Path, text: str) -> str:
+    path = _write_design(tmp_path, text)
+    with pytest.raises(DesignError) as exc:
+        load_design(path)
+    message = str(exc.value)
+    assert "\n" not in message and message.startswith(f"{path}: ")
+    return message
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        (("runs = 3", "runs = 3\nrun = 4"), "run: unknown key"),
+        (('name = "small"', 'name = "small"\ncolour = "red"'), "cells[0].colour: unknown key"),
+        (("max_steps = 300\n", ""), "max_steps: missing"),
+        (("train_steps = 20_000\n", ""), "cells[2].train_steps: missing"),
+        (('preset = "thesis-literal"', 'preset = "no-such"'), "cells[2].preset: "),
+        (('name = "lit"', 'name = "big"'), "cells[2].name: duplicate cell name 'big'"),
+        (('extends = "small"', 'extends = "lit"'), "cells[1].extends: expected the name of"),
+        (("seeds = [0, 2]", "seeds = [0, 0]"), "cells[1].seeds: expected distinct seeds"),
+        (("train_steps = 100_000", "train_steps = 10_000"), "cells[1].extends: cell 'small'"),
+        (("powers = [2.0, 3.0]", "powers = [2.0, 3.0]\ntrain_in = { arena2 = [0] }"), "train_in"),
+    ],
+)
+def test_a_bad_design_is_refused_naming_the_file_and_the_field(tmp_path, change, field):
+    old, new = change
+    assert old in TINY
+    assert field in _refused(tmp_path, TINY.replace(old, new, 1))
+
+
+def test_a_bad_preset_file_is_refused_before_any_work(tmp_path, capsys):
+    path = _write_design(tmp_path)
+    (tmp_path / "cells" / "tt.toml").write_text("[robot]\nturn_rad = 3.0\n")
+    out = tmp_path / "out"
+    assert main(["reproduce", "--design", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert f"{path}: cells[0].preset: " in err and "turn_rad" in err
+    assert not out.exists()
+
+
+def test_extends_needs_the_same_preset(tmp_path):
+    text = TINY.replace(
+        'preset = "cells/tt.toml"\ntrain_steps = 100_000',
+        'preset = "default"\ntrain_steps = 100_000',
+    )
+    assert "cells[1].extends: cell 'small' learns with another configuration" in _refused(
+        tmp_path, text
+    )
+
+
+def test_a_cell_maps_to_a_protocol_and_single_protocols_are_unchanged():
+    # the fields added for designs leave a single protocol's record as it was
+    assert set(ProtocolConfig().to_dict()) == set(ProtocolConfig.__dataclass_fields__) - {
+        "approximators",
+        "linear_powers",
+        "control_seeds",
+        "recovery_arenas",
+        "recovery_runs",
+        "agreement_powers",
+        "cell",
+    }
+    design = load_design(REPO / "docs/results/thesis-scale/design/design.toml")
+    primary = design.cell("primary").protocol
+    assert primary.cell == "primary" and primary.train_steps == 650_000_000
+    assert primary.control_seeds == (0, 1, 2, 3, 4) and primary.train_in_each_arena
+    assert primary.linear_powers == (2.0,) and primary.recovery_arenas == ("arena1",)
+    assert (primary.recovery_runs, primary.runs, primary.max_steps) == (4, 300, 100_000)
+    fans = design.cell("fans-200M").protocol
+    assert (fans.powers, fans.degrees, fans.recovery_arenas, fans.nn_sizes) == (
+        (2.0,),
+        (0,),
+        (),
+        (),
+    )
+    assert design.cell("literal-200M").protocol.preset == "thesis-literal"
+
+
+def test_recovery_runs_are_averaged_over_start_poses():
+    from qlwr.control.evaluate import recovery_run
+    from qlwr.experiments.protocol import _world, start_poses, work_recovery
+    from qlwr.experiments.runner import Chunk, start_seed
+
+    payload = {
+        "arena": "arena1",
+        "controller": "random",
+        "n_neighbors": 10,
+        "recovery_steps": 3000,
+        "base_seed": 5,
+        "preset": "default",
+        "seed": 3,
+    }
+    one = work_recovery(Chunk("c/recovery", "c", 0, 0, payload)).metrics
+    two = work_recovery(Chunk("c/recovery", "c", 0, 0, {**payload, "recovery_runs": 2})).metrics
+    from qlwr.experiments.factory import controller_from_payload
+
+    world = _world("arena1", "default")
+    pose = start_poses("arena1", 5, range(2), world.robot.radius_m, "default")[1]
+    second = recovery_run(
+        world, controller_from_payload(payload), tuple(pose), 3000, seed=start_seed(3, 1)
+    )
+    assert two["collisions"] == pytest.approx((one["collisions"] + second.collisions) / 2)
+    assert two["coverage_fraction"] == pytest.approx(
+        (one["coverage_fraction"] + second.coverage_fraction) / 2
+    )
+
+
+# --------------------------------------------------------------------------- the run
+def test_tables_trained_by_qlwr_train_are_adopted(tiny):
+    record = json.loads((tiny["out"] / "run.json").read_text())
+    assert record["stage_status"]["small/train_arena1"] == "already done"
+    assert record["stages"]["small/train_arena1"] == 0.0
+    small = tiny["out"] / "runs" / "small" / "arena1__qlearning__seed0"
+    assert _digest(small) == tiny["small_before"]  # neither retrained nor touched
+
+
+def test_an_extended_cell_continues_the_runs_it_extends(tiny):
+    from qlwr.learn.trainer import TrainConfig, Trainer, load_run
+
+    runs = tiny["out"] / "runs"
+    big = load_run(runs / "big" / "arena1__qlearning__seed0")
+    assert big.config.steps == 100_000 and big.info["status"] == "complete"
+    # the same table as a run trained straight through to 100,000 updates
+    preset = tiny["dir"] / "cells" / "tt.toml"
+    straight = Trainer(TrainConfig.from_preset(preset, arena="arena1", steps=100_000)).run()
+    np.testing.assert_array_equal(big.q, straight.q)
+    np.testing.assert_array_equal(big.q_last, straight.q_last)
+    np.testing.assert_array_equal(big.visits, straight.visits)
+    assert big.collisions_total == straight.collisions_total
+    # its first half is the extended cell's run; seed 2 is not shared and trained afresh
+    assert [s["to_step"] for s in big.info["timings"]["segments"]][:1] == [50_000]
+    seed2 = load_run(runs / "big" / "arena1__qlearning__seed2")
+    assert seed2.info["timings"]["segments"][0]["from_step"] == 0
+    record = json.loads((tiny["out"] / "run.json").read_text())
+    assert record["stage_status"]["big/train_arena1"] == "ran"
+
+
+def test_one_store_keeps_the_cells_apart_and_shares_the_baselines(tiny):
+    with ResultsStore(tiny["out"] / "results.sqlite", readonly=True) as store:
+        conds = store.conditions("reproduce")
+        groups = load_groups(store, "reproduce")
+        metrics = store.metrics("reproduce")
+    cell_seeds = {"small": {0, 1}, "big": {0, 2}, "lit": {0}}
+    for c in conds:
+        if c["train_seed"] is None:  # random and forward: no table
+            assert c["controller"] in ("random", "forward")
+        else:
+            assert c["train_seed"] in cell_seeds[c["params"]["cell"]]
+    baselines = {
+        (c["controller"], c["params"].get("cell")) for c in conds if c["train_seed"] is None
+    }
+    # one pair for the cells with the first cell's robot, one for the literal robot
+    assert baselines == {("random", None), ("forward", None), ("random", "lit"), ("forward", "lit")}
+    tables = [g for g in groups if g.controller == "table" and g.experiment != "recovery"]
+    assert sorted((g.params["cell"], sorted(g.seeds)) for g in tables) == [
+        ("big", [0, 2]),
+        ("lit", [0]),
+        ("small", [0, 1]),
+    ]
+    lwr_powers = {(g.params["cell"], g.power, g.degree) for g in groups if g.controller == "lwr"}
+    assert lwr_powers == {("small", 2.0, 0), ("big", 2.0, 0), ("big", 3.0, 0), ("lit", 2.0, 0)}
+    recovery = {c["params"]["cell"] for c in conds if c["params"].get("experiment") == "recovery"}
+    assert recovery == {"small"}
+    rec = [c for c in conds if c["params"].get("experiment") == "recovery"]
+    assert all("collisions_per_10k" in metrics[c["condition_id"]] for c in rec)
+
+
+def test_the_report_has_a_section_per_cell_and_renders_again(tiny, capsys):
+    out = tiny["out"]
+    report = (out / "report.md").read_text()
+    sections = report.split("\n## Cell ")
+    assert [s.split("`")[1] for s in sections[1:]] == ["small", "big", "lit"]
+    big = sections[2]
+    assert "LWR n=3" in big and "LWR n=3" not in sections[1]
+    assert "### The thesis' claims" in big
+    for cell in ("small", "big", "lit"):
+        assert (out / "cells" / cell / "report.md").exists()
+        assert (out / "cells" / cell / "figures" / "convergence.png").exists()
+    assert "`cells/big/figures/convergence.png`" in big
+    assert (out / "cells" / "big" / "mechanism.json").exists()  # the cell with powers
+    assert main(["report", str(out), "--out", str(out / "again")]) == 0
+    assert (out / "again" / "report.md").read_text() == report
+
+
+def test_run_json_records_the_cells(tiny):
+    record = json.loads((tiny["out"] / "run.json").read_text())
+    assert record["command"][:3] == ["qlwr", "reproduce", "--design"]
+    assert record["code_version"].startswith("0.")
+    assert [c["name"] for c in record["cells"]] == ["small", "big", "lit"]
+    small = record["cells"][0]
+    assert (small["train_steps"], small["seeds"]) == (50_000, [0, 1])
+    assert small["preset_values"]["qlearning"]["rewards"]["collision"] == -20.0
+    assert (record["runs"], record["max_steps"]) == (3, 300)
+    assert record["wall_s"] > 0 and record["complete"]
+    assert {"small/train_arena1", "big/train_arena1", "first_collision", "report"} <= set(
+        record["stages"]
+    )
+
+
+def test_resuming_with_another_design_is_refused_naming_each_field(tiny, tmp_path, capsys):
+    out = tiny["out"]
+    d = tmp_path / "other"
+    design = _write_design(d, TINY.replace("train_steps = 50_000", "train_steps = 60_000"))
+    text = (d / "cells" / "tt.toml").read_text().replace("collision = -20.0", "collision = -30.0")
+    (d / "cells" / "tt.toml").write_text(text)
+    design.write_text(design.read_text().replace("runs = 3", "runs = 4"))
+    store = out / "results.sqlite"
+    before = (store.stat().st_mtime_ns, sorted(p.name for p in (out / "runs").iterdir()))
+    rc = main(["reproduce", "--design", str(design), "--out", str(out), "--resume"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "another design" in err
+    assert "design.cells.small.train_steps: stored 50000, given 60000" in err
+    assert "design.cells.small.preset_values.qlearning.rewards.collision: stored -20.0" in err
+    assert "design.shared.runs: stored 3, given 4" in err
+    assert before == (store.stat().st_mtime_ns, sorted(p.name for p in (out / "runs").iterdir()))
+
+
+# --------------------------------------------------------------------------- Dask
+ONE_CELL = """
+name = "dask"
+arenas = ["arena2"]
+runs = 4
+max_steps = 300
+base_seed = 3
+chunk_size = 2
+
+[[cells]]
+name = "one"
+preset = "default"
+train_steps = 20_000
+seeds = [0]
+"""
+
+
+def _stop(proc: subprocess.Popen[Any]) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=10)
+
+
+def test_a_design_runs_through_a_dask_scheduler_and_worker(tmp_path):
+    pytest.importorskip("distributed")
+    dask_cli = Path(sys.executable).with_name("dask")
+    if not dask_cli.exists():
+        pytest.skip("the dask command line is not installed next to this python")
+    design = tmp_path / "design.toml"
+    design.write_text(ONE_CELL)
+    assert main(["reproduce", "--design", str(design), "--out", str(tmp_path / "a")]) == 0
+    shutil.copytree(tmp_path / "a" / "runs", tmp_path / "b" / "runs")  # adopted, not retrained
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    scheduler_file = tmp_path / "scheduler.json"
+    procs: list[subprocess.Popen[Any]] = []
+    with (tmp_path / "logs.txt").open("w") as log:
+        try:
+            # as docs/cluster.md starts them: everything on 127.0.0.1
+            procs.append(
+                subprocess.Popen(
+                    [
+                        str(dask_cli),
+                        "scheduler",
+                        "--host",
+                        LOOPBACK,
+                        "--port",
+                        "0",
+                        "--dashboard-address",
+                        f"{LOOPBACK}:0",
+                        "--scheduler-file",
+                        str(scheduler_file),
+                    ],
+                    env=env,
+                    stdout=log,
+                    stderr=log,
+                )
+            )
+            address, deadline = None, time.monotonic() + 60
+            while address is None and time.monotonic() < deadline:
+                with contextlib.suppress(FileNotFoundError, json.JSONDecodeError):
+                    address = json.loads(scheduler_file.read_text())["address"]
+                time.sleep(0.1)
+            assert address and address.startswith(f"tcp://{LOOPBACK}:")
+            procs.append(
+                subprocess.Popen(
+                    [
+                        str(dask_cli),
+                        "worker",
+                        address,
+                        "--no-nanny",
+                        "--nthreads",
+                        "1",
+                        "--host",
+                        LOOPBACK,
+                        "--dashboard-address",
+                        f"{LOOPBACK}:0",
+                    ],
+                    env=env,
+                    stdout=log,
+                    stderr=log,
+                )
+            )
+            out_b = str(tmp_path / "b")
+            argv = ["reproduce", "--design", str(design), "--out", out_b, "--cluster", address]
+            assert main(argv) == 0
+        finally:
+            for proc in reversed(procs):
+                _stop(proc)
+    rows = []
+    for name in ("a", "b"):
+        with ResultsStore(tmp_path / name / "results.sqlite", readonly=True) as store:
+            rows.append(store.runs("reproduce", as_dicts=True))
+    keep = ("condition_id", "run_index", "steps", "censored", "x0")
+    assert rows[0] and [{k: r[k] for k in keep} for r in rows[0]] == [
+        {k: r[k] for k in keep} for r in rows[1]
+    ]
+    assert {r["worker"].rsplit(":", 1)[1] for r in rows[1]} == {str(procs[1].pid)}
+    record = json.loads((tmp_path / "b" / "run.json").read_text())
+    assert (
+        record["cluster"] == address
+        and record["stage_status"]["one/train_arena2"] == "already done"
+    )
