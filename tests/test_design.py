@@ -435,3 +435,23 @@ def test_a_design_runs_through_a_dask_scheduler_and_worker(tmp_path):
         record["cluster"] == address
         and record["stage_status"]["one/train_arena2"] == "already done"
     )
+
+
+def test_an_experiment_file_sets_the_fields_added_for_cells(tmp_path):
+    from qlwr.cli.evaluate_cmd import load_experiment
+
+    path = tmp_path / "exp.toml"
+    path.write_text(
+        '[protocol]\narenas = ["arena1", "arena2"]\nseeds = [0, 1]\ncontrol_seeds = [1]\n'
+        'recovery_arenas = ["arena1"]\nlinear_powers = [2.0]\nrecovery_runs = 3\n'
+    )
+    cfg = ProtocolConfig.from_dict(load_experiment(path))
+    assert (cfg.control_seeds, cfg.recovery_arenas, cfg.linear_powers) == (
+        (1,),
+        ("arena1",),
+        (2.0,),
+    )
+    assert cfg.to_dict()["recovery_runs"] == 3
+    path.write_text("[protocol]\nseeds = [0]\ncontrol_seeds = [4]\n")
+    with pytest.raises(ValueError, match=r"protocol\.control_seeds: expected"):
+        ProtocolConfig.from_dict(load_experiment(path))

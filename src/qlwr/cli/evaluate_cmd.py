@@ -69,7 +69,9 @@ def load_experiment(path: Path) -> dict:
             )
         default = getattr(ProtocolConfig(), key)
         ok = (
-            isinstance(value, list)
+            isinstance(value, (list, str))  # optional (default none): ProtocolConfig checks it
+            if default is None
+            else isinstance(value, list)
             if isinstance(default, tuple)
             else (
                 isinstance(value, (int, float)) and not isinstance(value, bool)

@@ -71,6 +71,7 @@ _SHARED_INTS = {
     "n_neighbors": 1,
     "chunk_size": 1,
 }
+_SHARED_OPTIONAL = ("recovery_steps", "recovery_runs", "n_neighbors", "chunk_size")
 _LINEAR_POWERS = (2.0,)
 """The powers evaluated with degree 1 (the preregistration's n = 2)."""
 
@@ -318,7 +319,7 @@ def _cell(
             recovery_arenas=(arenas[0],) if recovery else (),
             agreement_powers=agreement,
             cell=name,
-            **{k: shared[k] for k in _SHARED_INTS if k in shared and k not in _SET_ABOVE},
+            **{k: shared[k] for k in _SHARED_OPTIONAL if k in shared},
             **changes,
         )
     except ValueError as exc:  # what the fields above cannot express alone
@@ -326,9 +327,6 @@ def _cell(
     fields = {k: v for k, v in table.items() if k != "description"}
     values = {k: v for k, v in preset.to_dict().items() if k != "description"}
     return Cell(name, preset_text, train_steps, seeds, protocol, values, extends, fields)
-
-
-_SET_ABOVE = ("runs", "max_steps", "base_seed")
 
 
 def _preset(check: _Checker, where: str, text: str, folder: Path) -> tuple[str, Any]:
