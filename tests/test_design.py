@@ -106,7 +106,11 @@ def tiny(tmp_path_factory):
     assert rc == 0
     small = out / "runs" / "small" / "arena1__qlearning__seed0"
     before = _digest(small)
-    assert main(["reproduce", "--design", str(design), "--out", str(out)]) == 0
+    # Two cells first, then the whole design: a resumed store gains the other cells.
+    argv = ["reproduce", "--design", str(design), "--out", str(out)]
+    assert main([*argv, "--cells", "small,lit"]) == 0
+    shutil.copy(out / "report.md", d / "first-report.md")
+    assert main([*argv, "--resume"]) == 0
     return {"dir": d, "design": design, "out": out, "small_before": before}
 
 
@@ -284,6 +288,14 @@ def test_the_report_has_a_section_per_cell_and_renders_again(tiny, capsys):
     sections = report.split("\n## Cell ")
     assert [s.split("`")[1] for s in sections[1:]] == ["small", "big", "lit"]
     big = sections[2]
+    across = sections[0].split("## Across cells: LWR n = 2 against the table")[1]
+    assert [
+        line.split(" | ")[1] for line in across.splitlines() if line.startswith("| arena1")
+    ] == [
+        "small",
+        "big",
+        "lit",
+    ]
     assert "LWR n=3" in big and "LWR n=3" not in sections[1]
     assert "### The thesis' claims" in big
     for cell in ("small", "big", "lit"):
@@ -455,3 +467,41 @@ def test_an_experiment_file_sets_the_fields_added_for_cells(tmp_path):
     path.write_text("[protocol]\nseeds = [0]\ncontrol_seeds = [4]\n")
     with pytest.raises(ValueError, match=r"protocol\.control_seeds: expected"):
         ProtocolConfig.from_dict(load_experiment(path))
+
+
+def test_a_run_folder_still_being_trained_is_refused_before_any_work(tiny, capsys):
+    from qlwr._workers import FolderLock
+
+    out = tiny["out"]
+    store = out / "results.sqlite"
+    before = store.stat().st_mtime_ns
+    design = str(tiny["design"])
+    with FolderLock(out / "runs" / "big" / "arena1__qlearning__seed2", "qlwr train"):
+        assert main(["reproduce", "--design", design, "--out", str(out), "--resume"]) == 1
+    err = capsys.readouterr().err
+    assert "arena1__qlearning__seed2: in use by another qlwr process" in err
+    assert f"PID {os.getpid()}, qlwr train" in err
+    assert store.stat().st_mtime_ns == before
+
+
+def test_a_subset_of_cells_reports_the_rest_as_not_evaluated(tiny):
+    first = (tiny["dir"] / "first-report.md").read_text()
+    assert "Not evaluated yet: `big`." in first
+    assert [s.split("`")[1] for s in first.split("\n## Cell ")[1:]] == ["small", "lit"]
+    record = json.loads((tiny["out"] / "run.json").read_text())
+    assert record["cells_run"] == ["small", "big", "lit"]
+    assert record["stage_status"]["first_collision"] == "continued"
+
+
+def test_cells_are_named_and_an_unfinished_extended_cell_is_refused(tmp_path, capsys):
+    design = _write_design(tmp_path)
+    out = tmp_path / "out"
+    argv = ["reproduce", "--design", str(design), "--out", str(out)]
+    assert main([*argv, "--cells", "small,nope"]) == 2
+    assert "--cells: 'nope' is no cell of" in capsys.readouterr().err
+    assert main([*argv, "--cells", "big"]) == 2
+    err = capsys.readouterr().err
+    assert "--cells: cell 'big' extends 'small', whose run" in err and "add small" in err
+    assert main(["reproduce", "--out", str(out), "--cells", "big"]) == 2
+    assert "--cells: only applies with --design" in capsys.readouterr().err
+    assert not out.exists()

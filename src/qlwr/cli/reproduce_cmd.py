@@ -28,6 +28,14 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "store and reported cell by cell",
     )
     p.add_argument(
+        "--cells",
+        type=lambda text: [c.strip() for c in text.split(",") if c.strip()],
+        default=None,
+        metavar="NAME,...",
+        help="with --design: train and evaluate only these cells now (default: all); the "
+        "store keeps the whole design and a later --resume adds the others",
+    )
+    p.add_argument(
         "--quick",
         action="store_true",
         help="the same pipeline on a small budget (minutes on two cores)",
@@ -82,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
     check_lowest(args, {"dqn_steps": 0})
     if args.design is not None:
         return _design(args)
+    if args.cells is not None:
+        raise ValueError("--cells: only applies with --design")
     if args.dqn_steps is not None and not args.extended:
         raise ValueError("--dqn-steps: only applies with --extended")
     cfg = ProtocolConfig.quick() if args.quick else ProtocolConfig()
@@ -131,6 +141,7 @@ def _design(args: argparse.Namespace) -> int:
         cluster=args.cluster,
         resume=args.resume,
         command=getattr(args, "command_line", None),
+        cells=args.cells,
     )
     print(f"report: {report}", file=sys.stderr)
     print(report)

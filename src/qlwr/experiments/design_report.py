@@ -20,6 +20,8 @@ from qlwr.experiments.store import ResultsStore
 
 CELLS_DIR = "cells"
 """``OUT/cells/<cell>/``: each cell's report, figures and mechanism results."""
+CONTEXT_FILE = "report-context.json"
+"""``OUT/cells/<cell>/report-context.json``: the cell's report notes and run figures."""
 _BASELINES = ("random", "forward")
 
 
@@ -73,16 +75,119 @@ def cell_notes(cell: Any) -> list[str]:
     return notes
 
 
-def _saved_context(folder: Path) -> dict[str, Any]:
-    """The report notes and figures the reproduction recorded in ``run.json``."""
-    from qlwr.experiments.reproduce import RUN_FILE
+def _table_and_lwr(
+    groups: list[ConditionGroup], arena: str, train_arena: str
+) -> tuple[ConditionGroup | None, ConditionGroup | None]:
+    """The first-collision groups of the greedy table and of LWR n = 2 (degree 0)."""
+    table = lwr = None
+    for g in groups:
+        if g.experiment == "recovery" or g.arena != arena or g.train_arena != train_arena:
+            continue
+        if g.controller == "table":
+            table = g
+        elif (
+            g.controller == "lwr"
+            and g.kernel == "inverse_distance"
+            and g.degree == 0
+            and g.power is not None
+            and abs(g.power - 2.0) < 1e-9
+        ):
+            lwr = g
+    return table, lwr
 
-    path = folder / RUN_FILE
+
+def across_cells_lines(
+    groups: list[ConditionGroup], design: dict[str, Any], seed: int = 0
+) -> list[str]:
+    """A table comparing the cells: per arena and cell, the table's and LWR n = 2's mean
+    steps to the first collision (tables learned in the first arena), their difference
+    and the paired test over runs from the same start pose.
+
+    Parameters
+    ----------
+    groups
+        Every group of the design's sweep.
+    design
+        The stored design (:meth:`qlwr.experiments.design.Design.to_dict`).
+    seed
+        Seed of the bootstrap intervals.
+
+    Returns
+    -------
+    list of str
+        Markdown lines (empty when no cell has both groups).
+    """
+    import numpy as np
+
+    from qlwr.experiments.report import paired_vs, summarize_group
+
+    rng = np.random.default_rng(seed)
+    arenas = design["shared"]["arenas"]
+    rows = []
+    for arena in arenas:
+        for name in design["order"]:
+            table, lwr = _table_and_lwr(cell_groups(groups, name), arena, arenas[0])
+            if table is None or lwr is None:
+                continue
+            t, w = summarize_group(table, rng), summarize_group(lwr, rng)
+            test = paired_vs(lwr, table)
+            paired = (
+                "n/a"
+                if test is None
+                else f"median diff {test['median_difference']:+,.0f}, "
+                f"Wilcoxon p = {test['p_value']:.2g}"
+            )
+            rows.append(
+                f"| {arena} | {name} | {t['seeds']} | {_number(t['mean'])} | "
+                f"{_number(w['mean'])} | {_number(w['mean'] - t['mean'], sign=True)} | {paired} |"
+            )
+    if not rows:
+        return []
+    return [
+        "## Across cells: LWR n = 2 against the table",
+        "",
+        f"Mean steps to the first collision (censored runs counted at the cap), tables "
+        f"learned in {arenas[0]}; the paired test compares runs from the same start pose. "
+        "A descriptive comparison: the per-cell sections give the intervals.",
+        "",
+        "| arena | cell | seeds | Q-table | LWR n=2 | LWR - table | paired (LWR vs table) |",
+        "| --- | --- | ---: | ---: | ---: | ---: | --- |",
+        *rows,
+    ]
+
+
+def _number(x: float, sign: bool = False) -> str:
+    import math
+
+    if not math.isfinite(x):
+        return "n/a"
+    return f"{x:+,.0f}" if sign else f"{x:,.0f}"
+
+
+def _read(path: Path) -> dict[str, Any]:
     try:
-        record = json.loads(path.read_text(encoding="utf-8"))
+        data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return {}
-    return record.get("report") or {} if isinstance(record, dict) else {}
+    return data if isinstance(data, dict) else {}
+
+
+def _saved_context(folder: Path) -> dict[str, Any]:
+    """The report notes the reproduction recorded in ``run.json``."""
+    from qlwr.experiments.reproduce import RUN_FILE
+
+    return _read(folder / RUN_FILE).get("report") or {}
+
+
+def save_cell_context(folder: Path, notes: list[str], figures: dict[str, str]) -> Path:
+    """Write a cell's report notes and run figures (``{title: file name}`` in
+    ``folder/figures``) to ``folder/CONTEXT_FILE``, read when its section is rendered."""
+    from qlwr._files import atomic_write_text
+
+    path = folder / CONTEXT_FILE
+    text = json.dumps({"notes": notes, "figures": figures}, indent=1)
+    atomic_write_text(path, text + "\n")
+    return path
 
 
 def demote(text: str, cell: str) -> list[str]:
@@ -105,8 +210,9 @@ def write_design_report(store_path: str | Path, out_dir: str | Path | None = Non
     store_path
         The design's results store (``OUT/results.sqlite``).
     out_dir
-        Where to write (default: the store's folder, whose ``cells/`` and ``run.json``
-        give the cells' figures and notes).
+        Where to write (default: the store's folder, whose ``cells/<cell>/`` give the
+        cells' figures, notes and mechanism results and ``run.json`` the design's notes).
+        A cell with no conditions in the store yet is listed as not evaluated.
 
     Returns
     -------
@@ -149,9 +255,17 @@ def write_design_report(store_path: str | Path, out_dir: str | Path | None = Non
     for name in design["order"]:
         c = design["cells"][name]
         lines.append(f"| {name} | `{c['preset']}` | {c['train_steps']:,} | {c['seeds']} |")
+    across = across_cells_lines(groups, design)
+    if across:
+        lines += ["", *across]
+    waiting = [n for n in design["order"] if not any(g.params.get("cell") == n for g in groups)]
+    if waiting:
+        lines += ["", f"Not evaluated yet: {', '.join(f'`{n}`' for n in waiting)}."]
     for name in design["order"]:
-        saved = (context.get("cells") or {}).get(name, {})
+        if name in waiting:
+            continue
         source = store_path.parent / CELLS_DIR / name
+        saved = _read(source / CONTEXT_FILE)
         target = out / CELLS_DIR / name
         inputs = ReportInputs(
             store_file=store_path.name,

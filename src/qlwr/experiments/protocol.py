@@ -352,14 +352,11 @@ def build_conditions(
         ``(train_arena, seed) -> run folder`` of the trained Q-tables.
     """
     main = cfg.arenas[0]
-    common = {"max_steps": cfg.max_steps, "base_seed": cfg.base_seed, "preset": cfg.preset}
     # A cell's conditions carry its name, so that groups of two cells never mix.
     tag = {} if cfg.cell is None else {"cell": cfg.cell}
     planned: list[PlannedCondition] = []
     for arena in cfg.arenas:
-        for name in ("random", "forward"):
-            cond = _condition(name, arena, None, None, tag)
-            planned.append(PlannedCondition(cond, {**common, "arena": arena, "controller": name}))
+        planned += baseline_conditions(cfg, arena)
         sources = [main] + ([arena] if cfg.train_in_each_arena and arena != main else [])
         for train_arena in sources:
             for seed in cfg.seeds if train_arena == main else control_seeds(cfg):
@@ -384,6 +381,20 @@ def build_conditions(
                 payload = recovery_payload(cfg, arena, name, run_dir, seed, params)
                 planned.append(PlannedCondition(cond, payload, kind="recovery"))
     return planned
+
+
+def baseline_conditions(cfg: ProtocolConfig, arena: str) -> list[PlannedCondition]:
+    """The first-collision conditions of the random and always-forward controllers in
+    ``arena``, which use no table (tagged with ``cfg.cell`` when it is set)."""
+    common = {"max_steps": cfg.max_steps, "base_seed": cfg.base_seed, "preset": cfg.preset}
+    tag = {} if cfg.cell is None else {"cell": cfg.cell}
+    return [
+        PlannedCondition(
+            _condition(name, arena, None, None, tag),
+            {**common, "arena": arena, "controller": name},
+        )
+        for name in ("random", "forward")
+    ]
 
 
 def control_seeds(cfg: ProtocolConfig) -> tuple[int, ...]:

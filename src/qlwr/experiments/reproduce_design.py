@@ -26,6 +26,7 @@ from qlwr.experiments.design import Cell, Design
 from qlwr.experiments.design_report import CELLS_DIR
 from qlwr.experiments.protocol import (
     PlannedCondition,
+    baseline_conditions,
     build_conditions,
     control_seeds,
     plan_chunks,
@@ -78,8 +79,9 @@ def wanted_runs(cell: Cell) -> dict[tuple[str, int], Any]:
     return out
 
 
-def check_run_folders(design: Design, runs_root: Path) -> None:
-    """Refuse, before any work, a run folder that holds a run of another configuration.
+def check_run_folders(cells: Sequence[Cell], runs_root: Path) -> None:
+    """Refuse, before any work, a run folder that holds a run of another configuration
+    or that another process is training.
 
     A folder with a checkpoint must hold a run of its cell's parameters at most as
     long as the cell's budget (a shorter run is trained on); the message names the
@@ -88,13 +90,19 @@ def check_run_folders(design: Design, runs_root: Path) -> None:
     Raises
     ------
     ValueError
+        For a run of another configuration.
+    qlwr._workers.FolderLockedError
+        For a folder a live process holds (``qlwr train`` still running in it); the
+        message names its PID.
     """
     from qlwr.learn.parallel import run_dir_for
     from qlwr.learn.trainer import saved_config
 
-    for cell in design.cells:
+    for cell in cells:
         for wanted in wanted_runs(cell).values():
             d = run_dir_for(wanted, runs_root / cell.name)
+            if (d / LOCK_FILE).exists():
+                FolderLock(d, "qlwr reproduce").release()  # refused while held
             saved = saved_config(d)
             if saved is None:
                 continue
@@ -159,29 +167,78 @@ def extend_runs(
     return made
 
 
-def design_conditions(design: Design, run_dirs: dict[str, RunDirs]) -> list[PlannedCondition]:
-    """Every condition of the design's sweep, each cell's tagged with its cell.
+def design_conditions(
+    design: Design, run_dirs: dict[str, RunDirs], cells: Sequence[Cell] | None = None
+) -> list[PlannedCondition]:
+    """The conditions of ``cells`` (default: every cell), each tagged with its cell.
 
     The random and always-forward first-collision conditions use no table: one of
-    each per arena serves every cell whose robot is the first cell's (they carry no
-    cell); a cell with another robot keeps its own.
+    each per arena, evaluated with the first cell's preset and carrying no cell,
+    serves every cell whose robot is the first cell's (they are part of every
+    invocation, whichever cells it runs); a cell with another robot has its own.
+
+    Parameters
+    ----------
+    design
+        The design.
+    run_dirs
+        ``cell name -> {(train_arena, seed): run folder}`` of the cells evaluated.
+    cells
+        The cells to evaluate (in the design's order).
     """
     from qlwr.presets import load_preset
 
-    first = design.cells[0]
-    robot = load_preset(first.protocol.preset).robot
-    planned: list[PlannedCondition] = []
-    for cell in design.cells:
+    first = design.cells[0].protocol
+    robot = load_preset(first.preset).robot
+    shared = replace(first, cell=None)
+    planned = [pc for arena in first.arenas for pc in baseline_conditions(shared, arena)]
+    for cell in design.cells if cells is None else cells:
         shares = load_preset(cell.protocol.preset).robot == robot
         for pc in build_conditions(cell.protocol, run_dirs[cell.name]):
             c = pc.condition
             if shares and c.train_seed is None and c.controller in ("random", "forward"):
-                if cell is not first:
-                    continue
-                params = {k: v for k, v in c.params.items() if k != "cell"}
-                pc = replace(pc, condition=replace(c, params=params))
+                continue
             planned.append(pc)
     return planned
+
+
+def select_cells(design: Design, names: Sequence[str] | None) -> list[Cell]:
+    """The cells named (in the design's order; ``None``: every cell).
+
+    Raises
+    ------
+    ValueError
+        For a name that is no cell of the design, or a cell that extends one left out
+        whose runs are not finished yet.
+    """
+    if names is None:
+        return list(design.cells)
+    known = [c.name for c in design.cells]
+    for name in names:
+        if name not in known:
+            raise ValueError(
+                f"--cells: {name!r} is no cell of {design.path}; expected some of "
+                f"{', '.join(known)}"
+            )
+    return [c for c in design.cells if c.name in names]
+
+
+def _check_sources(design: Design, cells: Sequence[Cell], runs_root: Path) -> None:
+    """Every cell extended by one of ``cells`` but left out of them is trained already."""
+    from qlwr.learn.parallel import run_dir_for
+
+    chosen = {c.name for c in cells}
+    for cell in cells:
+        if cell.extends is None or cell.extends in chosen:
+            continue
+        source = design.cell(cell.extends)
+        for wanted in wanted_runs(source).values():
+            d = run_dir_for(wanted, runs_root / source.name)
+            if not is_trained(wanted, d):
+                raise ValueError(
+                    f"--cells: cell {cell.name!r} extends {source.name!r}, whose run {d} is "
+                    f"not finished; add {source.name} to --cells"
+                )
 
 
 def reproduce_design(
@@ -191,8 +248,9 @@ def reproduce_design(
     resume: bool = False,
     log: Callable[[str], None] = _log,
     command: Sequence[str] | None = None,
+    cells: Sequence[str] | None = None,
 ) -> Path:
-    """Train, evaluate and report every cell of ``design`` into ``out_dir``.
+    """Train, evaluate and report the cells of ``design`` into ``out_dir``.
 
     Parameters
     ----------
@@ -210,6 +268,9 @@ def reproduce_design(
         Where progress lines go.
     command
         Recorded in ``run.json`` (default ``sys.argv``).
+    cells
+        The names of the cells to train and evaluate now (default: every cell); the
+        store keeps the whole design, so later invocations add the others.
 
     Returns
     -------
@@ -221,10 +282,14 @@ def reproduce_design(
     ValueError
         Before any work: for a bad cluster; a folder holding a reproduction without
         ``resume``; with ``resume``, a store of another design or protocol (naming
-        each differing field with both values); a run folder of another configuration.
+        each differing field with both values); a run folder of another configuration;
+        an unknown cell in ``cells``.
+    qlwr._workers.FolderLockedError
+        Before any work, for a run folder another process is training.
     """
     from qlwr.experiments.cluster import check_cluster
 
+    chosen = select_cells(design, cells)
     for cell in design.cells:
         cell.protocol.check_inputs()
     check_cluster(cluster)
@@ -237,29 +302,34 @@ def reproduce_design(
         )
     if store_path.exists():
         refuse_other_config(store_path, design_config(design), "design")
-    check_run_folders(design, out / RUNS_DIR)
+    check_run_folders(chosen, out / RUNS_DIR)
+    _check_sources(design, chosen, out / RUNS_DIR)
     with FolderLock(out, "qlwr reproduce"):
-        record = DesignRunRecord(
-            out, design, list(sys.argv if command is None else command), cluster
-        )
-        return _reproduce_design(out, design, cluster, resume, log, record)
+        argv = list(sys.argv if command is None else command)
+        record = DesignRunRecord(out, design, argv, cluster, [c.name for c in chosen])
+        return _reproduce_design(out, design, chosen, cluster, resume, log, record)
 
 
 def _reproduce_design(
     out: Path,
     design: Design,
+    chosen: list[Cell],
     cluster: str | None,
     resume: bool,
     log: Callable[[str], None],
     record: DesignRunRecord,
 ) -> Path:
-    from qlwr.experiments.design_report import cell_notes, write_design_report
+    from qlwr.experiments.design_report import (
+        cell_notes,
+        save_cell_context,
+        write_design_report,
+    )
     from qlwr.experiments.reproduce_figures import write_run_figures
 
     store_path = out / STORE_FILE
     record.save()
     run_dirs: dict[str, RunDirs] = {}
-    for cell in design.cells:
+    for cell in chosen:
         folder = out / RUNS_DIR / cell.name
         before = folder.is_dir() and any(folder.iterdir())
         copied = extend_runs(cell, design, out / RUNS_DIR, log)
@@ -271,13 +341,14 @@ def _reproduce_design(
     first = design.cells[0].protocol
     with ResultsStore(store_path) as store:
         store.create_sweep(SWEEP_ID, design_config(design), code_version(), resume=resume)
-        planned = design_conditions(design, run_dirs)
+        planned = design_conditions(design, run_dirs, chosen)
         ids = [(store.add_condition(SWEEP_ID, pc.condition), pc) for pc in planned]
         chunks = plan_chunks(ids, first)
         n_runs = sum(c.n_runs for c in chunks["first_collision"])
         log(
-            f"evaluating {len(design.cells)} cells, {len(ids)} conditions: {n_runs:,} runs in "
-            f"{len(chunks['first_collision'])} chunks, {len(chunks['recovery'])} recovery chunks"
+            f"evaluating {len(chosen)} of {len(design.cells)} cells, {len(ids)} conditions: "
+            f"{n_runs:,} runs in {len(chunks['first_collision'])} chunks, "
+            f"{len(chunks['recovery'])} recovery chunks"
         )
         with executor_for(cluster) as executor:
             for name, kind, work in (
@@ -296,7 +367,7 @@ def _reproduce_design(
                     )
                     stage.status = _sweep_status(summary)
         store.set_sweep_status(SWEEP_ID, "done")
-    for cell in design.cells:
+    for cell in chosen:
         if "powers" not in cell.fields:
             continue  # the mechanism (5.6) is measured where the n-curve is
         folder = out / CELLS_DIR / cell.name
@@ -309,12 +380,12 @@ def _reproduce_design(
             mechanism_stage(folder, cell.protocol, run_dirs[cell.name], log)
     with _stage(record, "report", log):
         log("writing the report ...")
-        cells: dict[str, Any] = {}
-        for cell in design.cells:
+        for cell in chosen:
             folder = out / CELLS_DIR / cell.name
             figures = write_run_figures(folder, cell.protocol, run_dirs[cell.name])
-            cells[cell.name] = {"notes": cell_notes(cell), "figures": figures}
-        record.report = {"notes": [record.timing_note()], "cells": cells}
+            # Beside the cell's figures, so a later invocation of other cells keeps them.
+            save_cell_context(folder, cell_notes(cell), figures)
+        record.report = {"notes": [record.timing_note()]}
         record.save()
         report = write_design_report(store_path, out)
     record.save(complete=True)
@@ -328,8 +399,16 @@ class DesignRunRecord(RunRecord):
     seeds) in place of the single protocol's ``preset``, ``train_steps`` and ``seeds``,
     and the stored design as ``protocol``."""
 
-    def __init__(self, out: Path, design: Design, command: list[str], cluster: str | None) -> None:
+    def __init__(
+        self,
+        out: Path,
+        design: Design,
+        command: list[str],
+        cluster: str | None,
+        cells_run: list[str] | None = None,
+    ) -> None:
         self.design = design  # before the base class reads the earlier records
+        self.cells_run = list(cells_run or [c.name for c in design.cells])
         super().__init__(out, design.cells[0].protocol, command, cluster)
 
     def _protocol(self) -> dict[str, Any]:
@@ -352,4 +431,10 @@ class DesignRunRecord(RunRecord):
             }
             for c in self.design.cells
         ]
-        return {"design": str(self.design.path), "name": self.design.name, "cells": cells, **data}
+        return {
+            "design": str(self.design.path),
+            "name": self.design.name,
+            "cells": cells,
+            "cells_run": self.cells_run,
+            **data,
+        }
