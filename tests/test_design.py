@@ -173,6 +173,7 @@ def test_a_cell_maps_to_a_protocol_and_single_protocols_are_unchanged():
         "linear_powers",
         "control_seeds",
         "recovery_arenas",
+        "full_arenas",
         "recovery_runs",
         "agreement_powers",
         "cell",
@@ -191,6 +192,19 @@ def test_a_cell_maps_to_a_protocol_and_single_protocols_are_unchanged():
         (),
     )
     assert design.cell("literal-200M").protocol.preset == "thesis-literal"
+    # the n-curve, degree 1 and the networks in arena1; table and LWR n = 2 everywhere
+    from qlwr.experiments.protocol import build_conditions
+
+    dirs = {(a, s): "unused" for a in ("arena1", "arena2", "arena3") for s in range(20)}
+    by_arena: dict[tuple[str, str], set] = {}
+    for pc in build_conditions(primary, dirs):
+        c = pc.condition
+        if c.train_seed is not None and c.params.get("experiment") != "recovery":
+            key = (c.arena, c.train_arena)
+            by_arena.setdefault(key, set()).add((c.controller, c.power, c.degree))
+    assert len(by_arena[("arena1", "arena1")]) == 1 + 10 + 1 + 2
+    for key in (("arena2", "arena1"), ("arena3", "arena1"), ("arena2", "arena2")):
+        assert by_arena[key] == {("table", None, None), ("lwr", 2.0, 0)}, key
 
 
 def test_recovery_runs_are_averaged_over_start_poses():

@@ -20,7 +20,8 @@ and one ``[[cells]]`` table per cell::
     seeds = [0, 1, 2]
     extends = "..."            # optional: an earlier cell whose runs these continue
     train_in = { arena2 = [0, 1] }   # optional: tables also learned in other arenas
-    powers = [0.5, 1.0, 2.0]   # optional (default [2.0]): LWR powers n, degree 0
+    powers = [0.5, 1.0, 2.0]   # optional (default [2.0]): LWR powers n, degree 0, in
+                               # the first arena (the others: table and LWR n = 2)
     degrees = [0, 1]           # optional (default [0]): 1 adds degree 1 at n = 2
     nn_sizes = ["rule_of_thumb"]   # optional: neural-network approximators
     agreement_powers = [2.0]   # optional: recorded; not measured yet
@@ -317,6 +318,7 @@ def _cell(
             approximators=(),
             preset=preset_ref,
             recovery_arenas=(arenas[0],) if recovery else (),
+            full_arenas=(arenas[0],),
             agreement_powers=agreement,
             cell=name,
             **{k: shared[k] for k in _SHARED_OPTIONAL if k in shared},

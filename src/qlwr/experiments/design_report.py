@@ -99,9 +99,9 @@ def _table_and_lwr(
 def across_cells_lines(
     groups: list[ConditionGroup], design: dict[str, Any], seed: int = 0
 ) -> list[str]:
-    """A table comparing the cells: per arena and cell, the table's and LWR n = 2's mean
-    steps to the first collision (tables learned in the first arena), their difference
-    and the paired test over runs from the same start pose.
+    """A table comparing the cells: per arena and cell, the table's and LWR n = 2's
+    mean steps to the first collision (tables learned in the first arena, each with the
+    interval of :func:`qlwr.experiments.report.summarize_group`) and their difference.
 
     Parameters
     ----------
@@ -119,7 +119,7 @@ def across_cells_lines(
     """
     import numpy as np
 
-    from qlwr.experiments.report import paired_vs, summarize_group
+    from qlwr.experiments.report import summarize_group
 
     rng = np.random.default_rng(seed)
     arenas = design["shared"]["arenas"]
@@ -130,30 +130,27 @@ def across_cells_lines(
             if table is None or lwr is None:
                 continue
             t, w = summarize_group(table, rng), summarize_group(lwr, rng)
-            test = paired_vs(lwr, table)
-            paired = (
-                "n/a"
-                if test is None
-                else f"median diff {test['median_difference']:+,.0f}, "
-                f"Wilcoxon p = {test['p_value']:.2g}"
-            )
             rows.append(
-                f"| {arena} | {name} | {t['seeds']} | {_number(t['mean'])} | "
-                f"{_number(w['mean'])} | {_number(w['mean'] - t['mean'], sign=True)} | {paired} |"
+                f"| {arena} | {name} | {t['seeds']} | {_interval(t)} | {_interval(w)} | "
+                f"{_number(w['mean'] - t['mean'], sign=True)} |"
             )
     if not rows:
         return []
     return [
         "## Across cells: LWR n = 2 against the table",
         "",
-        f"Mean steps to the first collision (censored runs counted at the cap), tables "
-        f"learned in {arenas[0]}; the paired test compares runs from the same start pose. "
-        "A descriptive comparison: the per-cell sections give the intervals.",
+        f"Mean steps to the first collision (censored runs counted at the cap) with their "
+        f"95% intervals, tables learned in {arenas[0]}. A descriptive comparison: each "
+        "cell's section judges LWR against the table.",
         "",
-        "| arena | cell | seeds | Q-table | LWR n=2 | LWR - table | paired (LWR vs table) |",
-        "| --- | --- | ---: | ---: | ---: | ---: | --- |",
+        "| arena | cell | seeds | Q-table | LWR n=2 | LWR - table |",
+        "| --- | --- | ---: | --- | --- | ---: |",
         *rows,
     ]
+
+
+def _interval(summary: dict[str, Any]) -> str:
+    return f"{_number(summary['mean'])} ({_number(summary['lo'])} to {_number(summary['hi'])})"
 
 
 def _number(x: float, sign: bool = False) -> str:

@@ -105,6 +105,9 @@ class ProtocolConfig:
     (``None``: every seed of :attr:`seeds`)."""
     recovery_arenas: tuple[str, ...] | None = None
     """Arenas of the recovery and coverage runs (``None``: every arena; empty: none)."""
+    full_arenas: tuple[str, ...] | None = None
+    """Arenas where the main tables are evaluated with every controller above; in the
+    others, with the table and :attr:`control_powers` only (``None``: every arena)."""
     recovery_runs: int = 1
     """Recovery runs per table and controller, from start poses 0, 1, ...; the stored
     metrics are their means."""
@@ -152,7 +155,7 @@ class ProtocolConfig:
         ):
             if not isinstance(getattr(self, name), tuple):
                 fail(name, "a list")
-        for name in ("linear_powers", "control_seeds", "recovery_arenas"):
+        for name in ("linear_powers", "control_seeds", "recovery_arenas", "full_arenas"):
             if getattr(self, name) is not None and not isinstance(getattr(self, name), tuple):
                 fail(name, "a list, or none")
         if not self.arenas or not all(isinstance(a, str) and a for a in self.arenas):
@@ -191,6 +194,8 @@ class ProtocolConfig:
             fail("control_seeds", "a non-empty list of seeds among seeds, or none for all")
         if self.recovery_arenas is not None and not set(self.recovery_arenas) <= set(self.arenas):
             fail("recovery_arenas", "arenas among arenas, or none for all")
+        if self.full_arenas is not None and not set(self.full_arenas) <= set(self.arenas):
+            fail("full_arenas", "arenas among arenas, or none for all")
         if not is_int(self.recovery_runs) or self.recovery_runs < 1:
             fail("recovery_runs", "an integer >= 1")
         if self.cell is not None and not (isinstance(self.cell, str) and self.cell):
@@ -253,6 +258,7 @@ OPTIONAL_FIELDS: tuple[str, ...] = (
     "linear_powers",
     "control_seeds",
     "recovery_arenas",
+    "full_arenas",
     "recovery_runs",
     "agreement_powers",
     "cell",
@@ -361,7 +367,8 @@ def build_conditions(
         for train_arena in sources:
             for seed in cfg.seeds if train_arena == main else control_seeds(cfg):
                 run_dir = run_dirs[(train_arena, seed)]
-                for name, params in _controller_conditions(cfg, train_arena == main):
+                full = cfg.full_arenas is None or arena in cfg.full_arenas
+                for name, params in _controller_conditions(cfg, train_arena == main and full):
                     cond = _condition(name, arena, train_arena, seed, {**params, **tag})
                     payload = table_payload(cfg, arena, name, run_dir, params)
                     planned.append(PlannedCondition(cond, payload))
