@@ -201,10 +201,12 @@ def test_a_cell_maps_to_a_protocol_and_single_protocols_are_unchanged():
         c = pc.condition
         if c.train_seed is not None and c.params.get("experiment") != "recovery":
             key = (c.arena, c.train_arena)
-            by_arena.setdefault(key, set()).add((c.controller, c.power, c.degree))
-    assert len(by_arena[("arena1", "arena1")]) == 1 + 10 + 1 + 2
+            by_arena.setdefault(key, set()).add(
+                (c.controller, c.power, c.degree, c.params.get("size"))
+            )
+    assert len(by_arena[("arena1", "arena1")]) == 1 + 10 + 1 + 2  # table, n, degree 1, nets
     for key in (("arena2", "arena1"), ("arena3", "arena1"), ("arena2", "arena2")):
-        assert by_arena[key] == {("table", None, None), ("lwr", 2.0, 0)}, key
+        assert by_arena[key] == {("table", None, None, None), ("lwr", 2.0, 0, None)}, key
 
 
 def test_recovery_runs_are_averaged_over_start_poses():
