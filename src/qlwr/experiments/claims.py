@@ -338,6 +338,7 @@ def _in_range(text: str, g: ConditionGroup, low: float, high: float, unit_note: 
         return Claim(text, cmp.NOT_JUDGED, str(exc))
     c = cmp.from_boot(s.label, "", "steps", est[0], boot[:, 0], s.n_seeds, runs=s.n_runs)
     lo, hi = c.interval()
+    lo, hi = max(lo, 0.0), min(hi, float(_cap(g) or hi))  # a restricted mean lies in [0, cap]
     numbers = f"{fmt(est[0])} steps (95% CI {fmt(lo)} to {fmt(hi)}; {unit_note})"
     if reason is not None:
         return Claim(text, cmp.NOT_JUDGED, f"{reason}. {numbers}")

@@ -646,7 +646,7 @@ def judge(
         return Verdict(CONTRADICTED, f"the other way: {names}", tuple(levels))
     unjudged = [i for i in range(len(members)) if members[i].reason is not None]
     if unjudged:
-        why = "; ".join(str(members[i].reason) for i in unjudged)
+        why = "; ".join(dict.fromkeys(str(members[i].reason) for i in unjudged))
         return Verdict(NOT_JUDGED, why, tuple(levels))
     support = [rejected[i] and direction * (members[i].estimate - nulls[i]) > 0 for i in judged]
     if all(support):

@@ -24,7 +24,7 @@ and one ``[[cells]]`` table per cell::
                                # the first arena (the others: table and LWR n = 2)
     degrees = [0, 1]           # optional (default [0]): 1 adds degree 1 at n = 2
     nn_sizes = ["rule_of_thumb"]   # optional: neural-network approximators
-    agreement_powers = [2.0]   # optional: recorded; not measured yet
+    agreement_powers = [2.0]   # optional: powers of the action agreement (4.4)
     recovery = true            # optional: recovery runs (table, LWR n = 2) in arena 1
 
 :func:`load_design` checks the whole file, loads every preset and arena and maps each

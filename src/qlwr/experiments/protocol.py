@@ -112,8 +112,8 @@ class ProtocolConfig:
     """Recovery runs per table and controller, from start poses 0, 1, ...; the stored
     metrics are their means."""
     agreement_powers: tuple[float, ...] = ()
-    """Powers whose action agreement with the table is to be measured (recorded with the
-    protocol; no stage measures it yet)."""
+    """Powers whose action agreement with the table the mechanism stage measures (empty:
+    :data:`qlwr.study.agreement.AGREEMENT_POWERS`)."""
     cell: str | None = None
     """The cell of a multi-cell design (:mod:`qlwr.experiments.design`) this protocol
     belongs to: every condition's ``params["cell"]`` (``None``: a single protocol)."""

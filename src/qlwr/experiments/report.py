@@ -36,6 +36,7 @@ def summarize_group(g: ConditionGroup, rng) -> dict[str, Any]:
         (rmst,), (boot,) = cmp.bootstrap_rmst([[s]], float(steps.max()), rng=rng)
         c = cmp.from_boot(s.label, "", "steps", rmst[0], boot[:, 0], s.n_seeds, runs=s.n_runs)
         est, (lo, hi) = c.estimate, c.interval()
+        lo, hi = max(lo, 0.0), min(hi, float(steps.max()))  # a restricted mean lies in [0, cap]
     summary = stats.summarize(steps, cens) if len(steps) else {}
     metres, _ = g.all_metres()
     return {

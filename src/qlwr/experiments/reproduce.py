@@ -142,7 +142,7 @@ def mechanism_stage(
     already there)."""
     from qlwr._files import atomic_write_text
     from qlwr.learn.trainer import load_run
-    from qlwr.study.agreement import action_agreement
+    from qlwr.study.agreement import AGREEMENT_POWERS, action_agreement
     from qlwr.study.mechanism import MECHANISM_FILE, measure_mechanism
 
     path = out / MECHANISM_FILE
@@ -158,6 +158,7 @@ def mechanism_stage(
     result["agreement"] = {
         str(seed): action_agreement(
             load_run(run_dirs[(cfg.arenas[0], seed)]),
+            cfg.agreement_powers or AGREEMENT_POWERS,
             n_neighbors=cfg.n_neighbors,
             seed=cfg.base_seed,
         )
