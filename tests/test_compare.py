@@ -207,3 +207,26 @@ def test_the_t_interval_covers_better_than_the_percentile_one_on_five_seeds():
         q = np.quantile(c.boot, [0.025, 0.975])
         hits_p += q[0] <= 0 <= q[1]
     assert hits_t / trials > 0.88 > hits_p / trials
+
+
+def test_gain_contrasts_weigh_independent_cells():
+    cells = {
+        "big": consistent(6000, seed=1),
+        "small": consistent(1000, seed=2),
+        "none": consistent(0, seed=3),
+    }
+    got = cmp.gain_contrasts(
+        cells,
+        {"big-small": {"big": 1.0, "small": -1.0}, "gone": {"big": 1.0, "absent": -1.0}},
+        100_000,
+        rng=0,
+    )
+    c, gone = got
+    gains = {n: cmp.compare(a, b, 100_000, cox=False).estimate for n, (a, b) in cells.items()}
+    assert c.estimate == pytest.approx(gains["big"] - gains["small"])
+    assert c.reason is None and c.low > 0 and c.seeds == 10
+    assert gone.reason is not None and "absent" in gone.reason
+    # a contrast of equal gains is not shown
+    (flat,) = cmp.gain_contrasts(cells, {"x": {"none": 1.0, "small": -1.0}}, 100_000, rng=0)
+    assert cmp.judge([flat]).verdict in (cmp.NOT_SHOWN, cmp.CONTRADICTED)
+    assert cmp.judge([c]).verdict == cmp.REPRODUCED

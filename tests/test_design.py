@@ -58,6 +58,9 @@ name = "lit"
 preset = "thesis-literal"
 train_steps = 20_000
 seeds = [0]
+
+[contrasts]
+small-big = { small = 1.0, big = -1.0 }
 """
 
 
@@ -143,6 +146,27 @@ def test_a_bad_design_is_refused_naming_the_file_and_the_field(tmp_path, change,
     old, new = change
     assert old in TINY
     assert field in _refused(tmp_path, TINY.replace(old, new, 1))
+
+
+@pytest.mark.parametrize(
+    ("contrast", "field"),
+    [
+        ("x = { nope = 1.0 }", "contrasts.x.nope: no such cell"),
+        ('x = { small = "a" }', "contrasts.x.small: expected a finite number"),
+        ("x = 3", "contrasts.x: expected a table of cell = weight"),
+    ],
+)
+def test_a_bad_contrast_is_refused(tmp_path, contrast, field):
+    text = TINY.replace("small-big = { small = 1.0, big = -1.0 }", contrast)
+    assert field in _refused(tmp_path, text)
+
+
+def test_the_report_judges_the_contrasts(tiny):
+    report = (tiny["out"] / "report.md").read_text()
+    section = report.split("## Across cells: contrasts of the LWR gain")[1].split("\n## ")[0]
+    row = next(line for line in section.splitlines() if line.startswith("| small-big |"))
+    # one seed in common at most per cell: the contrast cannot be judged
+    assert "+1 x small" in row and "-1 x big" in row and "not judged" in row
 
 
 def test_a_bad_preset_file_is_refused_before_any_work(tmp_path, capsys):

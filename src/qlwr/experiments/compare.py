@@ -555,6 +555,72 @@ def _unpaired(a: Sample, b: Sample, tau: float, n_boot: int, rng: Any):
     return est, boot
 
 
+def gain_contrasts(
+    cells: dict[str, tuple[Sample, Sample]],
+    contrasts: dict[str, dict[str, float]],
+    tau: float,
+    n_boot: int = N_BOOT,
+    rng: np.random.Generator | int | None = None,
+) -> list[Comparison]:
+    """Linear contrasts of several cells' gains, ``RMST(a) - RMST(b)`` per cell.
+
+    The cells' tables are different training runs, so each cell is a block of its
+    own (:func:`bootstrap_rmst`): its seeds are drawn independently of the others'.
+
+    Parameters
+    ----------
+    cells
+        ``{cell: (a, b)}``, e.g. LWR n = 2 and the table of each cell.
+    contrasts
+        ``{name: {cell: weight}}``; a contrast naming a cell not in ``cells`` is
+        returned not judged.
+    tau
+        Restriction time.
+    n_boot, rng
+        As for :func:`bootstrap_rmst`.
+
+    Returns
+    -------
+    list of Comparison
+        One per contrast, its estimate ``sum weight x gain``; its clusters are the
+        smallest cell's seeds.
+    """
+    names = list(cells)
+    estimates, boots = bootstrap_rmst([list(cells[n]) for n in names], tau, n_boot, rng)
+    gain = {n: float(e[0] - e[1]) for n, e in zip(names, estimates, strict=True)}
+    gain_boot = {n: b[:, 0] - b[:, 1] for n, b in zip(names, boots, strict=True)}
+    out = []
+    for label, weights in contrasts.items():
+        missing = [c for c in weights if c not in cells]
+        if missing:
+            out.append(
+                from_boot(
+                    label,
+                    "0",
+                    "steps",
+                    math.nan,
+                    np.zeros(0),
+                    0,
+                    f"not measured: {', '.join(missing)}",
+                )
+            )
+            continue
+        used = [cells[c] for c in weights]
+        seeds = min(min(a.n_seeds, b.n_seeds) for a, b in used)
+        reason = too_few_seeds(seeds)
+        if reason is None:
+            for c, (a, b) in zip(weights, used, strict=True):
+                best = a if gain[c] >= 0 else b
+                reason = ceiling_reason(best)
+                if reason is not None:
+                    reason = f"{c}: {reason}"
+                    break
+        est = sum(w * gain[c] for c, w in weights.items())
+        boot = sum(w * gain_boot[c] for c, w in weights.items())
+        out.append(from_boot(label, "0", "steps", est, boot, seeds, reason))
+    return out
+
+
 # --------------------------------------------------------------------------- verdicts
 @dataclass(frozen=True)
 class Verdict:

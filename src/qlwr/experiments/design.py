@@ -13,6 +13,9 @@ and one ``[[cells]]`` table per cell::
     n_neighbors = 10          # optional: neighbours of LWR
     chunk_size = 50           # optional: runs per work chunk
 
+    [contrasts]               # optional: linear contrasts of the cells' LWR gains
+    fans = { "a" = 0.5, "b" = -0.5 }
+
     [[cells]]
     name = "primary-200M"
     preset = "cells/thesis-fans-thesis-rewards.toml"  # shipped name or path (from here)
@@ -51,7 +54,14 @@ DESIGN_FORMAT = "qlwr design"
 """``format`` of a design's record (:meth:`Design.to_dict`)."""
 
 _REQUIRED_TOP = ("name", "arenas", "runs", "max_steps", "base_seed", "cells")
-_OPTIONAL_TOP = ("description", "recovery_steps", "recovery_runs", "n_neighbors", "chunk_size")
+_OPTIONAL_TOP = (
+    "description",
+    "recovery_steps",
+    "recovery_runs",
+    "n_neighbors",
+    "chunk_size",
+    "contrasts",
+)
 _REQUIRED_CELL = ("name", "preset", "train_steps", "seeds")
 _OPTIONAL_CELL = (
     "description",
@@ -116,6 +126,9 @@ class Design:
     """The top-level evaluation fields, as given (without ``description``)."""
     cells: tuple[Cell, ...]
     description: str = ""
+    contrasts: dict[str, dict[str, float]] = field(default_factory=dict)
+    """``{name: {cell: weight}}``: linear contrasts of the cells' LWR-minus-table gains
+    in the first arena, judged together with Holm (the preregistration's H10)."""
 
     def cell(self, name: str) -> Cell:
         """The cell called ``name``."""
@@ -134,6 +147,7 @@ class Design:
             "shared": dict(self.shared),
             "order": [c.name for c in self.cells],
             "cells": {c.name: c.to_dict() for c in self.cells},
+            **({"contrasts": self.contrasts} if self.contrasts else {}),
         }
 
 
@@ -232,7 +246,26 @@ def load_design(path: str | Path) -> Design:
     description = data.get("description", "")
     if not isinstance(description, str):
         check.fail("description", f"expected a string, got {description!r}")
-    return Design(path, data["name"], shared, tuple(cells), description)
+    contrasts = _contrasts(check, data.get("contrasts", {}), [c.name for c in cells])
+    return Design(path, data["name"], shared, tuple(cells), description, contrasts)
+
+
+def _contrasts(check: _Checker, table: Any, names: list[str]) -> dict[str, dict[str, float]]:
+    """``[contrasts]``: each a table of cell names and finite weights."""
+    if not isinstance(table, dict):
+        check.fail("contrasts", f"expected a table of contrasts, got {table!r}")
+    out = {}
+    for name, weights in table.items():
+        where = f"contrasts.{name}"
+        if not (isinstance(weights, dict) and weights):
+            check.fail(where, f"expected a table of cell = weight, got {weights!r}")
+        for cell, w in weights.items():
+            if cell not in names:
+                check.fail(f"{where}.{cell}", f"no such cell; expected one of {', '.join(names)}")
+            if not _is_num(w):
+                check.fail(f"{where}.{cell}", f"expected a finite number, got {w!r}")
+        out[str(name)] = {str(c): float(w) for c, w in weights.items()}
+    return out
 
 
 def _check_arenas(check: _Checker, arenas: list[str]) -> None:

@@ -149,6 +149,78 @@ def across_cells_lines(
     ]
 
 
+def contrast_lines(
+    groups: list[ConditionGroup], design: dict[str, Any], seed: int = 0
+) -> list[str]:
+    """The design's contrasts of the cells' LWR-minus-table gains in the first arena
+    (:func:`qlwr.experiments.compare.gain_contrasts`), Holm across them.
+
+    Parameters
+    ----------
+    groups
+        Every group of the design's sweep.
+    design
+        The stored design (:meth:`qlwr.experiments.design.Design.to_dict`).
+    seed
+        Seed of the bootstrap.
+
+    Returns
+    -------
+    list of str
+        Markdown lines (empty without contrasts).
+    """
+    from qlwr.experiments import compare as cmp
+
+    contrasts = design.get("contrasts") or {}
+    if not contrasts:
+        return []
+    first = design["shared"]["arenas"][0]
+    cells = {}
+    for name in dict.fromkeys(c for w in contrasts.values() for c in w):
+        table, lwr = _table_and_lwr(cell_groups(groups, name), first, first)
+        if table is not None and lwr is not None:
+            cells[name] = (cmp.sample_of(lwr), cmp.sample_of(table))
+    tau = float(design["shared"].get("max_steps") or 0) or None
+    if not cells or tau is None:
+        found = []
+    else:
+        found = cmp.gain_contrasts(cells, contrasts, tau, rng=seed)
+    by_name = {c.a: c for c in found}
+    judged = [c for c in found if c.reason is None]
+    levels, rejected = cmp.holm_levels([c.p_value for c in judged])
+    holm = {c.a: (lv, r) for c, lv, r in zip(judged, levels, rejected, strict=True)}
+    rows = []
+    for name, weights in contrasts.items():
+        terms = " ".join(f"{w:+g} x {c}" for c, w in weights.items())
+        c = by_name.get(name)
+        if c is None:
+            rows.append(f"| {name} | {terms} | n/a | not judged: not evaluated yet |")
+            continue
+        if c.reason is not None:
+            rows.append(
+                f"| {name} | {terms} | {_number(c.estimate, True)} | not judged: {c.reason} |"
+            )
+            continue
+        level, rej = holm[name]
+        lo, hi = c.interval(level)
+        shown = ("shown > 0" if c.estimate > 0 else "shown < 0") if rej else "not shown"
+        rows.append(
+            f"| {name} | {terms} | {_number(c.estimate, True)} ({cmp.level_text(level)} CI "
+            f"{_number(lo, True)} to {_number(hi, True)}, {c.seeds} seeds) | {shown} |"
+        )
+    return [
+        "## Across cells: contrasts of the LWR gain",
+        "",
+        f"The gain of a cell is LWR n = 2's restricted mean minus the table's, in {first}, "
+        "steps to the first collision; each contrast weighs the cells' gains, the cells' "
+        "seeds drawn independently (different tables), Holm across the contrasts.",
+        "",
+        "| contrast | cells | estimate (Holm-level CI) | verdict |",
+        "| --- | --- | --- | --- |",
+        *rows,
+    ]
+
+
 def _interval(summary: dict[str, Any]) -> str:
     return f"{_number(summary['mean'])} ({_number(summary['lo'])} to {_number(summary['hi'])})"
 
@@ -255,6 +327,9 @@ def write_design_report(store_path: str | Path, out_dir: str | Path | None = Non
     across = across_cells_lines(groups, design)
     if across:
         lines += ["", *across]
+    contrasts = contrast_lines(groups, design)
+    if contrasts:
+        lines += ["", *contrasts]
     waiting = [n for n in design["order"] if not any(g.params.get("cell") == n for g in groups)]
     if waiting:
         lines += ["", f"Not evaluated yet: {', '.join(f'`{n}`' for n in waiting)}."]
