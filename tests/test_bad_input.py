@@ -29,6 +29,7 @@ FIXTURES = {
     "zero-budget.toml": "[protocol]\ntrain_steps = 0\n",
     "zero-cap.toml": "[protocol]\nmax_steps = 0\n",
     "four-runs.toml": "[protocol]\nruns = 4\n",
+    "text.png": "not an image\n",
 }
 
 

@@ -136,3 +136,29 @@ def test_an_export_is_not_exported_again(tmp_path: Path, capsys) -> None:
     assert main(argv) == 2
     assert "is already an export" in capsys.readouterr().err
     assert not (tmp_path / "x.csv").exists()
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--csv", "results.sqlite"], "--csv results.sqlite: is an input of this command"),
+        (["--parquet", "results.sqlite"], "--parquet results.sqlite: is an input"),
+        (["--csv", "link.csv"], "--csv link.csv: is an input"),
+        (["--csv", "run.json"], "--csv run.json: an existing file that is not a CSV export"),
+        (["--parquet", "run.json"], "--parquet run.json: an existing file that is not a Parquet"),
+        (["--csv", "x.out", "--parquet", "x.out"], "--parquet x.out: is also the --csv file"),
+    ],
+)
+def test_an_export_never_replaces_its_store_or_another_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys, flags, message
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    _fill(tmp_path / "results.sqlite", n_conditions=1, runs=5)
+    (tmp_path / "run.json").write_text('{"config": {}}')
+    (tmp_path / "link.csv").symlink_to(tmp_path / "results.sqlite")
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()}
+    assert main(["report", "results.sqlite", "--out", "out", *flags]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1, err
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()} == before
+    assert not (tmp_path / "out").exists()

@@ -107,3 +107,32 @@ def test_controller_files_without_the_seal_still_load(tmp_path):
     sealed.write_bytes(bytes(data))
     with pytest.raises(FileFormatError, match="SHA-256"):
         load_controller_file(sealed)
+
+
+def test_an_output_is_never_an_input_or_a_file_of_another_kind(tmp_path):
+    from qlwr._files import check_output
+
+    store = tmp_path / "results.sqlite"
+    store.write_bytes(b"SQLite format 3\x00 and more")
+    link = tmp_path / "link.csv"
+    link.symlink_to(store)
+    hard = tmp_path / "hard.csv"
+    os.link(store, hard)
+
+    def is_csv(p):
+        return p.read_bytes().startswith(b"a,b")
+
+    for target in (store, link, hard):
+        with pytest.raises(ValueError, match="is an input of this command"):
+            check_output(target, option="--csv", kind="a CSV", is_kind=is_csv, inputs=[store])
+    record = tmp_path / "run.json"
+    record.write_text("{}")
+    with pytest.raises(ValueError, match="an existing file that is not a CSV; refusing"):
+        check_output(record, option="--csv", kind="a CSV", is_kind=is_csv, inputs=[store])
+    with pytest.raises(ValueError, match="is a folder"):
+        check_output(tmp_path, option="--csv", kind="a CSV", is_kind=is_csv)
+    earlier = tmp_path / "earlier.csv"
+    earlier.write_text("a,b\n1,2\n")
+    for ok in (earlier, tmp_path / "new.csv"):
+        assert check_output(ok, option="--csv", kind="a CSV", is_kind=is_csv, inputs=[store]) == ok
+    assert store.read_bytes() == b"SQLite format 3\x00 and more" and record.read_text() == "{}"

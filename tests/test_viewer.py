@@ -500,3 +500,32 @@ def test_cli_errors(capsys, tmp_path):
     assert "--headless" in capsys.readouterr().err
     assert main(["view", "--headless", "--record", str(tmp_path / "x.avi")]) == 2
     assert main(["view", "--headless", "--speed", "fast"]) == 2
+
+
+@pytest.mark.parametrize(
+    ("name", "message"),
+    [
+        ("shot.tga", "--screenshot shot.tga: expected a file name ending in .png"),
+        ("qtable.npz", "expected a file name ending in .png"),
+        ("record.png", "--screenshot record.png: an existing file that is not a PNG image"),
+    ],
+)
+def test_a_screenshot_never_replaces_another_file(tmp_path, monkeypatch, capsys, name, message):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "qtable.npz").write_bytes(b"PK\x03\x04 a Q-table")
+    (tmp_path / "record.png").write_text("{}")
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    argv = ["view", "--headless", "--steps", "10", "--controller", "forward"]
+    assert main([*argv, "--screenshot", name]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1, err
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+def test_a_screenshot_replaces_an_earlier_one_whole(tmp_path, capsys):
+    png = tmp_path / "shot.png"
+    argv = ["view", "--headless", "--steps", "10", "--controller", "forward"]
+    for _ in range(2):
+        assert main([*argv, "--screenshot", str(png)]) == 0
+    assert png.read_bytes()[:8] == PNG_MAGIC
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["shot.png"]  # no temporary left

@@ -26,6 +26,13 @@ version; :func:`write_npz` and :func:`read_npz` do the rest. :func:`read_npz`
 raises the family's :class:`FileFormatError` subclass, naming the file and what was
 expected, for a truncated or corrupt archive, a flipped byte, another format or
 version, and a missing or unexpected member.
+
+Output targets
+--------------
+:func:`check_output` is asked before a command writes a file the user named: it
+refuses a target that is one of the command's inputs (after resolving symlinks) or an
+existing file of another kind, so that an export or a screenshot never replaces a
+store, a Q-table or a run record.
 """
 
 from __future__ import annotations
@@ -37,7 +44,7 @@ import io
 import json
 import os
 import secrets
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -167,6 +174,82 @@ def atomic_output(
             tmp.unlink()
         raise
     _fsync_dir(path.parent)
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    if a.resolve() == b.resolve():
+        return True
+    try:
+        return os.path.samefile(a, b)  # hard links, bind mounts
+    except OSError:
+        return False
+
+
+def check_output(
+    path: os.PathLike[str] | str,
+    *,
+    option: str,
+    kind: str,
+    is_kind: Callable[[Path], bool] | None = None,
+    inputs: Iterable[os.PathLike[str] | str] = (),
+) -> Path:
+    """Refuse an output target that is an input or an existing file of another kind.
+
+    Call it before any work, then write the target with :func:`atomic_output`.
+
+    Parameters
+    ----------
+    path
+        The file the command is about to write.
+    option
+        How the user named it in error messages, e.g. ``"--csv"``.
+    kind
+        What the command writes there, e.g. ``"a CSV export of runs"``.
+    is_kind
+        Whether an existing file is of that kind (and so may be replaced); without
+        it, an existing file is only refused when it is an input.
+    inputs
+        The files the command reads; the target may be none of them, whichever path
+        or symlink names it.
+
+    Returns
+    -------
+    Path
+        ``path``, as a :class:`~pathlib.Path`.
+
+    Raises
+    ------
+    ValueError
+        If the target is an input, a folder, or an existing file that ``is_kind``
+        rejects; the file was checked and not written.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> folder = tempfile.mkdtemp()
+    >>> store = os.path.join(folder, "results.sqlite")
+    >>> _ = open(store, "w").write("data")
+    >>> try:
+    ...     check_output(store, option="--csv", kind="a CSV file", inputs=[store])
+    ... except ValueError as exc:
+    ...     print("refused:", str(exc).split(": ")[1])
+    refused: is an input of this command; expected another file name (nothing was written)
+    """
+    path = Path(path)
+    for given in inputs:
+        if _same_file(path, Path(given)):
+            raise ValueError(
+                f"{option} {path}: is an input of this command; expected another file "
+                "name (nothing was written)"
+            )
+    if path.is_dir():
+        raise ValueError(f"{option} {path}: is a folder; expected a file name for {kind}")
+    if path.exists() and is_kind is not None and not is_kind(path):
+        raise ValueError(
+            f"{option} {path}: an existing file that is not {kind}; refusing to replace it "
+            "(it was left as it is); remove it or choose another name"
+        )
+    return path
 
 
 def atomic_write_bytes(path: os.PathLike[str] | str, data: bytes) -> None:
@@ -455,6 +538,7 @@ __all__ = [
     "atomic_output",
     "atomic_write_bytes",
     "atomic_write_text",
+    "check_output",
     "read_npz",
     "seal",
     "write_npz",

@@ -69,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
         raise FileNotFoundError(f"{args.store}: no such results store or export")
     source = _source(args.store)
     out = args.out or source.parent
+    _check_exports(args, source)
     if is_export(source):
         if args.csv or args.parquet:
             flag = "--csv" if args.csv else "--parquet"
@@ -93,6 +94,35 @@ def run(args: argparse.Namespace) -> int:
     )
     print(report)
     return 0
+
+
+def _check_exports(args: argparse.Namespace, source: Path) -> None:
+    """Refuse, before any work, an export that would replace the source or a file
+    that is not an export of its kind."""
+    from qlwr._files import check_output
+    from qlwr.experiments.export import is_export
+    from qlwr.experiments.store import is_csv_export
+
+    if args.csv:
+        check_output(
+            args.csv,
+            option="--csv",
+            kind="a CSV export of runs",
+            is_kind=is_csv_export,
+            inputs=[source],
+        )
+    if args.parquet:
+        if args.csv and args.csv.resolve() == args.parquet.resolve():
+            raise ValueError(
+                f"--parquet {args.parquet}: is also the --csv file; expected another file name"
+            )
+        check_output(
+            args.parquet,
+            option="--parquet",
+            kind="a Parquet file",
+            is_kind=is_export,
+            inputs=[source],
+        )
 
 
 def _default_sweep(ids: list[str]) -> str:

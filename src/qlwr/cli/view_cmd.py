@@ -124,6 +124,10 @@ def _run_headless(args: argparse.Namespace) -> int:
     frame_steps = args.frame_steps or max(1, steps // 100)
     if frame_steps < 1:
         raise ValueError(f"--frame-steps: expected >= 1, got {frame_steps}")
+    if args.screenshot:
+        from qlwr.viewer.app import check_screenshot
+
+        check_screenshot(args.screenshot)
     # Fail on a bad --record before spending time on the run.
     recorder = Recorder(args.record, fps=15) if args.record else None
     app = _make_app(args)

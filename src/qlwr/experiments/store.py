@@ -170,6 +170,27 @@ EXPORT_COLUMNS: tuple[str, ...] = (
 """Columns of :meth:`ResultsStore.export_csv` and :meth:`ResultsStore.export_parquet`."""
 
 
+def is_csv_export(path: str | os.PathLike[str]) -> bool:
+    """Whether ``path`` is a CSV file written by :meth:`ResultsStore.export_csv`.
+
+    Parameters
+    ----------
+    path
+        Any file.
+
+    Returns
+    -------
+    bool
+        True if its first line is the header of :data:`EXPORT_COLUMNS`.
+    """
+    header = ",".join(EXPORT_COLUMNS).encode("ascii")
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(len(header) + 2).rstrip(b"\r\n") == header
+    except OSError:
+        return False
+
+
 class StoreError(ValueError):
     """A results store that cannot be opened, or a write that violates its rules."""
 

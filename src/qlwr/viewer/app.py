@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from qlwr._files import atomic_output, check_output
 from qlwr.control.base import Controller, QValueSource
 from qlwr.sim.arena import list_arenas
 from qlwr.sim.draw import Renderer, coverage_overlay, import_pygame, surface_array
@@ -121,6 +122,44 @@ def _nearest_speed_index(speed: float) -> int:
         return len(SPEED_LADDER) - 1
     finite = [s for s in SPEED_LADDER if math.isfinite(s)]
     return min(range(len(finite)), key=lambda k: abs(math.log(finite[k] / speed)))
+
+
+_PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def _is_png(path: Path) -> bool:
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(len(_PNG_MAGIC)) == _PNG_MAGIC
+    except OSError:
+        return False
+
+
+def check_screenshot(path: str | os.PathLike, option: str = "--screenshot") -> Path:
+    """Refuse a screenshot name that does not end in ``.png`` or names another file.
+
+    Parameters
+    ----------
+    path
+        Where the screenshot would go.
+    option
+        How error messages name it.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ValueError
+        If ``path`` does not end in ``.png``, is a folder, or is an existing file that
+        is not a PNG image (a Q-table, a run record, ...); nothing is written.
+    """
+    path = Path(path)
+    if path.suffix.lower() != ".png":
+        raise ValueError(f"{option} {path}: expected a file name ending in .png")
+    return check_output(path, option=option, kind="a PNG image", is_kind=_is_png)
 
 
 class ViewerApp:
@@ -705,14 +744,18 @@ class ViewerApp:
         """Render and save the current frame as a PNG; return its path.
 
         Without ``path`` the file goes to :attr:`out_dir` under the next free
-        ``qlwr-<arena>-NNNN.png`` name, so no earlier screenshot is overwritten.
+        ``qlwr-<arena>-NNNN.png`` name, so no earlier screenshot is overwritten. A
+        given ``path`` must end in ``.png`` and may only replace a PNG image
+        (:func:`check_screenshot`).
         """
         if path is None:
             path = next_free_path(self.out_dir, f"qlwr-{self.sim.arena.name}", ".png")
-        path = Path(path)
+        path = check_screenshot(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         self.render()
-        self.pg.image.save(self.canvas, os.fspath(path))
+        # Written whole to a temporary file, then renamed over the target.
+        with atomic_output(path, "wb") as fh:
+            self.pg.image.save(self.canvas, fh, "png")
         return path
 
     def start_recording(
