@@ -40,7 +40,14 @@ def other_protocol(folder: Path) -> None:
         store.create_sweep(SWEEP_ID, ProtocolConfig(runs=5).to_dict(), "0.1.0")
 
 
-FOLDERS = {"other-protocol": other_protocol}
+def finished_run(folder: Path) -> None:
+    """A run folder whose checkpoint is gone: its outputs, no checkpoint.npz."""
+    folder.mkdir()
+    for name in ("run.json", "qtable.npz", "history.csv"):
+        (folder / name).write_text(f"{name} of a finished run\n")
+
+
+FOLDERS = {"other-protocol": other_protocol, "finished-run": finished_run}
 
 
 def snapshot(root: Path) -> dict[str, bytes]:

@@ -284,3 +284,41 @@ def test_checkpoint_holds_every_stream_and_counter(tmp_path):
     assert attrs["config"] == t.config.to_dict()
     assert "qlwr" in attrs["code"]
     assert os.path.getsize(tmp_path / "c.npz") > 0
+
+
+@pytest.mark.parametrize("lost", ["deleted", "dangling link", "link loop"])
+def test_resume_without_a_checkpoint_never_replaces_a_run(tmp_path, lost):
+    cfg = small_config(steps=20_000)
+    run = tmp_path / "run"
+    Trainer(cfg, run).run()
+    ckpt = run / CHECKPOINT_FILE
+    ckpt.unlink()
+    if lost == "dangling link":
+        ckpt.symlink_to(tmp_path / "nowhere.npz")
+    elif lost == "link loop":
+        ckpt.symlink_to(ckpt)
+
+    def listing():
+        return {
+            p.name: p.read_bytes() for p in run.iterdir() if p.is_file() and p.name != LOCK_FILE
+        }
+
+    before = listing()
+    with pytest.raises(ValueError, match=r"holds .*qtable\.npz.*run\.json.* but no checkpoint"):
+        open_run(replace(cfg, seed=5), run, resume=True)
+    assert listing() == before
+    # An empty or new folder still starts fresh.
+    (tmp_path / "empty").mkdir()
+    for folder in ("empty", "new"):
+        assert open_run(cfg, tmp_path / folder, resume=True).step == 0
+
+
+def test_resume_names_every_changed_field_with_both_values(tmp_path):
+    cfg = small_config(steps=20_000)
+    Trainer(cfg, tmp_path / "run").run()
+    noisier = replace(cfg, sensors=replace(cfg.sensors, ir_noise=cfg.sensors.ir_noise + 5.0))
+    with pytest.raises(ValueError) as info:
+        open_run(replace(noisier, seed=4), tmp_path / "run", resume=True)
+    message = str(info.value)
+    assert f"sensors.ir_noise: stored {cfg.sensors.ir_noise}" in message, message
+    assert "seed: stored 3, given 4" in message, message

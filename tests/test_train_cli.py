@@ -231,3 +231,21 @@ def test_lloyd_needs_a_sample(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["train", "--steps", "20k", "--out", str(out), "--lloyd-iters", "1", *SMALL]) == 2
     assert "--sample-cap" in capsys.readouterr().err
+
+
+def test_resume_compares_an_edited_preset_by_value(tmp_path, capsys):
+    from importlib import resources
+
+    preset = tmp_path / "mine.toml"
+    text = (resources.files("qlwr.presets") / "default.toml").read_text()
+    preset.write_text(text)
+    out = tmp_path / "run"
+    argv = ["train", "--steps", "20k", "--out", str(out), "--preset", str(preset), *SMALL]
+    assert main(argv) == 0
+    preset.write_text(text.replace("ir_noise = 4.0", "ir_noise = 9.0"))
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".qlwr.lock"}
+    capsys.readouterr()
+    assert main([*argv, "--resume", "--steps", "40k"]) == 2
+    err = capsys.readouterr().err
+    assert "sensors.ir_noise: stored 4.0, given 9.0" in err and len(err.splitlines()) == 1, err
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".qlwr.lock"} == before

@@ -235,13 +235,12 @@ def _config_for(run_dir: Path, args: argparse.Namespace, seed: int | None = None
 
     base = saved_config(run_dir) if args.resume else None
     if base is not None and args.preset is not None:
-        from qlwr.presets import load_preset
+        from qlwr.learn.trainer import TrainConfig
 
-        if load_preset(args.preset).name != base.preset:
-            raise ValueError(
-                f"--preset: {run_dir} was trained with preset {base.preset!r}; a resumed run "
-                f"keeps its own configuration (drop --preset or use a new --out)"
-            )
+        # The preset as it reads now: open_run compares it with the run's by value.
+        p = TrainConfig.from_preset(args.preset)
+        parts = ("robot", "sensors", "qlearning", "quantizer", "preset")
+        base = dataclasses.replace(base, **{k: getattr(p, k) for k in parts})
     cfg = _apply_args(base, args) if base is not None else _fresh_config(args)
     return cfg if seed is None else dataclasses.replace(cfg, seed=seed)
 

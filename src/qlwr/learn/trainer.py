@@ -70,7 +70,8 @@ from typing import Any
 import numpy as np
 
 from qlwr._files import atomic_write_text
-from qlwr._workers import FolderLock
+from qlwr._json import config_differences
+from qlwr._workers import LOCK_FILE, FolderLock
 from qlwr.learn.checkpoint import CheckpointError, load_npz, save_npz
 from qlwr.learn.iterated_vq import IteratedVQConfig, IteratedVQLearner
 from qlwr.learn.qlearning import ARRAY_NAMES, QLearner, QLearningConfig
@@ -855,13 +856,15 @@ def open_run(config: TrainConfig, run_dir: os.PathLike[str] | str, resume: bool)
     run_dir
         The run folder.
     resume
-        Continue from ``run_dir/checkpoint.npz`` if it exists (a fresh run if not).
+        Continue from ``run_dir/checkpoint.npz`` if it exists; without one, start a
+        fresh run, but only in an empty or new folder.
 
     Raises
     ------
     ValueError
-        If the folder already holds a run and ``resume`` is false, or the parameters
-        differ from the checkpoint's.
+        If the folder already holds a run and ``resume`` is false, holds files but no
+        checkpoint and ``resume`` is true, or the parameters differ from the
+        checkpoint's (each differing field is named with both values).
     CheckpointError
         If the checkpoint is corrupt (nothing is overwritten).
     qlwr._workers.FolderLockedError
@@ -869,6 +872,7 @@ def open_run(config: TrainConfig, run_dir: os.PathLike[str] | str, resume: bool)
         The returned trainer holds the folder until its :meth:`Trainer.run` ends.
     """
     d = Path(run_dir)
+    _refuse_a_held_folder(d, resume)  # before the lock file is written; again under it
     lock = FolderLock(d, "qlwr train")  # taken before the checkpoint is read
     try:
         trainer = _open_locked(config, d, resume)
@@ -879,11 +883,36 @@ def open_run(config: TrainConfig, run_dir: os.PathLike[str] | str, resume: bool)
     return trainer
 
 
+def _held_files(d: Path) -> list[str]:
+    """What a run folder holds besides its lock and temporaries left by a killed write."""
+    return sorted(
+        p.name
+        for p in d.iterdir()
+        if p.name != LOCK_FILE and not (p.name.startswith(".") and ".tmp-" in p.name)
+    )
+
+
+def _refuse_a_held_folder(d: Path, resume: bool) -> None:
+    """Refuse a fresh run in a folder that holds a run (finished, or its checkpoint lost)."""
+    ckpt = d / CHECKPOINT_FILE
+    if not d.is_dir() or ckpt.exists():
+        return
+    if not resume and (d / RUN_FILE).exists():
+        raise ValueError(f"{d}: already holds a run; pass --resume or choose another --out")
+    held = _held_files(d) if resume else []
+    if held:
+        broken = " (a link to nothing)" if ckpt.is_symlink() else ""
+        raise ValueError(
+            f"{d}: holds {', '.join(held)} but no {CHECKPOINT_FILE}{broken} to resume "
+            "from; --resume starts a fresh run only in an empty or new folder "
+            "(choose another --out)"
+        )
+
+
 def _open_locked(config: TrainConfig, d: Path, resume: bool) -> Trainer:
     ckpt = d / CHECKPOINT_FILE
     if not ckpt.exists():
-        if not resume and (d / RUN_FILE).exists():
-            raise ValueError(f"{d}: already holds a run; pass --resume or choose another --out")
+        _refuse_a_held_folder(d, resume)
         return Trainer(config, d)
     if not resume:
         raise ValueError(
@@ -891,13 +920,13 @@ def _open_locked(config: TrainConfig, d: Path, resume: bool) -> Trainer:
             "choose another --out"
         )
     trainer = Trainer.from_checkpoint(ckpt, steps=config.steps)
-    saved = trainer.config.to_dict()
-    wanted = config.to_dict()
-    diff = sorted(k for k in wanted if k != "steps" and wanted[k] != saved.get(k))
+    saved = {k: v for k, v in trainer.config.to_dict().items() if k != "steps"}
+    wanted = {k: v for k, v in config.to_dict().items() if k != "steps"}
+    diff = config_differences(saved, wanted)  # by value, every field of every part
     if diff:
         raise ValueError(
-            f"{ckpt}: the run was started with other parameters ({', '.join(diff)}); "
-            f"resume without changing them, e.g. {diff[0]}={saved.get(diff[0])!r}"
+            f"{ckpt}: the run was started with other parameters ({'; '.join(diff)}); "
+            "resume without changing them, or choose another --out"
         )
     return trainer
 
