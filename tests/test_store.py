@@ -437,3 +437,21 @@ def test_report_never_writes_to_the_store_it_reads(tmp_path, capsys):
     with pytest.raises(StoreError, match="no such file"):
         ResultsStore(tmp_path / "missing.sqlite", readonly=True)
     assert not (tmp_path / "missing.sqlite").exists()
+
+
+def test_a_store_on_read_only_media_is_read_without_side_files(tmp_path, monkeypatch):
+    from qlwr.experiments import store as store_module
+
+    path = tmp_path / "results.sqlite"
+    with ResultsStore(path) as s:
+        assert s._conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+        s.create_sweep("demo", {"runs": 1}, "0.1.0")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.sqlite"]
+    monkeypatch.setattr(store_module, "_folder_writable", lambda folder: False)
+    with ResultsStore(path, readonly=True) as s:
+        assert [w["sweep_id"] for w in s.sweeps()] == ["demo"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.sqlite"]  # no -shm, -wal
+    # Writes still waiting in the -wal file cannot be read there without a -shm file.
+    (tmp_path / "results.sqlite-wal").write_bytes(b"pending")
+    with pytest.raises(StoreError, match=r"results.sqlite-wal, which cannot be read without"):
+        ResultsStore(path, readonly=True)

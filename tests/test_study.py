@@ -221,3 +221,30 @@ def test_sensitivity_variants_and_a_small_run(tmp_path):
         tmp_path, 100_000, (0,), workers=1, budget=SMALL, names=["default"], log=messages.append
     )
     assert messages == ["sensitivity: default: already measured"]
+
+
+def test_tune_opens_only_studies_or_new_files(tmp_path, capsys):
+    import sqlite3
+
+    from qlwr.experiments.store import ResultsStore
+
+    store = tmp_path / "results.sqlite"
+    with ResultsStore(store) as s:
+        s.create_sweep("demo", {"runs": 1}, "0.1.0")
+    before = store.read_bytes()
+    assert main(["tune", "--study", str(store), "--trials", "1"]) == 2
+    err = capsys.readouterr().err
+    assert f"study file {store}: an SQLite database of other tables" in err, err
+    assert len(err.strip().splitlines()) == 1
+    assert store.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.sqlite"]  # no side files
+    with sqlite3.connect(store) as conn:
+        assert "trials" not in {r[0] for r in conn.execute("SELECT name FROM sqlite_master")}
+    # A new file, an empty file and an empty database are accepted; so is a study.
+    empty = tmp_path / "empty.sqlite"
+    empty.touch()
+    sqlite3.connect(tmp_path / "blank.sqlite").close()
+    for name in ("new.sqlite", "empty.sqlite", "blank.sqlite"):
+        assert check_study_file(tmp_path / name) == tmp_path / name
+    open_study(tmp_path / "study.sqlite")
+    assert check_study_file(tmp_path / "study.sqlite") == tmp_path / "study.sqlite"

@@ -284,6 +284,33 @@ def _check_sqlite_header(path: Path) -> None:
         )
 
 
+def _folder_writable(folder: Path) -> bool:
+    return os.access(folder, os.W_OK)
+
+
+def _readonly_uri(path: Path) -> str:
+    """The URI that opens ``path`` read-only, also on read-only media.
+
+    In a folder this process cannot write, SQLite could not create the ``-shm`` file
+    a WAL database needs, so the file is opened ``immutable`` (nothing can change it
+    there anyway), unless writes not yet merged into it wait in its ``-wal`` file.
+    """
+    uri = f"{path.resolve().as_uri()}?mode=ro"
+    if _folder_writable(path.parent):
+        return uri
+    wal = path.with_name(path.name + "-wal")
+    shm = path.with_name(path.name + "-shm")
+    if wal.is_file() and wal.stat().st_size:
+        if shm.is_file():
+            return uri  # SQLite reads a WAL database whose -shm file exists
+        raise StoreError(
+            f"{path}: its last writes wait in {wal.name}, which cannot be read without a "
+            f"{shm.name} file in a folder that cannot be written; copy the folder to "
+            "writable storage to read it (the files were left as they are)"
+        )
+    return uri + "&immutable=1"
+
+
 class ResultsStore:
     """The SQLite results store of qlwr's experiments.
 
@@ -329,7 +356,7 @@ class ResultsStore:
                 f"{self.path}: {what}; expected a results store written by qlwr reproduce or "
                 "qlwr evaluate (it was opened read-only and left as it is)"
             )
-        target = f"file:{self.path.resolve()}?mode=ro" if self.readonly else str(self.path)
+        target = _readonly_uri(self.path) if self.readonly else str(self.path)
         try:
             self._conn = sqlite3.connect(
                 target,

@@ -100,8 +100,30 @@ def suggest_preset(trial: Any, base: Preset) -> Preset:
     )
 
 
+_OPTUNA_TABLES = frozenset({"studies", "trials", "version_info"})
+"""Tables every Optuna RDB storage has: what makes an SQLite file a study."""
+
+
 def check_study_file(path: os.PathLike[str] | str) -> Path:
-    """Refuse a study path that exists but is not a readable SQLite study."""
+    """Refuse a study path that exists but is not a readable Optuna study.
+
+    Parameters
+    ----------
+    path
+        The study file: an Optuna study (identified by its tables), an empty SQLite
+        database, an empty file or a new path.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    StudyFileError
+        If ``path`` is a folder, not an SQLite database, damaged, or a database of
+        other tables (a results store, say); the file is only read.
+    """
     p = Path(path)
     if p.is_dir():
         raise StudyFileError(f"study file {p}: is a folder; expected an SQLite file")
@@ -114,10 +136,28 @@ def check_study_file(path: os.PathLike[str] | str) -> Path:
                 "expected an Optuna study written by `qlwr tune`; it was left untouched"
             )
         try:
-            with sqlite3.connect(f"file:{p}?mode=ro", uri=True) as conn:
+            # Without a -wal file the database file is whole: read it as immutable, so
+            # that looking at a WAL database leaves no -shm or -wal file behind.
+            wal = p.with_name(p.name + "-wal").exists()
+            uri = f"{p.resolve().as_uri()}?mode=ro" + ("" if wal else "&immutable=1")
+            conn = sqlite3.connect(uri, uri=True)
+            try:
                 conn.execute("PRAGMA quick_check").fetchone()
+                tables = {
+                    row[0]
+                    for row in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")
+                }
+            finally:
+                conn.close()
         except sqlite3.DatabaseError as exc:
             raise StudyFileError(f"study file {p}: damaged SQLite database ({exc})") from None
+        if tables and not _OPTUNA_TABLES <= tables:
+            shown = ", ".join(sorted(tables)[:6]) + (", ..." if len(tables) > 6 else "")
+            raise StudyFileError(
+                f"study file {p}: an SQLite database of other tables ({shown}), not an "
+                "Optuna study; expected a study written by `qlwr tune` or a new file; it "
+                "was opened read-only and left as it is"
+            )
     return p
 
 
