@@ -47,7 +47,32 @@ def finished_run(folder: Path) -> None:
         (folder / name).write_text(f"{name} of a finished run\n")
 
 
-FOLDERS = {"other-protocol": other_protocol, "finished-run": finished_run}
+def damaged_export(path: Path) -> None:
+    """An export of a one-run sweep with one bit flipped in its rows."""
+    import tempfile
+
+    from qlwr.experiments.export import write_export
+    from qlwr.experiments.store import Condition
+
+    with tempfile.TemporaryDirectory() as tmp:
+        store_path = Path(tmp) / STORE_FILE
+        with ResultsStore(store_path) as store:
+            store.create_sweep("demo", {"runs": 1}, "0.1.0")
+            cid = store.add_condition("demo", Condition("random", "arena1"))
+            row = dict(run_index=0, start_seed=0, x0=1.0, y0=1.0, theta0=0.0, steps=10)
+            row.update(censored=0, collision_x=1.0, collision_y=2.0)
+            store.write_chunk("demo", f"{cid}/0", [row], condition_id=cid, first_run=0)
+        write_export(store_path, path, "demo")
+    data = bytearray(path.read_bytes())
+    data[200] ^= 0x10
+    path.write_bytes(bytes(data))
+
+
+FOLDERS = {
+    "other-protocol": other_protocol,
+    "finished-run": finished_run,
+    "damaged.parquet": damaged_export,
+}
 
 
 def snapshot(root: Path) -> dict[str, bytes]:

@@ -162,3 +162,39 @@ def test_an_export_never_replaces_its_store_or_another_file(
     assert message in err and len(err.strip().splitlines()) == 1, err
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()} == before
     assert not (tmp_path / "out").exists()
+
+
+def test_a_damaged_export_is_refused_in_one_line_naming_it(tmp_path: Path, capsys) -> None:
+    store_path = tmp_path / "results.sqlite"
+    _fill(store_path, n_conditions=4, runs=5)
+    path = tmp_path / "runs.parquet"
+    write_export(store_path, path, SWEEP)
+    good = path.read_bytes()
+    want = read_export(path)
+    refused = 0
+    for at in [*range(4, len(good) - 8, max(1, len(good) // 60)), 200]:
+        bad = bytearray(good)
+        bad[at] ^= 0x10
+        path.write_bytes(bytes(bad))
+        try:
+            got = read_export(path)
+        except ValueError as exc:
+            assert str(exc).startswith(f"{path}: ") and "\n" not in str(exc), (at, exc)
+            refused += 1
+            continue
+        # A byte the reader never uses (statistics, padding) may change: nothing else.
+        assert _same(got.runs, want.runs), at
+        assert (got.sweep, got.conditions, got.metrics) == (
+            want.sweep,
+            want.conditions,
+            want.metrics,
+        )
+    assert refused >= 20  # the footer holds the metadata twice: one copy is never read
+    path.write_bytes(good)
+    bad = bytearray(good)
+    bad[200] ^= 0x10
+    path.write_bytes(bytes(bad))
+    assert main(["report", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "out").exists()

@@ -9,6 +9,11 @@ rest of what the report is made of, as JSON:
 
 ``format``, ``version``
     :data:`EXPORT_FORMAT` and :data:`EXPORT_VERSION`.
+
+Beside it, under :data:`CHECKSUM_KEY`, the SHA-256 of that JSON and of every row: a
+flipped byte anywhere in the file makes :func:`read_export` refuse it, naming it.
+The rest of the JSON:
+
 ``store_file``
     The file name of the store it came from (quoted in the report).
 ``sweep``
@@ -40,14 +45,20 @@ from typing import Any
 
 import numpy as np
 
-from qlwr.experiments.store import RUN_COLUMNS, ResultsStore, runs_array
+from qlwr.experiments.store import RUN_COLUMNS, ResultsStore, export_digest, runs_array
 
 EXPORT_FORMAT = "qlwr sweep export"
-EXPORT_VERSION = 1
-"""Bumped whenever a reader of an older version could misread the file."""
+EXPORT_VERSION = 2
+"""Bumped whenever a reader of an older version could misread the file. Version 2
+adds the checksum (:data:`CHECKSUM_KEY`); version 1 files, which have none, are still
+read."""
 
 METADATA_KEY = "qlwr.sweep_export"
 """The key of the Parquet schema metadata that holds the export's JSON."""
+
+CHECKSUM_KEY = "qlwr.sweep_export.sha256"
+"""The key of the schema metadata that holds the SHA-256 of the export's JSON and rows
+(:func:`qlwr.experiments.store.export_digest`), checked by :func:`read_export`."""
 
 _PARQUET_MAGIC = b"PAR1"
 
@@ -122,7 +133,9 @@ def write_export(
         }
         # Plain json (not canonical_json): the stages' results may hold NaN, which
         # JSON spells NaN and reads back as NaN.
-        return store.export_parquet(path, sweep_id, metadata={METADATA_KEY: json.dumps(meta)})
+        return store.export_parquet(
+            path, sweep_id, metadata={METADATA_KEY: json.dumps(meta)}, checksum_key=CHECKSUM_KEY
+        )
 
 
 @dataclass
@@ -178,8 +191,8 @@ def read_export(path: str | os.PathLike[str]) -> SweepExport:
     ImportError
         Without pyarrow (``pip install qlwr[parquet]``).
     ValueError
-        If the file is not Parquet, has no qlwr sweep metadata, or is of another
-        export version; the message names the file.
+        If the file is not Parquet, has no qlwr sweep metadata, is of another export
+        version, or fails its checksum (damaged); the message names the file.
     """
     try:
         import pyarrow.parquet as pq
@@ -191,23 +204,38 @@ def read_export(path: str | os.PathLike[str]) -> SweepExport:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such export file")
     expected = "expected an export written by `qlwr report STORE --parquet FILE`"
+    damaged = "damaged (it fails its checksum); export it again from its store"
     try:
         pf = pq.ParquetFile(path)
-        raw = (pf.schema_arrow.metadata or {}).get(METADATA_KEY.encode())
+        file_meta = dict(pf.schema_arrow.metadata or {})
+        raw = file_meta.get(METADATA_KEY.encode())
     except Exception as exc:  # pyarrow raises its own types for a damaged file
-        raise ValueError(f"{path}: not a readable Parquet file ({exc}); {expected}") from None
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ValueError(f"{path}: not a readable Parquet file ({reason}); {expected}") from None
     if raw is None:
         raise ValueError(f"{path}: a Parquet file without qlwr's sweep metadata; {expected}")
     try:
         meta = json.loads(raw)
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ValueError(f"{path}: its {METADATA_KEY} metadata is not JSON ({exc})") from None
-    if meta.get("format") != EXPORT_FORMAT or meta.get("version") != EXPORT_VERSION:
+    if not isinstance(meta, dict):
+        raise ValueError(f"{path}: its {METADATA_KEY} metadata is not a JSON object; {damaged}")
+    if meta.get("format") != EXPORT_FORMAT or meta.get("version") not in (1, EXPORT_VERSION):
         raise ValueError(
             f"{path}: export format {meta.get('format')!r} version {meta.get('version')!r}; "
             f"this qlwr reads {EXPORT_FORMAT!r} version {EXPORT_VERSION}"
         )
-    table = pf.read(columns=list(RUN_COLUMNS))
+    try:
+        table = pf.read()
+    except Exception:  # a damaged page: pyarrow's errors span several lines
+        raise ValueError(f"{path}: {damaged}") from None
+    if meta["version"] >= 2:
+        stored = file_meta.pop(CHECKSUM_KEY.encode(), b"").decode("ascii", "replace")
+        text = {
+            k.decode("utf-8", "replace"): v.decode("utf-8", "replace") for k, v in file_meta.items()
+        }
+        if stored != export_digest(text, [table]):
+            raise ValueError(f"{path}: {damaged}")
     columns = [table.column(c).to_pylist() for c in RUN_COLUMNS]
     censored = RUN_COLUMNS.index("censored")
     columns[censored] = [int(v) for v in columns[censored]]

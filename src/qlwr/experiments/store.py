@@ -192,6 +192,32 @@ def is_csv_export(path: str | os.PathLike[str]) -> bool:
         return False
 
 
+def export_digest(metadata: Mapping[str, str], tables: Iterable[Any]) -> str:
+    """Hex SHA-256 of an export's metadata and rows, however the rows are batched.
+
+    Parameters
+    ----------
+    metadata
+        The file's schema metadata, without the checksum itself.
+    tables
+        The rows as pyarrow tables, in file order.
+
+    Returns
+    -------
+    str
+        64 hex digits.
+    """
+    h = hashlib.sha256()
+    for key in sorted(metadata):
+        h.update(json.dumps([key, metadata[key]]).encode("utf-8") + b"\n")
+    for table in tables:
+        h.update(json.dumps([str(t) for t in table.schema]).encode("utf-8") + b"\n")
+        for row in table.to_pylist():
+            h.update(json.dumps(list(row.values()), separators=(",", ":")).encode("utf-8"))
+            h.update(b"\n")
+    return h.hexdigest()
+
+
 class StoreError(ValueError):
     """A results store that cannot be opened, or a write that violates its rules."""
 
@@ -868,6 +894,7 @@ class ResultsStore:
         sweep_id: str | None = None,
         *,
         metadata: Mapping[str, str] | None = None,
+        checksum_key: str | None = None,
     ) -> int:
         """Write the runs joined with their conditions to a Parquet file (needs pyarrow).
 
@@ -887,6 +914,10 @@ class ResultsStore:
         metadata
             Key-value metadata of the file's schema (see
             :mod:`qlwr.experiments.export`, which stores what a report needs there).
+        checksum_key
+            If given, the schema metadata also holds, under this key, the
+            :func:`export_digest` of ``metadata`` and the rows (computed in a first
+            pass over them), so a reader can tell a damaged file.
 
         Returns
         -------
@@ -914,8 +945,21 @@ class ResultsStore:
             "tail_extent_m": pa.float64(),
         }
         schema = pa.schema([(c, types.get(c, pa.string())) for c in EXPORT_COLUMNS])
-        if metadata:
-            schema = schema.with_metadata({str(k): str(v) for k, v in metadata.items()})
+
+        def tables() -> Iterator[Any]:
+            cur = self._select_export(sweep_id)
+            while batch := cur.fetchmany(_EXPORT_BATCH_ROWS):
+                columns = dict(
+                    zip(EXPORT_COLUMNS, map(list, zip(*batch, strict=True)), strict=True)
+                )
+                columns["censored"] = [bool(v) for v in columns["censored"]]
+                yield pa.table(columns, schema=schema)
+
+        meta = {str(k): str(v) for k, v in (metadata or {}).items()}
+        if checksum_key is not None:
+            meta[checksum_key] = export_digest(meta, tables())
+        if meta:
+            schema = schema.with_metadata(meta)
         # Nearly every value of these is distinct: a dictionary would only grow.
         continuous = ["collision_x", "collision_y", "metres", "tail_extent_m"]
         options = {
@@ -928,14 +972,9 @@ class ResultsStore:
             atomic_output(path, "wb") as fh,
             pq.ParquetWriter(fh, schema, **options) as writer,
         ):
-            cur = self._select_export(sweep_id)
-            while batch := cur.fetchmany(_EXPORT_BATCH_ROWS):
-                columns = dict(
-                    zip(EXPORT_COLUMNS, map(list, zip(*batch, strict=True)), strict=True)
-                )
-                columns["censored"] = [bool(v) for v in columns["censored"]]
-                writer.write_table(pa.table(columns, schema=schema))
-                n += len(batch)
+            for table in tables():
+                writer.write_table(table.replace_schema_metadata(schema.metadata))
+                n += table.num_rows
         return n
 
     def merge_from(self, other: str | os.PathLike[str], sweep_id: str | None = None) -> int:
