@@ -477,3 +477,46 @@ def test_viewer_uses_the_loader(run_dir, run):
     assert viewer_qsource(str(run_dir)).table_q(o) is not None
     with pytest.raises(ValueError, match="nothing"):
         make_controller(f"table:{run_dir}/nothing")
+
+
+@pytest.mark.parametrize(
+    ("spec", "message"),
+    [
+        ("random?seed=nan", "seed: expected an integer in [0, 2**64), got nan"),
+        ("random?seed=-1", "seed: expected an integer in [0, 2**64), got -1"),
+        ("random?seed=1&seed=2", "option(s) ['seed'] given more than once"),
+        ("lwr:RUN?power=1&power=3", "option(s) ['power'] given more than once"),
+        ("nn:RUN?oversize_factor=nan", "oversize_factor only applies with size=oversized"),
+        ("nn:RUN?size=100000000", "makes 1,000,000,004 weights; expected at most 1,000,000"),
+    ],
+)
+def test_bad_controller_options_are_refused_in_one_line(run_dir, spec, message):
+    with pytest.raises(ValueError) as info:
+        load_controller(spec.replace("RUN", str(run_dir)))
+    assert message in str(info.value) and "\n" not in str(info.value), str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (b"[]", "run.json: expected a JSON object, got list"),
+        (b'{"summary": {}}', "run.json: config: missing"),
+        (b'{"config": [1]}', "run.json: config: missing"),
+        (b'{"config": {"steps": "many"}}', "run.json: config: not the parameters of a run"),
+        (b'{"config": {"ste', "run.json: not valid JSON"),
+        (b'{"config": "\xff\xfe"}', "run.json: not UTF-8 text (byte 12)"),
+    ],
+)
+def test_a_damaged_run_record_is_named_in_one_line(run_dir, tmp_path, text, message):
+    import shutil
+
+    from qlwr.learn.trainer import load_run
+
+    copy = tmp_path / "run"
+    shutil.copytree(run_dir, copy)
+    (copy / "run.json").write_bytes(text)
+    for load in (load_run, lambda d: load_controller(f"table:{d}")):
+        with pytest.raises(ValueError) as info:
+            load(copy)
+        assert str(copy / "run.json") in str(info.value) and message in str(info.value)
+        assert "\n" not in str(info.value)

@@ -30,6 +30,10 @@ __all__ = ["MLPApproximator", "count_weights"]
 SAMPLES_PER_WEIGHT = 10
 """The thesis' rule of thumb: at least 10 sample points per network weight."""
 
+MAX_WEIGHTS = 1_000_000
+"""The most weights (biases included) a network may have: L-BFGS keeps some twenty
+copies of them, and the thesis' networks have a few hundred."""
+
 _ACTIVATIONS = ("identity", "logistic", "tanh", "relu")
 
 
@@ -151,6 +155,16 @@ class MLPApproximator(RegressorMixin, BaseEstimator):
         return tags
 
     def _resolve_sizes(self, n_samples: int, n_inputs: int, n_outputs: int) -> tuple[int, ...]:
+        sizes = self._sizes(n_samples, n_inputs, n_outputs)
+        n_weights = count_weights(n_inputs, sizes, n_outputs)
+        if n_weights > MAX_WEIGHTS:
+            raise ValueError(
+                f"hidden_layer_sizes: {sizes} makes {n_weights:,} weights; expected at most "
+                f"{MAX_WEIGHTS:,}"
+            )
+        return sizes
+
+    def _sizes(self, n_samples: int, n_inputs: int, n_outputs: int) -> tuple[int, ...]:
         hls = self.hidden_layer_sizes
         per_unit = n_inputs + 1 + n_outputs
         if isinstance(hls, str):

@@ -280,6 +280,12 @@ def _split_spec(spec: str) -> tuple[str | None, str, dict[str, Any]]:
             raise ValueError(
                 f"controller {spec!r}: malformed options {query!r}; expected name=value&..."
             ) from exc
+        twice = sorted({k for k, _ in pairs if [n for n, _ in pairs].count(k) > 1})
+        if twice:
+            raise ValueError(
+                f"controller {spec!r}: option(s) {twice} given more than once; expected "
+                "each option once"
+            )
         kwargs = {k: _parse_value(v) for k, v in pairs}
     return kind, rest, kwargs
 
@@ -325,6 +331,13 @@ def load_controller(spec: str) -> Controller:
         cls = CONTROLLER_TYPES[kind]
         allowed = {"seed"} if kind == "random" else set()
         _check_options(spec, kwargs, allowed)
+        seed = kwargs.get("seed")
+        if "seed" in kwargs and not (
+            isinstance(seed, int) and not isinstance(seed, bool) and 0 <= seed < 2**64
+        ):
+            raise ValueError(
+                f"controller {spec!r}: seed: expected an integer in [0, 2**64), got {seed!r}"
+            )
         return cls(**kwargs)
     if kind is None:
         path = Path(rest)
@@ -380,6 +393,8 @@ def _from_run(spec: str, kind: str, run_dir: Path, kwargs: dict[str, Any]) -> Co
     if kind == "nn":
         allowed |= {"activation", "solver", "alpha", "max_iter", "tol", "oversize_factor"}
     _check_options(spec, kwargs, allowed)
+    if kind == "nn" and "oversize_factor" in kwargs and kwargs.get("size") != "oversized":
+        raise ValueError(f"controller {spec!r}: oversize_factor only applies with size=oversized")
     run = load_run(run_dir)
     controller = cls.from_run(run, **kwargs)  # type: ignore[attr-defined]
     controller.source = str(run_dir)

@@ -69,7 +69,7 @@ from typing import Any
 
 import numpy as np
 
-from qlwr._files import atomic_write_text
+from qlwr._files import FileFormatError, atomic_write_text
 from qlwr._json import config_differences
 from qlwr._workers import LOCK_FILE, FolderLock
 from qlwr.learn.checkpoint import CheckpointError, load_npz, save_npz
@@ -931,6 +931,43 @@ def _open_locked(config: TrainConfig, d: Path, resume: bool) -> Trainer:
     return trainer
 
 
+def read_run_record(path: os.PathLike[str] | str) -> dict[str, Any]:
+    """The JSON object of a run's ``run.json``, checked to hold its ``config``.
+
+    Parameters
+    ----------
+    path
+        The ``run.json`` file.
+
+    Returns
+    -------
+    dict
+        The record.
+
+    Raises
+    ------
+    FileFormatError
+        If the file is not UTF-8, not JSON (truncated?), not an object, or has no
+        ``config`` object; the message names the file and the field.
+    """
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise FileFormatError(path, f"not UTF-8 text (byte {exc.start}); damaged?") from None
+    try:
+        info = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise FileFormatError(
+            path, f"not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno}); truncated?"
+        ) from None
+    if not isinstance(info, dict):
+        raise FileFormatError(path, f"expected a JSON object, got {type(info).__name__}")
+    if not isinstance(info.get("config"), dict):
+        raise FileFormatError(path, "config: missing; expected the run's parameters as an object")
+    return info
+
+
 def load_run(run_dir: os.PathLike[str] | str) -> TrainResult:
     """Load a finished run's outputs (every file is verified).
 
@@ -940,13 +977,20 @@ def load_run(run_dir: os.PathLike[str] | str) -> TrainResult:
         If a required file is missing (is the run finished?).
     CheckpointError
         If a file is corrupt.
+    FileFormatError
+        If ``run.json`` is damaged (:func:`read_run_record`).
     """
     d = Path(run_dir)
     for name in (RUN_FILE, QTABLE_FILE, HISTORY_FILE):
         if not (d / name).exists():
             raise FileNotFoundError(f"{d / name}: missing; expected the outputs of `qlwr train`")
-    info = json.loads((d / RUN_FILE).read_text())
-    config = TrainConfig.from_dict(info["config"])
+    info = read_run_record(d / RUN_FILE)
+    try:
+        config = TrainConfig.from_dict(info["config"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise FileFormatError(
+            d / RUN_FILE, f"config: not the parameters of a run ({exc})"
+        ) from None
     qt, _ = load_npz(
         d / QTABLE_FILE, kind="qtable", required=("q", "q_last", "centroids", "visits")
     )
