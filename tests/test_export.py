@@ -198,3 +198,21 @@ def test_a_damaged_export_is_refused_in_one_line_naming_it(tmp_path: Path, capsy
     err = capsys.readouterr().err
     assert str(path) in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_report_of_a_store_without_runs_says_so_and_writes_nothing(
+    tmp_path: Path, capsys
+) -> None:
+    store_path = tmp_path / "results.sqlite"
+    with ResultsStore(store_path) as store:
+        store.create_sweep(SWEEP, CONFIG, "0.1.0")
+        store.add_condition(SWEEP, Condition("lwr", "arena1", "arena1", 0, power=1.0, degree=0))
+    out = tmp_path / "out"
+    argv = ["report", str(store_path), "--out", str(out), "--csv", str(tmp_path / "x.csv")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert f"{store_path}: sweep 'reproduce' holds no runs yet" in err, err
+    assert len(err.strip().splitlines()) == 1
+    assert not out.exists() and not (tmp_path / "x.csv").exists()
+    assert main(["report", str(store_path), "--sweep", "nope"]) == 2
+    assert "--sweep 'nope': not a sweep of" in capsys.readouterr().err

@@ -455,3 +455,37 @@ def test_a_store_on_read_only_media_is_read_without_side_files(tmp_path, monkeyp
     (tmp_path / "results.sqlite-wal").write_bytes(b"pending")
     with pytest.raises(StoreError, match=r"results.sqlite-wal, which cannot be read without"):
         ResultsStore(path, readonly=True)
+
+
+def test_a_store_missing_a_table_is_named_in_one_line(tmp_path):
+    path = tmp_path / "results.sqlite"
+    with ResultsStore(path) as s:
+        s.create_sweep("demo", {"runs": 1}, "0.1.0")
+    with sqlite3.connect(path) as conn:
+        conn.execute("DROP TABLE metrics")
+    for readonly in (True, False):
+        with pytest.raises(StoreError, match=r"results store without its table\(s\) \['metrics'\]"):
+            ResultsStore(path, readonly=readonly)
+
+
+def test_n_runs_counts_a_sweeps_runs(tmp_path):
+    with ResultsStore(tmp_path / "results.sqlite") as s:
+        s.create_sweep("demo", {"runs": 2}, "0.1.0")
+        assert s.n_runs("demo") == s.n_runs() == 0
+        cid = s.add_condition("demo", Condition("random", "arena1"))
+        rows = [
+            dict(
+                run_index=i,
+                start_seed=i,
+                x0=0.0,
+                y0=0.0,
+                theta0=0.0,
+                steps=5,
+                censored=0,
+                collision_x=1.0,
+                collision_y=1.0,
+            )
+            for i in range(2)
+        ]
+        s.write_chunk("demo", f"{cid}/0", rows, condition_id=cid, first_run=0)
+        assert s.n_runs("demo") == s.n_runs() == 2 and s.n_runs("other") == 0

@@ -248,3 +248,17 @@ def test_tune_opens_only_studies_or_new_files(tmp_path, capsys):
         assert check_study_file(tmp_path / name) == tmp_path / name
     open_study(tmp_path / "study.sqlite")
     assert check_study_file(tmp_path / "study.sqlite") == tmp_path / "study.sqlite"
+
+
+def test_a_base_preset_some_trials_would_fail_on_is_refused_first(tmp_path, capsys):
+    from importlib import resources
+
+    text = (resources.files("qlwr.presets") / "thesis-literal.toml").read_text()
+    base = tmp_path / "low-max.toml"
+    base.write_text(text.replace("ir_max = 255.0", "ir_max = 150.0"))
+    study = tmp_path / "study.sqlite"
+    assert main(["tune", "--study", str(study), "--trials", "1", "--base", str(base)]) == 2
+    err = capsys.readouterr().err
+    assert "--base low-max: the trials with the highest searched values would fail" in err
+    assert "Quantizer.ir_max" in err and len(err.strip().splitlines()) == 1, err
+    assert not study.exists()

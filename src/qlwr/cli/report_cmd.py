@@ -81,7 +81,17 @@ def run(args: argparse.Namespace) -> int:
         sweeps = store.sweeps()
         if not sweeps:
             raise ValueError(f"{source}: holds no sweep")
-        sweep_id = args.sweep or _default_sweep([s["sweep_id"] for s in sweeps])
+        ids = [s["sweep_id"] for s in sweeps]
+        sweep_id = args.sweep or _default_sweep(ids)
+        if sweep_id not in ids:
+            raise ValueError(
+                f"--sweep {sweep_id!r}: not a sweep of {source}; expected one of {ids}"
+            )
+        if not store.n_runs(sweep_id):
+            raise ValueError(
+                f"{source}: sweep {sweep_id!r} holds no runs yet (stopped before its first "
+                "chunk?); nothing to report, nothing was written"
+            )
         if args.csv:
             print(f"{store.export_csv(args.csv, sweep_id)} runs -> {args.csv}", file=sys.stderr)
     if args.parquet:

@@ -38,10 +38,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from qlwr.cli import check_lowest
     from qlwr.presets import load_preset
-    from qlwr.study.tune import best_preset, check_study_file, tune
+    from qlwr.study.tune import best_preset, check_base, check_study_file, tune
 
     check_lowest(args, {"trials": 1, "workers": 1, "train_steps": 50_000})
-    load_preset(args.base)
+    check_base(load_preset(args.base), args.train_steps)
     check_study_file(args.study)
     study = tune(
         args.study,

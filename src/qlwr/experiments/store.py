@@ -32,6 +32,7 @@ import json
 import math
 import operator
 import os
+import re
 import sqlite3
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from datetime import datetime, timezone
@@ -169,6 +170,10 @@ EXPORT_COLUMNS: tuple[str, ...] = (
     *RUN_COLUMNS[2:],
 )
 """Columns of :meth:`ResultsStore.export_csv` and :meth:`ResultsStore.export_parquet`."""
+
+
+_TABLES: tuple[str, ...] = tuple(re.findall(r"CREATE TABLE (\w+)", _SCHEMA))
+"""The tables every results store has."""
 
 
 def is_csv_export(path: str | os.PathLike[str]) -> bool:
@@ -422,6 +427,13 @@ class ResultsStore:
             raise StoreError(
                 f"{self.path}: results store schema version {version} is older than "
                 f"{SCHEMA_VERSION} and cannot be migrated; export it with the qlwr that wrote it"
+            )
+        tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        missing = [t for t in _TABLES if t not in tables]
+        if missing:
+            raise StoreError(
+                f"{self.path}: a qlwr results store without its table(s) {missing}; damaged, "
+                f"expected the tables {list(_TABLES)}"
             )
         conn.execute("PRAGMA foreign_keys = ON")
         conn.execute(f"PRAGMA busy_timeout = {int(timeout_s * 1000)}")
@@ -764,6 +776,21 @@ class ResultsStore:
         keys = ("sweep_id", "chunk_id", "condition_id", "first_run", "n_runs", "status")
         cur = self._conn.execute(sql + " ORDER BY condition_id, first_run", args)
         return [dict(zip((*keys, "finished_at"), r, strict=True)) for r in cur]
+
+    def n_runs(self, sweep_id: str | None = None) -> int:
+        """Number of stored runs (of one sweep, or of all).
+
+        Parameters
+        ----------
+        sweep_id
+            Count only this sweep's runs.
+
+        Returns
+        -------
+        int
+        """
+        where, args = _where(sweep_id=sweep_id)
+        return int(self._conn.execute("SELECT count(*) FROM runs" + where, args).fetchone()[0])
 
     def _select_runs(
         self, sweep_id: str | None, condition_id: str | None

@@ -27,6 +27,7 @@ a kill and several processes can share one study.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sqlite3
@@ -102,6 +103,57 @@ def suggest_preset(trial: Any, base: Preset) -> Preset:
 
 _OPTUNA_TABLES = frozenset({"studies", "trials", "version_info"})
 """Tables every Optuna RDB storage has: what makes an SQLite file a study."""
+
+
+def check_base(base: Preset, train_steps: int) -> None:
+    """Refuse a base preset on which some trial of the search space would fail.
+
+    The trial presets at both corners of the space (every searched number at its
+    lowest, then at its highest value) are built and checked, before any work.
+
+    Parameters
+    ----------
+    base
+        The preset the unsearched settings come from.
+    train_steps
+        Updates per trial.
+
+    Raises
+    ------
+    ValueError
+        If a corner gives an invalid configuration; the message names the preset
+        and the field.
+    """
+    import optuna
+
+    from qlwr.learn.trainer import TrainConfig
+
+    # A trial of an in-memory study records the search space as suggest_preset asks.
+    verbosity = optuna.logging.get_verbosity()
+    optuna.logging.set_verbosity(optuna.logging.WARNING)  # no "new study created" line
+    try:
+        trial = optuna.create_study(storage=optuna.storages.InMemoryStorage()).ask()
+    finally:
+        optuna.logging.set_verbosity(verbosity)
+    # Every value is suggested before the preset is built: a preset that fails with
+    # these random values has still recorded the whole space.
+    with contextlib.suppress(ValueError):
+        suggest_preset(trial, base)
+    for corner in ("lowest", "highest"):
+        params: dict[str, Any] = {}
+        for name, dist in trial.distributions.items():
+            if isinstance(dist, optuna.distributions.CategoricalDistribution):
+                params[name] = dist.choices[0 if corner == "lowest" else -1]
+            else:
+                params[name] = dist.low if corner == "lowest" else dist.high
+        try:
+            preset = suggest_preset(optuna.trial.FixedTrial(params), base)
+            TrainConfig.from_preset(preset, steps=train_steps).world()
+        except ValueError as exc:
+            raise ValueError(
+                f"--base {base.name}: the trials with the {corner} searched values would "
+                f"fail: {exc}"
+            ) from None
 
 
 def check_study_file(path: os.PathLike[str] | str) -> Path:
@@ -278,6 +330,7 @@ def tune(
     import multiprocessing as mp
 
     preset = load_preset(base)
+    check_base(preset, train_steps)
     study = open_study(path)  # validates the file before any work starts
     done0 = len(study.trials)
     job = {
