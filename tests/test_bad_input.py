@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import re
 import shlex
 from pathlib import Path
@@ -68,15 +69,60 @@ def damaged_export(path: Path) -> None:
     path.write_bytes(bytes(data))
 
 
+def list_record(folder: Path) -> None:
+    """A run folder whose run.json is a JSON list."""
+    finished_run(folder)
+    (folder / "run.json").write_text("[]\n")
+
+
+def no_metrics(folder: Path) -> None:
+    """A reproduction folder whose store lost its metrics table."""
+    import sqlite3
+
+    other_protocol(folder)
+    conn = sqlite3.connect(folder / STORE_FILE)
+    conn.execute("DROP TABLE metrics")
+    conn.commit()
+    conn.close()
+
+
+def low_max(path: Path) -> None:
+    """The thesis-literal preset with ir_max 150: trials with doubled thresholds fail."""
+    from importlib import resources
+
+    text = (resources.files("qlwr.presets") / "thesis-literal.toml").read_text()
+    path.write_text(text.replace("ir_max = 255.0", "ir_max = 150.0"))
+
+
 FOLDERS = {
     "other-protocol": other_protocol,
     "finished-run": finished_run,
     "damaged.parquet": damaged_export,
+    "list-record": list_record,
+    "no-metrics": no_metrics,
+    "low-max.toml": low_max,
 }
 
 
-def snapshot(root: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(root)): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+def _sqlite_side_file(p: Path) -> bool:
+    """SQLite's shared-memory index of a store opened for reading, or its empty journal:
+    written by SQLite itself for a reader, they hold none of the store's data."""
+    for suffix in ("-shm", "-wal"):
+        store = p.with_name(p.name.removesuffix(suffix))
+        if p.name.endswith(suffix) and store.suffix == ".sqlite" and store.is_file():
+            return suffix == "-shm" or p.stat().st_size == 0
+    return False
+
+
+def snapshot(root: Path) -> dict[str, str]:
+    """Every folder and file under ``root``, files by the SHA-256 of their bytes."""
+    out = {}
+    for p in root.rglob("*"):
+        if p.is_dir():
+            out[str(p.relative_to(root))] = "folder"
+        elif not _sqlite_side_file(p):
+            out[str(p.relative_to(root))] = hashlib.sha256(p.read_bytes()).hexdigest()
+    return out
 
 
 def rows() -> list[tuple[str, str]]:
