@@ -680,3 +680,16 @@ def test_oversized_mlp_reproduces_samples_better_than_rule_of_thumb():
     small = _fit_quietly(MLPApproximator(max_iter=400, random_state=0), X, y)
     big = _fit_quietly(MLPApproximator("oversized", max_iter=400, random_state=0), X, y)
     assert big.score(X, y) > small.score(X, y)
+
+
+def test_an_unconverged_network_is_recorded_not_warned():
+    rng = np.random.default_rng(0)
+    X = rng.uniform(0, 255, size=(200, 5))
+    y = rng.normal(size=(200, 4))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        short = MLPApproximator(random_state=0, max_iter=3).fit(X, y)
+    assert short.converged_ is False and short.n_iter_ == 3
+    line = 2.0 * X[:, 0] + 1.0
+    easy = MLPApproximator(1, activation="identity", random_state=0, max_iter=5000).fit(X, line)
+    assert easy.converged_ is True and easy.n_iter_ < 5000

@@ -359,3 +359,14 @@ def test_a_store_of_another_protocol_is_refused_naming_each_field(tmp_path, caps
     assert 'preset: stored "default", given "thesis-literal"' in err_text
     assert str(tmp_path / STORE_FILE) in err_text
     assert sorted(p.name for p in tmp_path.iterdir()) == before  # refused before any work
+
+
+def test_a_figure_without_labelled_curves_draws_no_legend_and_no_warning(tmp_path):
+    import warnings
+
+    from qlwr.experiments.figures import fig_power
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        path = fig_power([], "arena1", "arena1", tmp_path / "power.png")
+    assert path.read_bytes()[:4] == b"\x89PNG"

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import warnings
 from collections.abc import Mapping, Sequence
 from itertools import pairwise
 from typing import Any
@@ -20,6 +21,7 @@ from typing import Any
 import numpy as np
 from scipy.special import expit
 from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.exceptions import ConvergenceWarning
 from sklearn.neural_network import MLPRegressor
 from sklearn.utils.validation import check_is_fitted, validate_data
 
@@ -109,6 +111,10 @@ class MLPApproximator(RegressorMixin, BaseEstimator):
         Number of targets.
     n_iter_ : int
         Solver iterations run (absent after :meth:`from_arrays`).
+    converged_ : bool
+        Whether the solver met its tolerance within ``max_iter`` iterations (absent
+        after :meth:`from_arrays`); scikit-learn's ``ConvergenceWarning`` is not
+        shown, this flag records it for the caller to report.
     mlp_ : MLPRegressor
         The fitted network (absent after :meth:`from_arrays`).
     n_features_in_ : int
@@ -223,7 +229,14 @@ class MLPApproximator(RegressorMixin, BaseEstimator):
             tol=self.tol,
             random_state=self.random_state,
         )
-        mlp.fit(Xs, Ys if Ys.shape[1] > 1 else Ys[:, 0])
+        # Stopping at max_iter is recorded (converged_), not printed as a warning.
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", ConvergenceWarning)
+            mlp.fit(Xs, Ys if Ys.shape[1] > 1 else Ys[:, 0])
+        for w in caught:
+            if not issubclass(w.category, ConvergenceWarning):
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        self.converged_ = not any(issubclass(w.category, ConvergenceWarning) for w in caught)
         self.mlp_ = mlp
         self.coefs_ = [np.array(c, dtype=np.float64) for c in mlp.coefs_]
         self.intercepts_ = [np.array(b, dtype=np.float64) for b in mlp.intercepts_]

@@ -6,11 +6,19 @@ import os
 import textwrap
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from qlwr.experiments import stats
 from qlwr.experiments.results import ConditionGroup, find
+
+
+def _legend(ax: Any, **kwargs: Any) -> None:
+    """A legend of the axes' labelled artists, or none when nothing is labelled (as
+    when a sweep holds no runs of a kind), without matplotlib's warning."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kwargs)
 
 
 def _plt():
@@ -137,7 +145,7 @@ def fig_power(
     ax.set_ylabel("mean steps to first collision")
     ax.set_yscale("log")
     ax.set_title(f"{arena}, Q-tables learned in {train_arena}")
-    ax.legend(fontsize=8)
+    _legend(ax, fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -166,7 +174,7 @@ def fig_arena_comparison(rows: list[dict], path: os.PathLike) -> Path:
             _bar_with_ci(ax, i + j * width, r[0], width, f"C{j}", label if i == 0 else None)
     ax.set_xticks(np.arange(len(arenas)) + width * (len(labels) - 1) / 2, arenas)
     ax.set_ylabel("mean steps to first collision (95% CI)")
-    ax.legend(fontsize=8)
+    _legend(ax, fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -185,7 +193,7 @@ def fig_collisions(arena, points: dict[str, np.ndarray], path: os.PathLike) -> P
     acute = corners[corners[:, 2] < 45]
     if len(acute):
         ax.scatter(acute[:, 0], acute[:, 1], marker="x", color="k", s=30, label="acute corners")
-    ax.legend(fontsize=7, loc="upper right")
+    _legend(ax, fontsize=7, loc="upper right")
     ax.set_title(f"first-collision positions, {arena.name}")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -217,7 +225,7 @@ def fig_survival(
     ax.set_ylabel("fraction of runs without a collision")
     ax.set_ylim(0, 1.02)
     ax.set_title(title)
-    ax.legend(fontsize=7)
+    _legend(ax, fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -244,7 +252,7 @@ def fig_boundary(
     ax.set_xlabel(xlabel)
     ax.set_ylabel("Q-value")
     ax.set_title("boundary smoothing: the table steps, LWR blends neighbouring states")
-    ax.legend(fontsize=8)
+    _legend(ax, fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -280,7 +288,7 @@ def fig_switch_points(result: dict, path: os.PathLike) -> Path:
     ax.set_xlim(0, 255)
     ax.invert_yaxis()
     ax.set_xlabel("reading (IR counts) at which the greedy action stops being forward")
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    _legend(ax, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -313,7 +321,7 @@ def fig_methods(result: dict, path: os.PathLike) -> Path:
     ax.set_ylabel("mean steps to first collision (95% CI)")
     ax.set_title("learning methods, the same protocol", fontsize=10)
     if labelled:
-        ax.legend(fontsize=8)
+        _legend(ax, fontsize=8)
     if episodes:
         ax = axes[0, 1]
         for k, method in enumerate(dict.fromkeys(r["method"] for r in episodes)):
@@ -364,7 +372,7 @@ def fig_methods(result: dict, path: os.PathLike) -> Path:
         ax.set_ylabel("mean steps to first collision (95% CI)")
         ax.set_title("iterated VQ: the table after each episode", fontsize=10)
         ax.set_ylim(bottom=0)
-        ax.legend(fontsize=7, loc="lower right")
+        _legend(ax, fontsize=7, loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
