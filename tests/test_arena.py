@@ -738,3 +738,18 @@ def test_documented_example_loads(tmp_path: Path) -> None:
     assert arena.name == "my_room"
     assert arena.n_segments == 6 + 4 + 3
     assert arena.free_area(ROBOT_RADIUS) > 5.0
+
+
+def test_an_arena_too_wide_or_with_too_many_vertices_is_refused(tmp_path: Path) -> None:
+    wide = tmp_path / "wide.toml"
+    wide.write_text("[wall]\nvertices = [[0, 0], [10000, 0], [10000, 10000], [0, 10000]]\n")
+    with pytest.raises(ArenaError, match=r"wall.vertices: the arena spans 10,000 m; expected an"):
+        load_arena(wide)
+    circle = [
+        [2 + math.cos(2 * math.pi * k / 10_000), 2 + math.sin(2 * math.pi * k / 10_000)]
+        for k in range(10_000)
+    ]
+    many = tmp_path / "many.toml"
+    many.write_text(f"[wall]\nvertices = {circle}\n")
+    with pytest.raises(ArenaError, match="polygon has 10,000 vertices; expected at most 1,000"):
+        load_arena(many)

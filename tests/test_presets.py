@@ -125,3 +125,38 @@ def test_evaluate_refuses_a_bad_preset_before_any_work(tmp_path, capsys):
     assert main(["evaluate", str(exp), "--out", str(out)]) == 2
     assert "thesis-literal" in capsys.readouterr().err
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("build", "message"),
+    [
+        (lambda: Quantizer(thresholds=tuple(range(1, 200)), ir_max=255.0), "make 3,200,000,000"),
+        (lambda: Quantizer(n_bump=12, bump="each", thresholds=(8, 30, 100, 200)), "4096 bump"),
+        (lambda: QLearningConfig(rewards={"forward": 1e308}), "max |r| / (1 - gamma) = inf"),
+        (lambda: QLearningConfig(gamma=0.9, rewards={"collision": -2e14}), "= 2e+15"),
+        (lambda: QLearningConfig(gamma=1.0, rewards={"forward": 5e3}), "with gamma = 1"),
+        (lambda: QLearningConfig(q_init=1e308), "q_init: expected a number in [-1e+15, 1e+15]"),
+        (lambda: TrainConfig(coverage_cell_m=1e-6), "coverage_cell_m: expected 0 (off) or"),
+        (lambda: TrainConfig(collision_cap=10**12), "collision_cap: expected an integer in [0,"),
+        (lambda: TrainConfig(sample_cap=10**12), "sample_cap: expected an integer in [0, 5,0"),
+    ],
+)
+def test_values_that_size_memory_are_bounded(build, message):
+    with pytest.raises(ValueError) as info:
+        build()
+    assert message in str(info.value), str(info.value)
+
+
+def test_sensor_and_episode_counts_are_bounded():
+    from qlwr.learn.iterated_vq import IteratedVQConfig
+    from qlwr.sim.sensors import IRSensor, SensorConfig
+
+    with pytest.raises(ValueError, match=r"n_rays must be an integer in \[1, 1,000\]"):
+        IRSensor("front", 0.0, 0.0, 30.0, 100_000_000)
+    with pytest.raises(ValueError, match="expected 1 to 16 switches, got 40"):
+        SensorConfig(bump_angles_deg=tuple(float(a) for a in range(40)))
+    with pytest.raises(ValueError, match=r"episodes: expected an integer in \[1, 1,000\]"):
+        IteratedVQConfig(episodes=100_000)
+    # The shipped presets and the defaults stay well inside every bound.
+    for name in ("default", "thesis-literal"):
+        TrainConfig.from_preset(name, coverage_cell_m=0.01, collision_cap=5_000_000)

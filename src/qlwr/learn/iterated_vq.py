@@ -45,6 +45,10 @@ VQ_FILE = "vq.npz"
 """Per-episode arrays of an iterated-VQ run folder."""
 
 
+MAX_EPISODES = 1_000
+"""The most episodes of a run: vq.npz keeps every episode's partition and table."""
+
+
 @dataclass(frozen=True)
 class IteratedVQConfig:
     """Parameters of iterated vector quantisation.
@@ -61,8 +65,12 @@ class IteratedVQConfig:
 
     def __post_init__(self) -> None:
         e = self.episodes
-        if isinstance(e, bool) or not isinstance(e, (int, np.integer)) or e < 1:
-            raise ValueError(f"episodes: expected an integer >= 1, got {e!r}")
+        if (
+            isinstance(e, bool)
+            or not isinstance(e, (int, np.integer))
+            or not 1 <= e <= MAX_EPISODES
+        ):
+            raise ValueError(f"episodes: expected an integer in [1, {MAX_EPISODES:,}], got {e!r}")
 
 
 @dataclass

@@ -67,6 +67,10 @@ N_LEARN = 3
 _MAX_SKIP = float(2**62)  # reservoir skips are clipped here before the int conversion
 
 
+MAX_ABS_Q = 1e15
+"""The largest Q-value a configuration may lead to (float64 sums stay exact to 0.1)."""
+
+
 @dataclass(frozen=True)
 class QLearningConfig:
     """Parameters of the Q-learning update and its exploration (thesis 4.1)."""
@@ -97,6 +101,19 @@ class QLearningConfig:
             )
         full = dict(DEFAULT_REWARDS)
         full.update({k: float(v) for k, v in self.rewards.items()})
+        # |Q| never exceeds max |r| / (1 - gamma) (and q_init): keep it far from overflow.
+        largest = max(abs(v) for v in full.values())
+        bound = largest / (1.0 - self.gamma) if self.gamma < 1 else largest * 1e12
+        if bound > MAX_ABS_Q:
+            raise ValueError(
+                f"QLearningConfig.rewards: max |r| / (1 - gamma) = {bound:.3g}; expected at "
+                f"most {MAX_ABS_Q:.0e} (with gamma = 1, |r| x 1e12 updates)"
+            )
+        if abs(self.q_init) > MAX_ABS_Q:
+            raise ValueError(
+                f"QLearningConfig.q_init: expected a number in [-{MAX_ABS_Q:.0e}, "
+                f"{MAX_ABS_Q:.0e}], got {self.q_init!r}"
+            )
         object.__setattr__(self, "rewards", full)
 
     def reward_vector(self) -> np.ndarray:

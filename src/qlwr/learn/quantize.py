@@ -129,6 +129,10 @@ def _states_of(obs, quant, out):
         out[m] = _state_of(obs[m], quant)
 
 
+MAX_STATES = 2_000_000
+"""The most discrete states: the Q-table, centroids and visits are per state."""
+
+
 @dataclass(frozen=True)
 class Quantizer:
     """Maps an observation (IR readings, then bump switches) to a discrete state.
@@ -201,6 +205,14 @@ class Quantizer:
             raise ValueError(
                 f"Quantizer.ir_max: expected a number above the largest threshold "
                 f"({table.max()}), got {self.ir_max!r}"
+            )
+        codes = 1 if self.n_bump == 0 else (2**self.n_bump if self.bump == "each" else 2)
+        n_states = (table.shape[1] + 1) ** self.n_ir * codes
+        if n_states > MAX_STATES:
+            raise ValueError(
+                f"Quantizer: {table.shape[1] + 1} levels of {self.n_ir} IR sensors "
+                f"with {codes} bump codes make {n_states:,} states; expected at most "
+                f"{MAX_STATES:,}"
             )
         # Store plain tuples so the dataclass stays hashable and JSON-friendly.
         shared = bool((table == table[0]).all())

@@ -118,6 +118,13 @@ def parts_from_dict(data: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+MIN_COVERAGE_CELL_M = 0.01
+"""The smallest coverage cell: a 20 m arena (the largest) then has 4 M cells."""
+
+MAX_CAP = 5_000_000
+"""The most collisions or sampled observations a run keeps (some 100-200 MB)."""
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """Everything that determines a training run (saved in ``run.json``)."""
@@ -196,6 +203,18 @@ class TrainConfig:
                 f"TrainConfig.checkpoint_every: expected a multiple of history_every "
                 f"({self.history_every}), got {self.checkpoint_every}"
             )
+        cell = self.coverage_cell_m
+        if not (math.isfinite(cell) and (cell == 0 or MIN_COVERAGE_CELL_M <= cell)):
+            raise ValueError(
+                f"TrainConfig.coverage_cell_m: expected 0 (off) or a number >= "
+                f"{MIN_COVERAGE_CELL_M} m, got {cell!r}"
+            )
+        for name in ("collision_cap", "sample_cap"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 0 <= v <= MAX_CAP:
+                raise ValueError(
+                    f"TrainConfig.{name}: expected an integer in [0, {MAX_CAP:,}], got {v!r}"
+                )
         if self.start_pose is not None:
             object.__setattr__(self, "start_pose", tuple(float(v) for v in self.start_pose))
         if self.method == "online-lwr":

@@ -33,6 +33,12 @@ PACKAGE_PREFIX = "package:"
 """Start of the ``source`` of a shipped arena: ``"package:arena1"``."""
 
 _TOP_KEYS = ("name", "description", "rotate_deg", "reflectivity", "wall", "obstacles")
+MAX_VERTICES = 1_000
+"""The most vertices of one polygon (the layout checks compare every pair of edges)."""
+
+MAX_EXTENT_M = 20.0
+"""The widest arena, in metres (a robot of 8.5 cm radius in rooms of a few metres)."""
+
 _WALL_KEYS = ("vertices", "reflectivity")
 _OBSTACLE_KEYS = ("name", "vertices", "reflectivity")
 
@@ -162,6 +168,10 @@ class _Validator:
             value = list(value) if value.ndim > 0 else value.item()
         if not isinstance(value, (list, tuple)):
             raise self.fail(field, f"got {_type_name(value)}", pair_msg)
+        if len(value) > MAX_VERTICES:
+            raise self.fail(
+                field, f"polygon has {len(value):,} vertices", f"at most {MAX_VERTICES:,} vertices"
+            )
         coords = []
         for k, v in enumerate(value):
             if isinstance(v, np.ndarray):
@@ -326,6 +336,14 @@ def check_arena_data(data: Mapping[str, Any], source: str) -> ArenaSpec:
     if "vertices" not in wall_tab:
         raise v.fail("wall.vertices", "missing", "vertices = [[x, y], ...] in the [wall] table")
     wall = v.polygon(wall_tab["vertices"], "wall.vertices")
+    extent = float(np.max(np.ptp(wall, axis=0)))
+    if extent > MAX_EXTENT_M:
+        raise v.fail(
+            "wall.vertices",
+            f"the arena spans {extent:,.6g} m",
+            f"an arena at most {MAX_EXTENT_M:g} m across (its coverage grid and free-space "
+            "map grow with its area)",
+        )
     wall_refl = v.reflectivity(wall_tab.get("reflectivity", default_refl), "wall.reflectivity")
 
     obs_list = data.get("obstacles", [])

@@ -26,6 +26,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+MAX_RAYS = 1_000
+"""The most rays of one IR fan (each is cast on every step)."""
+
+MAX_BUMP_SWITCHES = 16
+"""The most bump switches (with ``bump = "each"`` every one doubles the states)."""
+
 
 @dataclass(frozen=True)
 class IRSensor:
@@ -53,8 +59,11 @@ class IRSensor:
     n_rays: int
 
     def __post_init__(self) -> None:
-        if self.n_rays < 1:
-            raise ValueError(f"IRSensor {self.name!r}: n_rays must be >= 1, got {self.n_rays}")
+        if isinstance(self.n_rays, bool) or not 1 <= self.n_rays <= MAX_RAYS:
+            raise ValueError(
+                f"IRSensor {self.name!r}: n_rays must be an integer in [1, {MAX_RAYS:,}], "
+                f"got {self.n_rays}"
+            )
         if not (0.0 <= self.fov_deg < 180.0):
             raise ValueError(
                 f"IRSensor {self.name!r}: fov_deg must be in [0, 180), got {self.fov_deg}"
@@ -122,8 +131,11 @@ class SensorConfig:
                 )
         if not (math.isfinite(self.ir_noise) and self.ir_noise >= 0):
             raise ValueError(f"SensorConfig.ir_noise: expected >= 0, got {self.ir_noise!r}")
-        if not self.bump_angles_deg:
-            raise ValueError("SensorConfig.bump_angles_deg: expected at least one switch")
+        if not 1 <= len(self.bump_angles_deg) <= MAX_BUMP_SWITCHES:
+            raise ValueError(
+                f"SensorConfig.bump_angles_deg: expected 1 to {MAX_BUMP_SWITCHES} switches, got "
+                f"{len(self.bump_angles_deg)}"
+            )
 
     @property
     def n_ir(self) -> int:
