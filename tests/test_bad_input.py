@@ -31,6 +31,16 @@ FIXTURES = {
     "zero-cap.toml": "[protocol]\nmax_steps = 0\n",
     "four-runs.toml": "[protocol]\nruns = 4\n",
     "text.png": "not an image\n",
+    "twin-arenas.toml": '[protocol]\narenas = ["a/box.toml", "b/box.toml"]\n',
+    "a/box.toml": "[wall]\nvertices = [[0, 0], [3, 0], [3, 3], [0, 3]]\n",
+    "b/box.toml": "[wall]\nvertices = [[0, 0], [3, 0], [3, 3], [0, 3]]\n",
+    "same-arena.toml": '[protocol]\narenas = ["arena1", "arena1"]\n',
+    "same-power.toml": "[protocol]\npowers = [1.0, 1.0]\n",
+    "huge-seed.toml": "[protocol]\nseeds = [9223372036854775808]\n",
+    "many-neighbours.toml": "[protocol]\nn_neighbors = 100000\n",
+    "many-rays.toml": "[[sensors.ir]]\nname = 'front'\nmount_deg = 0.0\ndirection_deg = 0.0\n"
+    "fov_deg = 30.0\nn_rays = 100000000\n",
+    "wide.toml": "[wall]\nvertices = [[0, 0], [10000, 0], [10000, 10000], [0, 10000]]\n",
 }
 
 
@@ -135,6 +145,7 @@ def rows() -> list[tuple[str, str]]:
 def test_documented_bad_input(command, message, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     for name, text in FIXTURES.items():
+        (tmp_path / name).parent.mkdir(exist_ok=True)
         (tmp_path / name).write_text(text)
     for name, build in FOLDERS.items():
         build(tmp_path / name)

@@ -136,6 +136,12 @@ class ProtocolConfig:
             fail("seeds", "a non-empty list of integers >= 0")
         if len(set(self.seeds)) != len(self.seeds):
             fail("seeds", "distinct seeds")
+        if not all(v < 2**63 for v in (*self.seeds, self.base_seed)):
+            fail("seeds" if any(v >= 2**63 for v in self.seeds) else "base_seed", "seeds < 2**63")
+        for name in ("arenas", "powers", "degrees", "control_powers", "gaussian_bandwidths"):
+            values = getattr(self, name)
+            if len(set(values)) != len(values):
+                fail(name, "distinct values (each condition once)")
         if not self.powers or not all(is_num(v) and v > 0 for v in self.powers):
             fail("powers", "a non-empty list of numbers > 0")
         if not all(is_num(v) and v > 0 for v in self.control_powers):
@@ -158,9 +164,24 @@ class ProtocolConfig:
         from qlwr.presets import load_preset
         from qlwr.sim.arena import load_arena
 
-        load_preset(self.preset)
+        preset = load_preset(self.preset)
+        names: dict[str, str] = {}
         for arena in self.arenas:
-            load_arena(arena)
+            name = load_arena(arena).name
+            if name in names:
+                raise ValueError(
+                    f"protocol.arenas: {names[name]!r} and {arena!r} are both named {name!r}; "
+                    "expected arenas of distinct names (their runs share folders by name)"
+                )
+            names[name] = arena
+        states = preset.quantizer.n_states
+        for field_name in ("n_neighbors", "knn_k"):
+            if getattr(self, field_name) > states:
+                raise ValueError(
+                    f"protocol.{field_name}: expected at most the {states:,} states of preset "
+                    f"{preset.name!r} (the most sample points a table has), got "
+                    f"{getattr(self, field_name):,}"
+                )
 
     @classmethod
     def quick(cls) -> ProtocolConfig:
