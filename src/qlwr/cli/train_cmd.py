@@ -63,7 +63,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument(
         "--resume",
         action="store_true",
-        help="continue from the run folder's checkpoint (a fresh run if it has none)",
+        help="continue from the run folder's checkpoint (without one, a fresh run only in "
+        "an empty or new folder)",
     )
     p.add_argument(
         "--seeds",
