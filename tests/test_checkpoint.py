@@ -322,3 +322,20 @@ def test_resume_names_every_changed_field_with_both_values(tmp_path):
     message = str(info.value)
     assert f"sensors.ir_noise: stored {cfg.sensors.ir_noise}" in message, message
     assert "seed: stored 3, given 4" in message, message
+
+
+def test_a_trainer_that_fails_to_start_leaves_no_folder(tmp_path, monkeypatch):
+    from qlwr.learn import trainer as trainer_module
+
+    def broken(self, *args, **kwargs):
+        raise ValueError("cannot build the learner")
+
+    monkeypatch.setattr(trainer_module.Trainer, "__init__", broken)
+    with pytest.raises(ValueError, match="cannot build the learner"):
+        open_run(small_config(), tmp_path / "new", resume=False)
+    assert list(tmp_path.iterdir()) == []
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    with pytest.raises(ValueError, match="cannot build the learner"):
+        open_run(small_config(), kept, resume=True)
+    assert kept.is_dir()  # a folder that was there before stays

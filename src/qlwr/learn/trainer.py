@@ -51,6 +51,7 @@ Run folder (all ``.npz`` load with ``allow_pickle=False`` and carry checksums):
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import functools
 import io
@@ -892,11 +893,16 @@ def open_run(config: TrainConfig, run_dir: os.PathLike[str] | str, resume: bool)
     """
     d = Path(run_dir)
     _refuse_a_held_folder(d, resume)  # before the lock file is written; again under it
+    created = not d.exists()
     lock = FolderLock(d, "qlwr train")  # taken before the checkpoint is read
     try:
         trainer = _open_locked(config, d, resume)
     except BaseException:
         lock.release()
+        if created:  # a folder made for this run holds only the lock: leave nothing
+            with contextlib.suppress(OSError):
+                lock.path.unlink()
+                d.rmdir()
         raise
     trainer._lock = lock
     return trainer
