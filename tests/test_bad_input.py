@@ -41,6 +41,7 @@ FIXTURES = {
     "many-rays.toml": "[[sensors.ir]]\nname = 'front'\nmount_deg = 0.0\ndirection_deg = 0.0\n"
     "fov_deg = 30.0\nn_rays = 100000000\n",
     "wide.toml": "[wall]\nvertices = [[0, 0], [10000, 0], [10000, 10000], [0, 10000]]\n",
+    "latin1.toml": "[protocol]\n# caf\xe9\nruns = 3\n".encode("latin-1"),
 }
 
 
@@ -96,6 +97,17 @@ def no_metrics(folder: Path) -> None:
     conn.close()
 
 
+def odd_sweep(folder: Path) -> None:
+    """A reproduction folder whose sweep's configuration is a JSON list."""
+    import sqlite3
+
+    other_protocol(folder)
+    conn = sqlite3.connect(folder / STORE_FILE)
+    conn.execute("UPDATE sweeps SET config_json = '[]'")
+    conn.commit()
+    conn.close()
+
+
 def low_max(path: Path) -> None:
     """The thesis-literal preset with ir_max 150: trials with doubled thresholds fail."""
     from importlib import resources
@@ -110,6 +122,7 @@ FOLDERS = {
     "damaged.parquet": damaged_export,
     "list-record": list_record,
     "no-metrics": no_metrics,
+    "odd-sweep": odd_sweep,
     "low-max.toml": low_max,
 }
 
@@ -146,7 +159,10 @@ def test_documented_bad_input(command, message, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     for name, text in FIXTURES.items():
         (tmp_path / name).parent.mkdir(exist_ok=True)
-        (tmp_path / name).write_text(text)
+        if isinstance(text, bytes):
+            (tmp_path / name).write_bytes(text)
+        else:
+            (tmp_path / name).write_text(text)
     for name, build in FOLDERS.items():
         build(tmp_path / name)
     before = snapshot(tmp_path)

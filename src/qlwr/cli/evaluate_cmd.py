@@ -53,7 +53,11 @@ def load_experiment(path: Path) -> dict:
     from qlwr.experiments.protocol import ProtocolConfig
 
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"experiment file {path}: not UTF-8 text (byte {exc.start}); expected a TOML file"
+        ) from None
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"experiment file {path}: TOML syntax: {exc}") from exc
     unknown = sorted(set(data) - {"protocol"})

@@ -566,10 +566,19 @@ class ResultsStore:
         ).fetchone()
         if row is None:
             raise StoreError(f"{self.path}: no sweep {sweep_id!r}")
+        try:
+            config = json.loads(row[2])
+        except (TypeError, json.JSONDecodeError):
+            config = None
+        if not isinstance(config, dict):
+            raise StoreError(
+                f"{self.path}: sweeps.config_json of {sweep_id!r}: expected a JSON object (the "
+                "sweep's configuration); the store is damaged"
+            )
         return {
             "sweep_id": row[0],
             "created": row[1],
-            "config": json.loads(row[2]),
+            "config": config,
             "code_version": row[3],
             "status": row[4],
         }
