@@ -262,3 +262,32 @@ def test_a_base_preset_some_trials_would_fail_on_is_refused_first(tmp_path, caps
     assert "--base low-max: the trials with the highest searched values would fail" in err
     assert "Quantizer.ir_max" in err and len(err.strip().splitlines()) == 1, err
     assert not study.exists()
+
+
+def test_a_study_that_another_process_is_creating_opens_on_a_retry(tmp_path, monkeypatch):
+    import optuna
+
+    from qlwr.study import tune as tune_module
+
+    real = optuna.create_study
+    calls = []
+
+    def racing(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 1:
+            raise RuntimeError(
+                "(sqlite3.OperationalError) table studies already exists\n[SQL: ...]"
+            )
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(optuna, "create_study", racing)
+    monkeypatch.setattr(tune_module.time, "sleep", lambda s: None)
+    assert open_study(tmp_path / "study.sqlite") is not None and len(calls) == 2
+
+    def always(*args, **kwargs):
+        raise RuntimeError("(sqlite3.OperationalError) disk I/O error\n[SQL: ...]\n(Background)")
+
+    monkeypatch.setattr(optuna, "create_study", always)
+    with pytest.raises(StudyFileError) as info:
+        open_study(tmp_path / "other.sqlite")
+    assert "disk I/O error" in str(info.value) and "\n" not in str(info.value)

@@ -218,18 +218,29 @@ def open_study(path: os.PathLike[str] | str, seed: int = 0):
     import optuna
 
     p = check_study_file(path)
-    try:
-        return optuna.create_study(
-            study_name=STUDY_NAME,
-            storage=f"sqlite:///{p.resolve()}",
-            direction="maximize",
-            sampler=optuna.samplers.TPESampler(seed=seed, multivariate=True),
-            load_if_exists=True,
-        )
-    except Exception as exc:  # Optuna wraps SQLAlchemy errors in several types
-        raise StudyFileError(
-            f"study file {p}: cannot be opened as an Optuna study ({exc})"
-        ) from None
+    # Two processes creating one new study race to create its tables: the loser finds
+    # them made and opens the study on a second try.
+    for attempt in range(_OPEN_ATTEMPTS):
+        try:
+            return optuna.create_study(
+                study_name=STUDY_NAME,
+                storage=f"sqlite:///{p.resolve()}",
+                direction="maximize",
+                sampler=optuna.samplers.TPESampler(seed=seed, multivariate=True),
+                load_if_exists=True,
+            )
+        except Exception as exc:  # Optuna wraps SQLAlchemy errors in several types
+            if attempt + 1 < _OPEN_ATTEMPTS:
+                time.sleep(0.2 * (attempt + 1))
+                continue
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise StudyFileError(
+                f"study file {p}: cannot be opened as an Optuna study ({first})"
+            ) from None
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+_OPEN_ATTEMPTS = 4
 
 
 def run_trial(
