@@ -155,7 +155,7 @@ def test_sensor_and_episode_counts_are_bounded():
         IRSensor("front", 0.0, 0.0, 30.0, 100_000_000)
     with pytest.raises(ValueError, match="expected 1 to 16 switches, got 40"):
         SensorConfig(bump_angles_deg=tuple(float(a) for a in range(40)))
-    with pytest.raises(ValueError, match=r"episodes: expected an integer in \[1, 1,000\]"):
+    with pytest.raises(ValueError, match="episodes: expected an integer <= 1,000"):
         IteratedVQConfig(episodes=100_000)
     # The shipped presets and the defaults stay well inside every bound.
     for name in ("default", "thesis-literal"):

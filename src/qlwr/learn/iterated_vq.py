@@ -65,12 +65,10 @@ class IteratedVQConfig:
 
     def __post_init__(self) -> None:
         e = self.episodes
-        if (
-            isinstance(e, bool)
-            or not isinstance(e, (int, np.integer))
-            or not 1 <= e <= MAX_EPISODES
-        ):
-            raise ValueError(f"episodes: expected an integer in [1, {MAX_EPISODES:,}], got {e!r}")
+        if isinstance(e, bool) or not isinstance(e, (int, np.integer)) or e < 1:
+            raise ValueError(f"episodes: expected an integer >= 1, got {e!r}")
+        if e > MAX_EPISODES:
+            raise ValueError(f"episodes: expected an integer <= {MAX_EPISODES:,}, got {e!r}")
 
 
 @dataclass
