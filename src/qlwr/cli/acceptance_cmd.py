@@ -26,12 +26,33 @@ def add_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
+_RUN_FILES = ("run.json", "qtable.npz", "history.csv", "coverage.npz", "collisions.npz")
+
+
+def _is_measures(path: Path) -> bool:
+    """Whether ``path`` holds what --json writes: a JSON list of objects with a run_dir."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+    return isinstance(data, list) and all(isinstance(d, dict) and "run_dir" in d for d in data)
+
+
 def run(args: argparse.Namespace) -> int:
+    from qlwr._files import atomic_write_text, check_output
     from qlwr.learn.trainer import load_run
     from qlwr.sim.world import World
     from qlwr.study.acceptance import AcceptanceBudget, measure
 
     budget = AcceptanceBudget(recovery_steps=args.recovery_steps)
+    if args.json:
+        check_output(
+            args.json,
+            option="--json",
+            kind="a JSON list of acceptance measures",
+            is_kind=_is_measures,
+            inputs=[d / name for d in args.run_dirs for name in _RUN_FILES],
+        )
     runs = [(d, load_run(d)) for d in args.run_dirs]  # every folder is read before any work
     arenas = args.arena or ["arena1", "arena2", "arena3"]
     worlds = {a: World(a) for a in arenas}  # bad arena names fail here, before any work
@@ -56,6 +77,6 @@ def run(args: argparse.Namespace) -> int:
                     flush=True,
                 )
     if args.json:
-        args.json.write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
+        atomic_write_text(args.json, json.dumps(out, indent=1) + "\n")
         print(f"wrote {args.json}")
     return 0

@@ -35,7 +35,19 @@ def add_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
+def _is_preset(path: Path) -> bool:
+    """Whether ``path`` is a preset file (which --best may replace)."""
+    from qlwr.presets import load_preset
+
+    try:
+        load_preset(path)
+    except (ValueError, OSError):
+        return False
+    return True
+
+
 def run(args: argparse.Namespace) -> int:
+    from qlwr._files import atomic_write_text, check_output
     from qlwr.cli import check_lowest
     from qlwr.presets import load_preset
     from qlwr.study.tune import best_preset, check_base, check_study_file, tune
@@ -43,6 +55,14 @@ def run(args: argparse.Namespace) -> int:
     check_lowest(args, {"trials": 1, "workers": 1, "train_steps": 50_000})
     check_base(load_preset(args.base), args.train_steps)
     check_study_file(args.study)
+    if args.best:
+        check_output(
+            args.best,
+            option="--best",
+            kind="a preset file",
+            is_kind=_is_preset,
+            inputs=[args.study, *([args.base] if Path(args.base).is_file() else [])],
+        )
     study = tune(
         args.study,
         args.trials,
@@ -63,6 +83,6 @@ def run(args: argparse.Namespace) -> int:
         f"table coverage {attrs['table_coverage']:.0%}, stuck {attrs['table_stuck_fraction']:.0%}"
     )
     if args.best:
-        args.best.write_text(best_preset(study, args.base).to_toml(), encoding="utf-8")
+        atomic_write_text(args.best, best_preset(study, args.base).to_toml())
         print(f"wrote {args.best}")
     return 0

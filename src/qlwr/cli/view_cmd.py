@@ -99,6 +99,22 @@ def _make_app(args: argparse.Namespace):
     )
 
 
+def _is_recording(path: Path) -> bool:
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(12)
+    except OSError:
+        return False
+    return head[:6] in (b"GIF87a", b"GIF89a") or head[4:8] == b"ftyp"
+
+
+def _check_record(path: Path) -> None:
+    """Refuse a --record target that is an existing file other than a recording."""
+    from qlwr._files import check_output
+
+    check_output(path, option="--record", kind="a GIF or MP4 recording", is_kind=_is_recording)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``qlwr view``; return the exit code."""
     if not args.headless:
@@ -108,6 +124,8 @@ def run(args: argparse.Namespace) -> int:
                 raise ValueError(f"{name} applies to --headless runs only")
     if args.headless:
         return _run_headless(args)
+    if args.record:
+        _check_record(args.record)
     app = _make_app(args)
     if args.record:
         app.start_recording(args.record)
@@ -128,6 +146,8 @@ def _run_headless(args: argparse.Namespace) -> int:
         from qlwr.viewer.app import check_screenshot
 
         check_screenshot(args.screenshot)
+    if args.record:
+        _check_record(args.record)
     # Fail on a bad --record before spending time on the run.
     recorder = Recorder(args.record, fps=15) if args.record else None
     app = _make_app(args)
