@@ -50,10 +50,10 @@ def run(args: argparse.Namespace) -> int:
     from qlwr._files import atomic_write_text, check_output
     from qlwr.cli import check_lowest
     from qlwr.presets import load_preset
-    from qlwr.study.tune import best_preset, check_base, check_study_file, tune
+    from qlwr.study.tune import best_preset, check_study_file, tune
 
     check_lowest(args, {"trials": 1, "workers": 1, "train_steps": 50_000})
-    check_base(load_preset(args.base), args.train_steps)
+    load_preset(args.base)
     check_study_file(args.study)
     if args.best:
         check_output(
