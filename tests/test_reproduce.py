@@ -370,3 +370,18 @@ def test_a_figure_without_labelled_curves_draws_no_legend_and_no_warning(tmp_pat
         warnings.simplefilter("error")
         path = fig_power([], "arena1", "arena1", tmp_path / "power.png")
     assert path.read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"arenas": ("arena1", "arena1")}, "protocol.arenas: expected distinct values"),
+        ({"degrees": (0, 0)}, "protocol.degrees: expected distinct values"),
+        ({"nn_sizes": ("oversized", "oversized")}, "protocol.nn_sizes: expected distinct"),
+        ({"seeds": (2**63,)}, r"protocol.seeds: expected seeds < 2\*\*63"),
+        ({"base_seed": 2**64}, r"protocol.base_seed: expected seeds < 2\*\*63"),
+    ],
+)
+def test_a_protocol_with_duplicates_or_huge_seeds_is_refused(changes, match):
+    with pytest.raises(ValueError, match=match):
+        ProtocolConfig(**changes)

@@ -138,7 +138,14 @@ class ProtocolConfig:
             fail("seeds", "distinct seeds")
         if not all(v < 2**63 for v in (*self.seeds, self.base_seed)):
             fail("seeds" if any(v >= 2**63 for v in self.seeds) else "base_seed", "seeds < 2**63")
-        for name in ("arenas", "powers", "degrees", "control_powers", "gaussian_bandwidths"):
+        for name in (
+            "arenas",
+            "powers",
+            "degrees",
+            "control_powers",
+            "gaussian_bandwidths",
+            "nn_sizes",
+        ):
             values = getattr(self, name)
             if len(set(values)) != len(values):
                 fail(name, "distinct values (each condition once)")
