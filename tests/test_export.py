@@ -136,3 +136,83 @@ def test_an_export_is_not_exported_again(tmp_path: Path, capsys) -> None:
     assert main(argv) == 2
     assert "is already an export" in capsys.readouterr().err
     assert not (tmp_path / "x.csv").exists()
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--csv", "results.sqlite"], "--csv results.sqlite: is an input of this command"),
+        (["--parquet", "results.sqlite"], "--parquet results.sqlite: is an input"),
+        (["--csv", "link.csv"], "--csv link.csv: is an input"),
+        (["--csv", "run.json"], "--csv run.json: an existing file that is not a CSV export"),
+        (["--parquet", "run.json"], "--parquet run.json: an existing file that is not a Parquet"),
+        (["--csv", "x.out", "--parquet", "x.out"], "--parquet x.out: is also the --csv file"),
+    ],
+)
+def test_an_export_never_replaces_its_store_or_another_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys, flags, message
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    _fill(tmp_path / "results.sqlite", n_conditions=1, runs=5)
+    (tmp_path / "run.json").write_text('{"config": {}}')
+    (tmp_path / "link.csv").symlink_to(tmp_path / "results.sqlite")
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()}
+    assert main(["report", "results.sqlite", "--out", "out", *flags]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1, err
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()} == before
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_damaged_export_is_refused_in_one_line_naming_it(tmp_path: Path, capsys) -> None:
+    store_path = tmp_path / "results.sqlite"
+    _fill(store_path, n_conditions=4, runs=5)
+    path = tmp_path / "runs.parquet"
+    write_export(store_path, path, SWEEP)
+    good = path.read_bytes()
+    want = read_export(path)
+    refused = 0
+    for at in [*range(4, len(good) - 8, max(1, len(good) // 60)), 200]:
+        bad = bytearray(good)
+        bad[at] ^= 0x10
+        path.write_bytes(bytes(bad))
+        try:
+            got = read_export(path)
+        except ValueError as exc:
+            assert str(exc).startswith(f"{path}: ") and "\n" not in str(exc), (at, exc)
+            refused += 1
+            continue
+        # A byte the reader never uses (statistics, padding) may change: nothing else.
+        assert _same(got.runs, want.runs), at
+        assert (got.sweep, got.conditions, got.metrics) == (
+            want.sweep,
+            want.conditions,
+            want.metrics,
+        )
+    assert refused >= 20  # the footer holds the metadata twice: one copy is never read
+    path.write_bytes(good)
+    bad = bytearray(good)
+    bad[200] ^= 0x10
+    path.write_bytes(bytes(bad))
+    assert main(["report", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_report_of_a_store_without_runs_says_so_and_writes_nothing(
+    tmp_path: Path, capsys
+) -> None:
+    store_path = tmp_path / "results.sqlite"
+    with ResultsStore(store_path) as store:
+        store.create_sweep(SWEEP, CONFIG, "0.1.0")
+        store.add_condition(SWEEP, Condition("lwr", "arena1", "arena1", 0, power=1.0, degree=0))
+    out = tmp_path / "out"
+    argv = ["report", str(store_path), "--out", str(out), "--csv", str(tmp_path / "x.csv")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert f"{store_path}: sweep 'reproduce' holds no runs yet" in err, err
+    assert len(err.strip().splitlines()) == 1
+    assert not out.exists() and not (tmp_path / "x.csv").exists()
+    assert main(["report", str(store_path), "--sweep", "nope"]) == 2
+    assert "--sweep 'nope': not a sweep of" in capsys.readouterr().err

@@ -358,3 +358,29 @@ def test_a_store_of_another_protocol_is_refused_naming_each_field(tmp_path, caps
     assert 'preset: stored "default", given "thesis-literal"' in err_text
     assert str(tmp_path / STORE_FILE) in err_text
     assert sorted(p.name for p in tmp_path.iterdir()) == before  # refused before any work
+
+
+def test_a_figure_without_labelled_curves_draws_no_legend_and_no_warning(tmp_path):
+    import warnings
+
+    from qlwr.experiments.figures import fig_power
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        path = fig_power([], "arena1", "arena1", tmp_path / "power.png")
+    assert path.read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"arenas": ("arena1", "arena1")}, "protocol.arenas: expected distinct values"),
+        ({"degrees": (0, 0)}, "protocol.degrees: expected distinct values"),
+        ({"nn_sizes": ("oversized", "oversized")}, "protocol.nn_sizes: expected distinct"),
+        ({"seeds": (2**63,)}, r"protocol.seeds: expected seeds < 2\*\*63"),
+        ({"base_seed": 2**64}, r"protocol.base_seed: expected seeds < 2\*\*63"),
+    ],
+)
+def test_a_protocol_with_duplicates_or_huge_seeds_is_refused(changes, match):
+    with pytest.raises(ValueError, match=match):
+        ProtocolConfig(**changes)

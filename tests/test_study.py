@@ -245,3 +245,73 @@ def test_sensitivity_variants_and_a_small_run(tmp_path):
         tmp_path, 100_000, (0,), workers=1, budget=SMALL, names=["default"], log=messages.append
     )
     assert messages == ["sensitivity: default: already measured"]
+
+
+def test_tune_opens_only_studies_or_new_files(tmp_path, capsys):
+    import sqlite3
+
+    from qlwr.experiments.store import ResultsStore
+
+    store = tmp_path / "results.sqlite"
+    with ResultsStore(store) as s:
+        s.create_sweep("demo", {"runs": 1}, "0.1.0")
+    before = store.read_bytes()
+    assert main(["tune", "--study", str(store), "--trials", "1"]) == 2
+    err = capsys.readouterr().err
+    assert f"study file {store}: an SQLite database of other tables" in err, err
+    assert len(err.strip().splitlines()) == 1
+    assert store.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.sqlite"]  # no side files
+    with sqlite3.connect(store) as conn:
+        assert "trials" not in {r[0] for r in conn.execute("SELECT name FROM sqlite_master")}
+    # A new file, an empty file and an empty database are accepted; so is a study.
+    empty = tmp_path / "empty.sqlite"
+    empty.touch()
+    sqlite3.connect(tmp_path / "blank.sqlite").close()
+    for name in ("new.sqlite", "empty.sqlite", "blank.sqlite"):
+        assert check_study_file(tmp_path / name) == tmp_path / name
+    open_study(tmp_path / "study.sqlite")
+    assert check_study_file(tmp_path / "study.sqlite") == tmp_path / "study.sqlite"
+
+
+def test_a_base_preset_some_trials_would_fail_on_is_refused_first(tmp_path, capsys):
+    from importlib import resources
+
+    text = (resources.files("qlwr.presets") / "thesis-literal.toml").read_text()
+    base = tmp_path / "low-max.toml"
+    base.write_text(text.replace("ir_max = 255.0", "ir_max = 150.0"))
+    study = tmp_path / "study.sqlite"
+    assert main(["tune", "--study", str(study), "--trials", "1", "--base", str(base)]) == 2
+    err = capsys.readouterr().err
+    assert "--base low-max: the trials with the highest searched values would fail" in err
+    assert "Quantizer.ir_max" in err and len(err.strip().splitlines()) == 1, err
+    assert not study.exists()
+
+
+def test_a_study_that_another_process_is_creating_opens_on_a_retry(tmp_path, monkeypatch):
+    import optuna
+
+    from qlwr.study import tune as tune_module
+
+    real = optuna.create_study
+    calls = []
+
+    def racing(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 1:
+            raise RuntimeError(
+                "(sqlite3.OperationalError) table studies already exists\n[SQL: ...]"
+            )
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(optuna, "create_study", racing)
+    monkeypatch.setattr(tune_module.time, "sleep", lambda s: None)
+    assert open_study(tmp_path / "study.sqlite") is not None and len(calls) == 2
+
+    def always(*args, **kwargs):
+        raise RuntimeError("(sqlite3.OperationalError) disk I/O error\n[SQL: ...]\n(Background)")
+
+    monkeypatch.setattr(optuna, "create_study", always)
+    with pytest.raises(StudyFileError) as info:
+        open_study(tmp_path / "other.sqlite")
+    assert "disk I/O error" in str(info.value) and "\n" not in str(info.value)

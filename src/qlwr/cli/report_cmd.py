@@ -70,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
         raise FileNotFoundError(f"{args.store}: no such results store or export")
     source = _source(args.store)
     out = args.out or source.parent
+    _check_exports(args, source)
     if is_export(source):
         if args.csv or args.parquet:
             flag = "--csv" if args.csv else "--parquet"
@@ -81,7 +82,17 @@ def run(args: argparse.Namespace) -> int:
         sweeps = store.sweeps()
         if not sweeps:
             raise ValueError(f"{source}: holds no sweep")
-        sweep_id = args.sweep or _default_sweep([s["sweep_id"] for s in sweeps])
+        ids = [s["sweep_id"] for s in sweeps]
+        sweep_id = args.sweep or _default_sweep(ids)
+        if sweep_id not in ids:
+            raise ValueError(
+                f"--sweep {sweep_id!r}: not a sweep of {source}; expected one of {ids}"
+            )
+        if not store.n_runs(sweep_id):
+            raise ValueError(
+                f"{source}: sweep {sweep_id!r} holds no runs yet (stopped before its first "
+                "chunk?); nothing to report, nothing was written"
+            )
         if args.csv:
             print(f"{store.export_csv(args.csv, sweep_id)} runs -> {args.csv}", file=sys.stderr)
     if args.parquet:
@@ -98,6 +109,35 @@ def run(args: argparse.Namespace) -> int:
     )
     print(report)
     return 0
+
+
+def _check_exports(args: argparse.Namespace, source: Path) -> None:
+    """Refuse, before any work, an export that would replace the source or a file
+    that is not an export of its kind."""
+    from qlwr._files import check_output
+    from qlwr.experiments.export import is_export
+    from qlwr.experiments.store import is_csv_export
+
+    if args.csv:
+        check_output(
+            args.csv,
+            option="--csv",
+            kind="a CSV export of runs",
+            is_kind=is_csv_export,
+            inputs=[source],
+        )
+    if args.parquet:
+        if args.csv and args.csv.resolve() == args.parquet.resolve():
+            raise ValueError(
+                f"--parquet {args.parquet}: is also the --csv file; expected another file name"
+            )
+        check_output(
+            args.parquet,
+            option="--parquet",
+            kind="a Parquet file",
+            is_kind=is_export,
+            inputs=[source],
+        )
 
 
 def _default_sweep(ids: list[str]) -> str:

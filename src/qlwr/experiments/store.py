@@ -32,6 +32,7 @@ import json
 import math
 import operator
 import os
+import re
 import sqlite3
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from datetime import datetime, timezone
@@ -41,6 +42,7 @@ from typing import Any, cast
 import numpy as np
 
 from qlwr._files import atomic_output
+from qlwr._json import canonical_json, config_differences
 
 SCHEMA_VERSION = 2
 """Stored in ``PRAGMA user_version``; bumped on every incompatible schema change."""
@@ -170,6 +172,57 @@ EXPORT_COLUMNS: tuple[str, ...] = (
 """Columns of :meth:`ResultsStore.export_csv` and :meth:`ResultsStore.export_parquet`."""
 
 
+_TABLES: tuple[str, ...] = tuple(re.findall(r"CREATE TABLE (\w+)", _SCHEMA))
+"""The tables every results store has."""
+
+
+def is_csv_export(path: str | os.PathLike[str]) -> bool:
+    """Whether ``path`` is a CSV file written by :meth:`ResultsStore.export_csv`.
+
+    Parameters
+    ----------
+    path
+        Any file.
+
+    Returns
+    -------
+    bool
+        True if its first line is the header of :data:`EXPORT_COLUMNS`.
+    """
+    header = ",".join(EXPORT_COLUMNS).encode("ascii")
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(len(header) + 2).rstrip(b"\r\n") == header
+    except OSError:
+        return False
+
+
+def export_digest(metadata: Mapping[str, str], tables: Iterable[Any]) -> str:
+    """Hex SHA-256 of an export's metadata and rows, however the rows are batched.
+
+    Parameters
+    ----------
+    metadata
+        The file's schema metadata, without the checksum itself.
+    tables
+        The rows as pyarrow tables, in file order.
+
+    Returns
+    -------
+    str
+        64 hex digits.
+    """
+    h = hashlib.sha256()
+    for key in sorted(metadata):
+        h.update(json.dumps([key, metadata[key]]).encode("utf-8") + b"\n")
+    for table in tables:
+        h.update(json.dumps([str(t) for t in table.schema]).encode("utf-8") + b"\n")
+        for row in table.to_pylist():
+            h.update(json.dumps(list(row.values()), separators=(",", ":")).encode("utf-8"))
+            h.update(b"\n")
+    return h.hexdigest()
+
+
 class StoreError(ValueError):
     """A results store that cannot be opened, or a write that violates its rules."""
 
@@ -177,89 +230,6 @@ class StoreError(ValueError):
 # --------------------------------------------------------------------------------------
 # canonical JSON and condition identity
 # --------------------------------------------------------------------------------------
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, Path):
-        return str(value)
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return dataclasses.asdict(value)
-    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
-
-
-def canonical_json(value: Any) -> str:
-    """Serialise ``value`` as canonical JSON: sorted keys, no spaces, no NaN.
-
-    Two configurations are the same exactly when their canonical JSON is. numpy
-    scalars and arrays, paths and dataclasses are converted to plain JSON values.
-
-    Parameters
-    ----------
-    value
-        A JSON-like value (mappings, sequences, strings, numbers, booleans, None).
-
-    Returns
-    -------
-    str
-        The canonical JSON text.
-    """
-    try:
-        return json.dumps(
-            value, sort_keys=True, separators=(",", ":"), allow_nan=False, default=_json_default
-        )
-    except ValueError as exc:  # NaN or infinity
-        raise ValueError(f"cannot store {value!r} as JSON: {exc}") from None
-
-
-def config_differences(stored: Any, given: Any, prefix: str = "") -> list[str]:
-    """The fields in which two JSON-like configurations differ, each with both values.
-
-    Nested mappings are compared field by field (``"a.b: stored 1, given 2"``); any
-    other value is compared whole, through its canonical JSON, so ``(1, 2)`` and
-    ``[1, 2]`` are the same.
-
-    Parameters
-    ----------
-    stored, given
-        The two configurations (mappings of JSON-like values).
-    prefix
-        Prepended to every field name (used for nested mappings).
-
-    Returns
-    -------
-    list of str
-        ``"FIELD: stored X, given Y"`` per differing field, in sorted field order;
-        ``"FIELD: missing"`` on the side that lacks it. Empty if they are the same.
-
-    Examples
-    --------
-    >>> config_differences({"runs": 300, "seeds": [0, 1]}, {"runs": 60, "seeds": (0, 1)})
-    ['runs: stored 300, given 60']
-    """
-    if not (isinstance(stored, Mapping) and isinstance(given, Mapping)):
-        if canonical_json(stored) == canonical_json(given):
-            return []
-        return [f"{prefix or 'configuration'}: stored {_shown(stored)}, given {_shown(given)}"]
-    out: list[str] = []
-    for key in sorted(set(stored) | set(given), key=str):
-        name = f"{prefix}.{key}" if prefix else str(key)
-        if key not in stored:
-            out.append(f"{name}: stored missing, given {_shown(given[key])}")
-        elif key not in given:
-            out.append(f"{name}: stored {_shown(stored[key])}, given missing")
-        else:
-            out.extend(config_differences(stored[key], given[key], name))
-    return out
-
-
-def _shown(value: Any) -> str:
-    """A configuration value as written in a message: JSON, long lists shortened."""
-    text = canonical_json(value)
-    return text if len(text) <= 120 else text[:100] + f"... ({len(text)} characters)"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -345,6 +315,33 @@ def _check_sqlite_header(path: Path) -> None:
         )
 
 
+def _folder_writable(folder: Path) -> bool:
+    return os.access(folder, os.W_OK)
+
+
+def _readonly_uri(path: Path) -> str:
+    """The URI that opens ``path`` read-only, also on read-only media.
+
+    In a folder this process cannot write, SQLite could not create the ``-shm`` file
+    a WAL database needs, so the file is opened ``immutable`` (nothing can change it
+    there anyway), unless writes not yet merged into it wait in its ``-wal`` file.
+    """
+    uri = f"{path.resolve().as_uri()}?mode=ro"
+    if _folder_writable(path.parent):
+        return uri
+    wal = path.with_name(path.name + "-wal")
+    shm = path.with_name(path.name + "-shm")
+    if wal.is_file() and wal.stat().st_size:
+        if shm.is_file():
+            return uri  # SQLite reads a WAL database whose -shm file exists
+        raise StoreError(
+            f"{path}: its last writes wait in {wal.name}, which cannot be read without a "
+            f"{shm.name} file in a folder that cannot be written; copy the folder to "
+            "writable storage to read it (the files were left as they are)"
+        )
+    return uri + "&immutable=1"
+
+
 class ResultsStore:
     """The SQLite results store of qlwr's experiments.
 
@@ -390,7 +387,7 @@ class ResultsStore:
                 f"{self.path}: {what}; expected a results store written by qlwr reproduce or "
                 "qlwr evaluate (it was opened read-only and left as it is)"
             )
-        target = f"file:{self.path.resolve()}?mode=ro" if self.readonly else str(self.path)
+        target = _readonly_uri(self.path) if self.readonly else str(self.path)
         try:
             self._conn = sqlite3.connect(
                 target,
@@ -430,6 +427,13 @@ class ResultsStore:
             raise StoreError(
                 f"{self.path}: results store schema version {version} is older than "
                 f"{SCHEMA_VERSION} and cannot be migrated; export it with the qlwr that wrote it"
+            )
+        tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        missing = [t for t in _TABLES if t not in tables]
+        if missing:
+            raise StoreError(
+                f"{self.path}: a qlwr results store without its table(s) {missing}; damaged, "
+                f"expected the tables {list(_TABLES)}"
             )
         conn.execute("PRAGMA foreign_keys = ON")
         conn.execute(f"PRAGMA busy_timeout = {int(timeout_s * 1000)}")
@@ -562,10 +566,19 @@ class ResultsStore:
         ).fetchone()
         if row is None:
             raise StoreError(f"{self.path}: no sweep {sweep_id!r}")
+        try:
+            config = json.loads(row[2])
+        except (TypeError, json.JSONDecodeError):
+            config = None
+        if not isinstance(config, dict):
+            raise StoreError(
+                f"{self.path}: sweeps.config_json of {sweep_id!r}: expected a JSON object (the "
+                "sweep's configuration); the store is damaged"
+            )
         return {
             "sweep_id": row[0],
             "created": row[1],
-            "config": json.loads(row[2]),
+            "config": config,
             "code_version": row[3],
             "status": row[4],
         }
@@ -773,6 +786,21 @@ class ResultsStore:
         cur = self._conn.execute(sql + " ORDER BY condition_id, first_run", args)
         return [dict(zip((*keys, "finished_at"), r, strict=True)) for r in cur]
 
+    def n_runs(self, sweep_id: str | None = None) -> int:
+        """Number of stored runs (of one sweep, or of all).
+
+        Parameters
+        ----------
+        sweep_id
+            Count only this sweep's runs.
+
+        Returns
+        -------
+        int
+        """
+        where, args = _where(sweep_id=sweep_id)
+        return int(self._conn.execute("SELECT count(*) FROM runs" + where, args).fetchone()[0])
+
     def _select_runs(
         self, sweep_id: str | None, condition_id: str | None
     ) -> Iterator[tuple[Any, ...]]:
@@ -902,6 +930,7 @@ class ResultsStore:
         sweep_id: str | None = None,
         *,
         metadata: Mapping[str, str] | None = None,
+        checksum_key: str | None = None,
     ) -> int:
         """Write the runs joined with their conditions to a Parquet file (needs pyarrow).
 
@@ -921,6 +950,10 @@ class ResultsStore:
         metadata
             Key-value metadata of the file's schema (see
             :mod:`qlwr.experiments.export`, which stores what a report needs there).
+        checksum_key
+            If given, the schema metadata also holds, under this key, the
+            :func:`export_digest` of ``metadata`` and the rows (computed in a first
+            pass over them), so a reader can tell a damaged file.
 
         Returns
         -------
@@ -948,8 +981,21 @@ class ResultsStore:
             "tail_extent_m": pa.float64(),
         }
         schema = pa.schema([(c, types.get(c, pa.string())) for c in EXPORT_COLUMNS])
-        if metadata:
-            schema = schema.with_metadata({str(k): str(v) for k, v in metadata.items()})
+
+        def tables() -> Iterator[Any]:
+            cur = self._select_export(sweep_id)
+            while batch := cur.fetchmany(_EXPORT_BATCH_ROWS):
+                columns = dict(
+                    zip(EXPORT_COLUMNS, map(list, zip(*batch, strict=True)), strict=True)
+                )
+                columns["censored"] = [bool(v) for v in columns["censored"]]
+                yield pa.table(columns, schema=schema)
+
+        meta = {str(k): str(v) for k, v in (metadata or {}).items()}
+        if checksum_key is not None:
+            meta[checksum_key] = export_digest(meta, tables())
+        if meta:
+            schema = schema.with_metadata(meta)
         # Nearly every value of these is distinct: a dictionary would only grow.
         continuous = ["collision_x", "collision_y", "metres", "tail_extent_m"]
         options = {
@@ -962,14 +1008,9 @@ class ResultsStore:
             atomic_output(path, "wb") as fh,
             pq.ParquetWriter(fh, schema, **options) as writer,
         ):
-            cur = self._select_export(sweep_id)
-            while batch := cur.fetchmany(_EXPORT_BATCH_ROWS):
-                columns = dict(
-                    zip(EXPORT_COLUMNS, map(list, zip(*batch, strict=True)), strict=True)
-                )
-                columns["censored"] = [bool(v) for v in columns["censored"]]
-                writer.write_table(pa.table(columns, schema=schema))
-                n += len(batch)
+            for table in tables():
+                writer.write_table(table.replace_schema_metadata(schema.metadata))
+                n += table.num_rows
         return n
 
     def merge_from(self, other: str | os.PathLike[str], sweep_id: str | None = None) -> int:

@@ -45,6 +45,10 @@ VQ_FILE = "vq.npz"
 """Per-episode arrays of an iterated-VQ run folder."""
 
 
+MAX_EPISODES = 1_000
+"""The most episodes of a run: vq.npz keeps every episode's partition and table."""
+
+
 @dataclass(frozen=True)
 class IteratedVQConfig:
     """Parameters of iterated vector quantisation.
@@ -63,6 +67,8 @@ class IteratedVQConfig:
         e = self.episodes
         if isinstance(e, bool) or not isinstance(e, (int, np.integer)) or e < 1:
             raise ValueError(f"episodes: expected an integer >= 1, got {e!r}")
+        if e > MAX_EPISODES:
+            raise ValueError(f"episodes: expected an integer <= {MAX_EPISODES:,}, got {e!r}")
 
 
 @dataclass

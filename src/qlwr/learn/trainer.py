@@ -51,6 +51,7 @@ Run folder (all ``.npz`` load with ``allow_pickle=False`` and carry checksums):
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import functools
 import io
@@ -69,8 +70,9 @@ from typing import Any
 
 import numpy as np
 
-from qlwr._files import atomic_write_text
-from qlwr._workers import FolderLock
+from qlwr._files import FileFormatError, atomic_write_text
+from qlwr._json import config_differences
+from qlwr._workers import LOCK_FILE, FolderLock
 from qlwr.learn.checkpoint import CheckpointError, load_npz, save_npz
 from qlwr.learn.iterated_vq import IteratedVQConfig, IteratedVQLearner
 from qlwr.learn.qlearning import ARRAY_NAMES, QLearner, QLearningConfig
@@ -115,6 +117,13 @@ def parts_from_dict(data: dict[str, Any]) -> dict[str, Any]:
         "qlearning": QLearningConfig.from_dict(data["qlearning"]),
         "quantizer": Quantizer.from_dict(data["quantizer"]),
     }
+
+
+MIN_COVERAGE_CELL_M = 0.01
+"""The smallest coverage cell: a 20 m arena (the largest) then has 4 M cells."""
+
+MAX_CAP = 5_000_000
+"""The most collisions or sampled observations a run keeps (some 100-200 MB)."""
 
 
 @dataclass(frozen=True)
@@ -195,6 +204,18 @@ class TrainConfig:
                 f"TrainConfig.checkpoint_every: expected a multiple of history_every "
                 f"({self.history_every}), got {self.checkpoint_every}"
             )
+        cell = self.coverage_cell_m
+        if not (math.isfinite(cell) and (cell == 0 or MIN_COVERAGE_CELL_M <= cell)):
+            raise ValueError(
+                f"TrainConfig.coverage_cell_m: expected 0 (off) or a number >= "
+                f"{MIN_COVERAGE_CELL_M} m, got {cell!r}"
+            )
+        for name in ("collision_cap", "sample_cap"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 0 <= v <= MAX_CAP:
+                raise ValueError(
+                    f"TrainConfig.{name}: expected an integer in [0, {MAX_CAP:,}], got {v!r}"
+                )
         if self.start_pose is not None:
             object.__setattr__(self, "start_pose", tuple(float(v) for v in self.start_pose))
         if self.method == "online-lwr":
@@ -855,13 +876,15 @@ def open_run(config: TrainConfig, run_dir: os.PathLike[str] | str, resume: bool)
     run_dir
         The run folder.
     resume
-        Continue from ``run_dir/checkpoint.npz`` if it exists (a fresh run if not).
+        Continue from ``run_dir/checkpoint.npz`` if it exists; without one, start a
+        fresh run, but only in an empty or new folder.
 
     Raises
     ------
     ValueError
-        If the folder already holds a run and ``resume`` is false, or the parameters
-        differ from the checkpoint's.
+        If the folder already holds a run and ``resume`` is false, holds files but no
+        checkpoint and ``resume`` is true, or the parameters differ from the
+        checkpoint's (each differing field is named with both values).
     CheckpointError
         If the checkpoint is corrupt (nothing is overwritten).
     qlwr._workers.FolderLockedError
@@ -869,21 +892,52 @@ def open_run(config: TrainConfig, run_dir: os.PathLike[str] | str, resume: bool)
         The returned trainer holds the folder until its :meth:`Trainer.run` ends.
     """
     d = Path(run_dir)
+    _refuse_a_held_folder(d, resume)  # before the lock file is written; again under it
+    created = not d.exists()
     lock = FolderLock(d, "qlwr train")  # taken before the checkpoint is read
     try:
         trainer = _open_locked(config, d, resume)
     except BaseException:
         lock.release()
+        if created:  # a folder made for this run holds only the lock: leave nothing
+            with contextlib.suppress(OSError):
+                lock.path.unlink()
+                d.rmdir()
         raise
     trainer._lock = lock
     return trainer
 
 
+def _held_files(d: Path) -> list[str]:
+    """What a run folder holds besides its lock and temporaries left by a killed write."""
+    return sorted(
+        p.name
+        for p in d.iterdir()
+        if p.name != LOCK_FILE and not (p.name.startswith(".") and ".tmp-" in p.name)
+    )
+
+
+def _refuse_a_held_folder(d: Path, resume: bool) -> None:
+    """Refuse a fresh run in a folder that holds a run (finished, or its checkpoint lost)."""
+    ckpt = d / CHECKPOINT_FILE
+    if not d.is_dir() or ckpt.exists():
+        return
+    if not resume and (d / RUN_FILE).exists():
+        raise ValueError(f"{d}: already holds a run; pass --resume or choose another --out")
+    held = _held_files(d) if resume else []
+    if held:
+        broken = " (a link to nothing)" if ckpt.is_symlink() else ""
+        raise ValueError(
+            f"{d}: holds {', '.join(held)} but no {CHECKPOINT_FILE}{broken} to resume "
+            "from; --resume starts a fresh run only in an empty or new folder "
+            "(choose another --out)"
+        )
+
+
 def _open_locked(config: TrainConfig, d: Path, resume: bool) -> Trainer:
     ckpt = d / CHECKPOINT_FILE
     if not ckpt.exists():
-        if not resume and (d / RUN_FILE).exists():
-            raise ValueError(f"{d}: already holds a run; pass --resume or choose another --out")
+        _refuse_a_held_folder(d, resume)
         return Trainer(config, d)
     if not resume:
         raise ValueError(
@@ -891,15 +945,52 @@ def _open_locked(config: TrainConfig, d: Path, resume: bool) -> Trainer:
             "choose another --out"
         )
     trainer = Trainer.from_checkpoint(ckpt, steps=config.steps)
-    saved = trainer.config.to_dict()
-    wanted = config.to_dict()
-    diff = sorted(k for k in wanted if k != "steps" and wanted[k] != saved.get(k))
+    saved = {k: v for k, v in trainer.config.to_dict().items() if k != "steps"}
+    wanted = {k: v for k, v in config.to_dict().items() if k != "steps"}
+    diff = config_differences(saved, wanted)  # by value, every field of every part
     if diff:
         raise ValueError(
-            f"{ckpt}: the run was started with other parameters ({', '.join(diff)}); "
-            f"resume without changing them, e.g. {diff[0]}={saved.get(diff[0])!r}"
+            f"{ckpt}: the run was started with other parameters ({'; '.join(diff)}); "
+            "resume without changing them, or choose another --out"
         )
     return trainer
+
+
+def read_run_record(path: os.PathLike[str] | str) -> dict[str, Any]:
+    """The JSON object of a run's ``run.json``, checked to hold its ``config``.
+
+    Parameters
+    ----------
+    path
+        The ``run.json`` file.
+
+    Returns
+    -------
+    dict
+        The record.
+
+    Raises
+    ------
+    FileFormatError
+        If the file is not UTF-8, not JSON (truncated?), not an object, or has no
+        ``config`` object; the message names the file and the field.
+    """
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise FileFormatError(path, f"not UTF-8 text (byte {exc.start}); damaged?") from None
+    try:
+        info = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise FileFormatError(
+            path, f"not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno}); truncated?"
+        ) from None
+    if not isinstance(info, dict):
+        raise FileFormatError(path, f"expected a JSON object, got {type(info).__name__}")
+    if not isinstance(info.get("config"), dict):
+        raise FileFormatError(path, "config: missing; expected the run's parameters as an object")
+    return info
 
 
 def load_run(run_dir: os.PathLike[str] | str) -> TrainResult:
@@ -911,13 +1002,20 @@ def load_run(run_dir: os.PathLike[str] | str) -> TrainResult:
         If a required file is missing (is the run finished?).
     CheckpointError
         If a file is corrupt.
+    FileFormatError
+        If ``run.json`` is damaged (:func:`read_run_record`).
     """
     d = Path(run_dir)
     for name in (RUN_FILE, QTABLE_FILE, HISTORY_FILE):
         if not (d / name).exists():
             raise FileNotFoundError(f"{d / name}: missing; expected the outputs of `qlwr train`")
-    info = json.loads((d / RUN_FILE).read_text())
-    config = TrainConfig.from_dict(info["config"])
+    info = read_run_record(d / RUN_FILE)
+    try:
+        config = TrainConfig.from_dict(info["config"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise FileFormatError(
+            d / RUN_FILE, f"config: not the parameters of a run ({exc})"
+        ) from None
     qt, _ = load_npz(
         d / QTABLE_FILE, kind="qtable", required=("q", "q_last", "centroids", "visits")
     )

@@ -27,6 +27,7 @@ a kill and several processes can share one study.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sqlite3
@@ -100,8 +101,81 @@ def suggest_preset(trial: Any, base: Preset) -> Preset:
     )
 
 
+_OPTUNA_TABLES = frozenset({"studies", "trials", "version_info"})
+"""Tables every Optuna RDB storage has: what makes an SQLite file a study."""
+
+
+def check_base(base: Preset, train_steps: int) -> None:
+    """Refuse a base preset on which some trial of the search space would fail.
+
+    The trial presets at both corners of the space (every searched number at its
+    lowest, then at its highest value) are built and checked, before any work.
+
+    Parameters
+    ----------
+    base
+        The preset the unsearched settings come from.
+    train_steps
+        Updates per trial.
+
+    Raises
+    ------
+    ValueError
+        If a corner gives an invalid configuration; the message names the preset
+        and the field.
+    """
+    import optuna
+
+    from qlwr.learn.trainer import TrainConfig
+
+    # A trial of an in-memory study records the search space as suggest_preset asks.
+    verbosity = optuna.logging.get_verbosity()
+    optuna.logging.set_verbosity(optuna.logging.WARNING)  # no "new study created" line
+    try:
+        trial = optuna.create_study(storage=optuna.storages.InMemoryStorage()).ask()
+    finally:
+        optuna.logging.set_verbosity(verbosity)
+    # Every value is suggested before the preset is built: a preset that fails with
+    # these random values has still recorded the whole space.
+    with contextlib.suppress(ValueError):
+        suggest_preset(trial, base)
+    for corner in ("lowest", "highest"):
+        params: dict[str, Any] = {}
+        for name, dist in trial.distributions.items():
+            if isinstance(dist, optuna.distributions.CategoricalDistribution):
+                params[name] = dist.choices[0 if corner == "lowest" else -1]
+            else:
+                params[name] = dist.low if corner == "lowest" else dist.high
+        try:
+            preset = suggest_preset(optuna.trial.FixedTrial(params), base)
+            TrainConfig.from_preset(preset, steps=train_steps).world()
+        except ValueError as exc:
+            raise ValueError(
+                f"--base {base.name}: the trials with the {corner} searched values would "
+                f"fail: {exc}"
+            ) from None
+
+
 def check_study_file(path: os.PathLike[str] | str) -> Path:
-    """Refuse a study path that exists but is not a readable SQLite study."""
+    """Refuse a study path that exists but is not a readable Optuna study.
+
+    Parameters
+    ----------
+    path
+        The study file: an Optuna study (identified by its tables), an empty SQLite
+        database, an empty file or a new path.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    StudyFileError
+        If ``path`` is a folder, not an SQLite database, damaged, or a database of
+        other tables (a results store, say); the file is only read.
+    """
     p = Path(path)
     if p.is_dir():
         raise StudyFileError(f"study file {p}: is a folder; expected an SQLite file")
@@ -114,10 +188,28 @@ def check_study_file(path: os.PathLike[str] | str) -> Path:
                 "expected an Optuna study written by `qlwr tune`; it was left untouched"
             )
         try:
-            with sqlite3.connect(f"file:{p}?mode=ro", uri=True) as conn:
+            # Without a -wal file the database file is whole: read it as immutable, so
+            # that looking at a WAL database leaves no -shm or -wal file behind.
+            wal = p.with_name(p.name + "-wal").exists()
+            uri = f"{p.resolve().as_uri()}?mode=ro" + ("" if wal else "&immutable=1")
+            conn = sqlite3.connect(uri, uri=True)
+            try:
                 conn.execute("PRAGMA quick_check").fetchone()
+                tables = {
+                    row[0]
+                    for row in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")
+                }
+            finally:
+                conn.close()
         except sqlite3.DatabaseError as exc:
             raise StudyFileError(f"study file {p}: damaged SQLite database ({exc})") from None
+        if tables and not _OPTUNA_TABLES <= tables:
+            shown = ", ".join(sorted(tables)[:6]) + (", ..." if len(tables) > 6 else "")
+            raise StudyFileError(
+                f"study file {p}: an SQLite database of other tables ({shown}), not an "
+                "Optuna study; expected a study written by `qlwr tune` or a new file; it "
+                "was opened read-only and left as it is"
+            )
     return p
 
 
@@ -126,18 +218,29 @@ def open_study(path: os.PathLike[str] | str, seed: int = 0):
     import optuna
 
     p = check_study_file(path)
-    try:
-        return optuna.create_study(
-            study_name=STUDY_NAME,
-            storage=f"sqlite:///{p.resolve()}",
-            direction="maximize",
-            sampler=optuna.samplers.TPESampler(seed=seed, multivariate=True),
-            load_if_exists=True,
-        )
-    except Exception as exc:  # Optuna wraps SQLAlchemy errors in several types
-        raise StudyFileError(
-            f"study file {p}: cannot be opened as an Optuna study ({exc})"
-        ) from None
+    # Two processes creating one new study race to create its tables: the loser finds
+    # them made and opens the study on a second try.
+    for attempt in range(_OPEN_ATTEMPTS):
+        try:
+            return optuna.create_study(
+                study_name=STUDY_NAME,
+                storage=f"sqlite:///{p.resolve()}",
+                direction="maximize",
+                sampler=optuna.samplers.TPESampler(seed=seed, multivariate=True),
+                load_if_exists=True,
+            )
+        except Exception as exc:  # Optuna wraps SQLAlchemy errors in several types
+            if attempt + 1 < _OPEN_ATTEMPTS:
+                time.sleep(0.2 * (attempt + 1))
+                continue
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise StudyFileError(
+                f"study file {p}: cannot be opened as an Optuna study ({first})"
+            ) from None
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+_OPEN_ATTEMPTS = 4
 
 
 def run_trial(
@@ -238,6 +341,7 @@ def tune(
     import multiprocessing as mp
 
     preset = load_preset(base)
+    check_base(preset, train_steps)
     study = open_study(path)  # validates the file before any work starts
     done0 = len(study.trials)
     job = {
