@@ -255,8 +255,10 @@ class ProtocolConfig:
             degrees=(0, 1),
             gaussian_bandwidths=(10.0,),
             nn_sizes=("rule_of_thumb",),
-            # the acceptance bar is defined on 300,000-step runs (Fig. 4-2)
+            # the acceptance bar is defined on 300,000-step runs (Fig. 4-2); four per
+            # table give each table its own long-run measures
             recovery_steps=300_000,
+            recovery_runs=4,
         )
 
     def to_dict(self) -> dict[str, Any]:

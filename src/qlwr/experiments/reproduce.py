@@ -168,6 +168,33 @@ def mechanism_stage(
     return path
 
 
+def evaluate_stages(
+    store: ResultsStore,
+    chunks: dict[str, list],
+    cluster: str | None,
+    record: RunRecord | None,
+    log: Callable[[str], None] = _log,
+) -> None:
+    """Run a sweep's first-collision and recovery chunks (:func:`plan_chunks`) on one
+    executor, each kind a stage of ``record``, resuming what the store already holds."""
+    with executor_for(cluster) as executor:
+        for name, kind, work in (
+            ("first_collision", "first-collision runs", work_first_collision),
+            ("recovery", "recovery and coverage runs", work_recovery),
+        ):
+            with _stage(record, name, log) as stage:
+                summary = run_sweep(
+                    store,
+                    SWEEP_ID,
+                    chunks[name],
+                    work,
+                    executor=executor,
+                    progress=_labelled_progress(kind),
+                    resume=True,
+                )
+                stage.status = _sweep_status(summary)
+
+
 def reproduce(
     out_dir: str | Path,
     cfg: ProtocolConfig,
@@ -298,22 +325,7 @@ def _reproduce(
             f"evaluating {len(ids)} conditions: {n_runs:,} runs in "
             f"{len(chunks['first_collision'])} chunks, {len(chunks['recovery'])} recovery runs"
         )
-        with executor_for(cluster) as executor:
-            for name, kind, work in (
-                ("first_collision", "first-collision runs", work_first_collision),
-                ("recovery", "recovery and coverage runs", work_recovery),
-            ):
-                with _stage(record, name, log) as stage:
-                    summary = run_sweep(
-                        store,
-                        SWEEP_ID,
-                        chunks[name],
-                        work,
-                        executor=executor,
-                        progress=_labelled_progress(kind),
-                        resume=True,
-                    )
-                    stage.status = _sweep_status(summary)
+        evaluate_stages(store, chunks, cluster, record, log)
         store.set_sweep_status(SWEEP_ID, "done")
     with _stage(record, "mechanism", log) as stage:
         if (out / _mechanism_file()).exists():

@@ -30,8 +30,6 @@ from qlwr.experiments.protocol import (
     build_conditions,
     control_seeds,
     plan_chunks,
-    work_first_collision,
-    work_recovery,
 )
 from qlwr.experiments.reproduce import (
     ALREADY_DONE,
@@ -40,17 +38,15 @@ from qlwr.experiments.reproduce import (
     STORE_FILE,
     SWEEP_ID,
     RunRecord,
-    _labelled_progress,
     _log,
     _stage,
-    _sweep_status,
-    executor_for,
+    evaluate_stages,
     is_trained,
     mechanism_stage,
     refuse_other_config,
     train_stage,
 )
-from qlwr.experiments.runner import code_version, run_sweep
+from qlwr.experiments.runner import code_version
 from qlwr.experiments.store import ResultsStore, canonical_json, config_differences
 
 RUNS_DIR = "runs"
@@ -350,22 +346,7 @@ def _reproduce_design(
             f"{n_runs:,} runs in {len(chunks['first_collision'])} chunks, "
             f"{len(chunks['recovery'])} recovery chunks"
         )
-        with executor_for(cluster) as executor:
-            for name, kind, work in (
-                ("first_collision", "first-collision runs", work_first_collision),
-                ("recovery", "recovery and coverage runs", work_recovery),
-            ):
-                with _stage(record, name, log) as stage:
-                    summary = run_sweep(
-                        store,
-                        SWEEP_ID,
-                        chunks[name],
-                        work,
-                        executor=executor,
-                        progress=_labelled_progress(kind),
-                        resume=True,
-                    )
-                    stage.status = _sweep_status(summary)
+        evaluate_stages(store, chunks, cluster, record, log)
         store.set_sweep_status(SWEEP_ID, "done")
     for cell in chosen:
         if "powers" not in cell.fields:
