@@ -185,7 +185,6 @@ def sample_of(
 class _Block:
     """Samples that share training seeds and start poses: resampled together."""
 
-    seeds: list[int]
     times: list[np.ndarray]  # per seed: (n_samples, n_runs) aligned by run index
     events: list[np.ndarray]
 
@@ -215,7 +214,7 @@ def _block(samples: Sequence[Sample]) -> _Block | str:
             t[i], e[i] = ti[pos], ei[pos]
         times.append(t)
         events.append(e)
-    return _Block(seeds, times, events)
+    return _Block(times, events)
 
 
 def _rmst_rows(t: np.ndarray, e: np.ndarray, tau: float) -> np.ndarray:

@@ -195,6 +195,15 @@ def evaluate_stages(
                 stage.status = _sweep_status(summary)
 
 
+def refuse_without_resume(store_path: Path, resume: bool) -> None:
+    """Refuse to add to a folder that already holds a reproduction unless resuming."""
+    if store_path.exists() and not resume:
+        raise ValueError(
+            f"{store_path}: already holds a reproduction; pass --resume to continue it "
+            "or choose another --out"
+        )
+
+
 def reproduce(
     out_dir: str | Path,
     cfg: ProtocolConfig,
@@ -235,11 +244,7 @@ def reproduce(
     check_cluster(cluster)
     out = Path(out_dir)
     store_path = out / STORE_FILE
-    if store_path.exists() and not resume:
-        raise ValueError(
-            f"{store_path}: already holds a reproduction; pass --resume to continue it "
-            "or choose another --out"
-        )
+    refuse_without_resume(store_path, resume)
     if store_path.exists():
         refuse_other_protocol(store_path, cfg)
     # One reproduction per folder at a time; the OS frees the lock if this one dies.

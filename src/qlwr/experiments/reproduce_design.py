@@ -44,6 +44,7 @@ from qlwr.experiments.reproduce import (
     is_trained,
     mechanism_stage,
     refuse_other_config,
+    refuse_without_resume,
     train_stage,
 )
 from qlwr.experiments.runner import code_version
@@ -291,11 +292,7 @@ def reproduce_design(
     check_cluster(cluster)
     out = Path(out_dir)
     store_path = out / STORE_FILE
-    if store_path.exists() and not resume:
-        raise ValueError(
-            f"{store_path}: already holds a reproduction; pass --resume to continue it "
-            "or choose another --out"
-        )
+    refuse_without_resume(store_path, resume)
     if store_path.exists():
         refuse_other_config(store_path, design_config(design), "design")
     check_run_folders(chosen, out / RUNS_DIR)
