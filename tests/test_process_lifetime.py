@@ -84,6 +84,33 @@ def test_sigkill_of_the_parent_stops_every_worker(kind, tmp_path):
     assert snapshot(out) == before  # nothing written after the workers died
 
 
+def test_ctrl_c_stops_the_training_and_starts_no_queued_seed(tmp_path):
+    # Ctrl-C reaches the whole process group: the command must stop within seconds,
+    # with no worker left and no seed started after it (the queue is not drained).
+    out = tmp_path / "out"
+    cmd = [*QLWR, "train", "--seeds", "3", "--workers", "1", "--steps", "50M"]
+    cmd += ["--out", str(out), "--quiet"]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
+    )
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not any(out.rglob(".qlwr.lock")):
+        time.sleep(0.2)
+    kids = [k for k in children(proc.pid) if alive(k)]
+    assert kids, "the worker did not start"
+    time.sleep(2.0)
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        pytest.fail("qlwr train still ran 30 s after Ctrl-C")
+    assert proc.returncode != 0 and b"interrupted" in err
+    assert not any(alive(k) for k in kids), "a worker outlived the interrupted command"
+    started = sorted(p.name for p in out.iterdir() if p.is_dir())
+    assert started == ["arena1__qlearning__seed0"], started
+
+
 def test_one_writer_per_folder(tmp_path):
     with FolderLock(tmp_path, "first"):
         with pytest.raises(FolderLockedError, match=rf"PID {os.getpid()}, first"):

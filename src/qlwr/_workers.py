@@ -4,6 +4,8 @@
   at once (``os._exit``) when the parent is gone, so a killed ``qlwr`` command
   leaves no worker writing into its folders. Every pool the package starts runs it
   as (part of) its initializer.
+* :func:`stop_process_pool`: cancel a pool's pending work and terminate its workers
+  at once, for a driver that was interrupted.
 * :class:`FolderLock`: an OS file lock (``flock``) on ``FOLDER/.qlwr.lock`` held for as
   long as a command writes into the folder. The OS releases it when the holder
   dies, however it dies; a second writer is refused with the holder's PID.
@@ -16,6 +18,7 @@ import os
 import signal
 import threading
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 LOCK_FILE = ".qlwr.lock"
@@ -46,6 +49,19 @@ def worker_initializer(parent: int, ignore_sigint: bool = False) -> None:
     if ignore_sigint:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     exit_with_parent(parent)
+
+
+def stop_process_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel pending work and terminate the pool's workers without waiting for them."""
+    # ProcessPoolExecutor has no public way to stop running work before Python 3.14.
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        with contextlib.suppress(Exception):
+            proc.terminate()
+    for proc in processes:
+        with contextlib.suppress(Exception):
+            proc.join(timeout=5)
 
 
 class FolderLockedError(RuntimeError):

@@ -30,7 +30,8 @@ from collections.abc import Iterator
 from concurrent.futures import Executor
 from typing import Any
 
-from qlwr.experiments.runner import make_process_pool, stop_process_pool
+from qlwr._workers import stop_process_pool
+from qlwr.experiments.runner import make_process_pool
 
 LOOPBACK = "127.0.0.1"
 CLIENT_TIMEOUT_S = 30.0  # seconds to wait for a remote scheduler to answer

@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from qlwr._workers import worker_initializer
+from qlwr._workers import stop_process_pool, worker_initializer
 from qlwr.experiments.store import ResultsStore, StoreError, canonical_json
 
 MP_START_METHOD = "spawn"
@@ -302,19 +302,6 @@ def make_process_pool(max_workers: int | None = None) -> ProcessPoolExecutor:
         initializer=_ignore_sigint,
         initargs=(os.getpid(),),
     )
-
-
-def stop_process_pool(pool: ProcessPoolExecutor) -> None:
-    """Cancel pending work and terminate the pool's workers without waiting for them."""
-    # ProcessPoolExecutor has no public way to stop running work before Python 3.14.
-    processes = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in processes:
-        with contextlib.suppress(Exception):
-            proc.terminate()
-    for proc in processes:
-        with contextlib.suppress(Exception):
-            proc.join(timeout=5)
 
 
 class _QueueDepth:

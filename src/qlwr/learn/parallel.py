@@ -20,7 +20,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from qlwr._workers import worker_initializer
+from qlwr._workers import stop_process_pool, worker_initializer
 from qlwr.learn.trainer import TrainConfig, TrainProgress, open_run
 
 _REPORT_EVERY_S = 0.5  # seconds between progress messages from one worker
@@ -35,10 +35,11 @@ _REPORT: Any = None  # a worker's progress queue (set by _init_worker)
 
 
 def _init_worker(report, parent: int) -> None:
-    """Pool initializer: keep the progress queue; die with ``parent``."""
+    """Pool initializer: keep the progress queue; die with ``parent``; leave Ctrl-C to
+    the parent, which stops the workers (a run keeps its last checkpoint)."""
     global _REPORT
     _REPORT = report
-    worker_initializer(parent)
+    worker_initializer(parent, ignore_sigint=True)
 
 
 def _train_one(config_dict: dict[str, Any], run_dir: str, resume: bool) -> dict:
@@ -131,7 +132,7 @@ def train_many(
     pool = ProcessPoolExecutor(
         n_workers, mp_context=ctx, initializer=_init_worker, initargs=(report, os.getpid())
     )
-    with pool:
+    try:
         futures = {}
         for cfg in configs:
             run_dir = str(run_dir_for(cfg, out_dir))
@@ -144,11 +145,16 @@ def train_many(
                 seed = futures[fut]
                 try:
                     results[seed] = fut.result()
-                except BaseException as exc:  # report every failed seed, not just the first
+                except Exception as exc:  # report every failed seed, not just the first
                     errors[seed] = exc
             if progress is not None and latest:
                 progress(dict(latest))
         _drain(report, latest)
+    except BaseException:
+        # Ctrl-C (or any failure of the parent): no queued seed may start afterwards.
+        stop_process_pool(pool)
+        raise
+    pool.shutdown(wait=True)
     if errors:
         lines = "; ".join(f"seed {s}: {type(e).__name__}: {e}" for s, e in sorted(errors.items()))
         raise RuntimeError(f"{len(errors)} of {len(seeds)} seeds failed: {lines}")
