@@ -249,3 +249,20 @@ def test_resume_compares_an_edited_preset_by_value(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "sensors.ir_noise: stored 4.0, given 9.0" in err and len(err.splitlines()) == 1, err
     assert {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".qlwr.lock"} == before
+
+
+def test_parallel_eta_counts_the_queued_seeds():
+    # Two seeds of 100 running at 10 updates/s each, two more queued: 400 updates in
+    # all, 40 done, so 360 left at 20/s is 18 s, not the running seeds' 9 s.
+    from qlwr.cli.train_cmd import parallel_progress
+    from qlwr.learn.trainer import TrainProgress
+
+    def p(step, target=100):
+        return TrainProgress(step, target, 10.0, 1.0, (target - step) / 10.0, 3, 0.0, 0)
+
+    line = parallel_progress({0: p(20), 1: p(20)}, total=400)
+    assert "ETA 0m18s" in line and "s0:20% s1:20%" in line and " 10.0%" in line
+    # A finished seed adds its updates but neither rate nor a progress entry.
+    line = parallel_progress({0: p(100), 1: p(50), 2: p(50)}, total=400)
+    assert "ETA 0m10s" in line and "s0:" not in line and "s1:50% s2:50%" in line
+    assert "ETA ?" in parallel_progress({0: p(100)}, total=400)

@@ -358,6 +358,23 @@ def _single(args: argparse.Namespace) -> int:
     return 0
 
 
+def parallel_progress(latest: dict, total: int) -> str:
+    """The progress line of several seeds: ``latest`` maps a seed to its last
+    :class:`~qlwr.learn.trainer.TrainProgress`, ``total`` is the updates of every seed,
+    queued ones included, so the ETA is what is left of all of them at the rate the
+    running seeds make together."""
+    done = sum(p.step for p in latest.values())
+    running = {s: p for s, p in sorted(latest.items()) if p.step < p.target}
+    rate = sum(p.steps_per_s for p in running.values())
+    eta = (total - done) / rate if rate > 0 else math.nan
+    parts = " ".join(f"s{s}:{100.0 * p.step / max(p.target, 1):.0f}%" for s, p in running.items())
+    coll = ",".join(str(p.window_collisions) for p in running.values())
+    return (
+        f"  {parts}  {100.0 * done / max(total, 1):5.1f}%  {_rate(rate)} steps/s  "
+        f"ETA {_duration(eta)}  collisions/window {coll}"
+    )
+
+
 def _parallel(args: argparse.Namespace) -> int:
     from qlwr.learn.parallel import train_many
 
@@ -372,19 +389,10 @@ def _parallel(args: argparse.Namespace) -> int:
     line = _ProgressLine(not args.quiet)
     t0 = time.perf_counter()
 
+    total = sum(c.steps for c in configs)
+
     def progress(latest) -> None:
-        done = sum(p.step for p in latest.values())
-        total = sum(c.steps for c in configs)
-        rate = sum(p.steps_per_s for p in latest.values())
-        eta = max(p.eta_s for p in latest.values())
-        parts = " ".join(
-            f"s{s}:{100.0 * p.step / max(p.target, 1):.0f}%" for s, p in sorted(latest.items())
-        )
-        coll = ",".join(str(p.window_collisions) for _, p in sorted(latest.items()))
-        line.show(
-            f"  {parts}  {100.0 * done / max(total, 1):5.1f}%  {_rate(rate)} steps/s  "
-            f"ETA {_duration(eta)}  collisions/window {coll}"
-        )
+        line.show(parallel_progress(latest, total))
 
     if not args.quiet:
         print(
