@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from qlwr.experiments.extended import EXTENDED_FILE, METHODS, SWEEP_ID, extended_lines
+from qlwr.experiments.extended import EXTENDED_FILE, SWEEP_ID, extended_lines, extra_methods
 from qlwr.experiments.protocol import ProtocolConfig
 from qlwr.experiments.reproduce import reproduce
 from qlwr.experiments.store import ResultsStore
@@ -49,7 +49,7 @@ def test_every_method_is_trained_evaluated_and_reported(extended_run):
     result = json.loads((out / EXTENDED_FILE).read_text())
     methods = [r["method"] for r in result["rows"]]
     assert methods.count("Q-learning (thesis)") == 2
-    for _, label, _ in METHODS:
+    for _, label, _ in extra_methods():
         assert methods.count(label) == 2
     assert all(r["seeds"] == 1 and r["n"] == 4 for r in result["rows"])
     episodes = result["episodes"]

@@ -121,7 +121,7 @@ def test_train_command_records_the_method_and_loads_as_table_and_lwr(tmp_path):
     assert info["method"] == info["config"]["method"] == "sarsa-lambda"
     assert info["config"]["sarsa"] == {"lam": 0.7, "trace_cutoff": 0.01}
     run = load_run(out)
-    assert run.config.sarsa == SarsaConfig(0.7, 0.01)
+    assert run.config.method_config == SarsaConfig(0.7, 0.01)
     for kind in ("table", "lwr"):
         ctrl = load_controller(f"{kind}:{out}")
         assert ctrl(np.zeros(8)) in range(4)

@@ -45,16 +45,16 @@ def sha_json(obj) -> str:
 
 def train_hashes(out: Path) -> dict[str, Path]:
     from qlwr.learn.checkpoint import load_npz
-    from qlwr.learn.trainer import Trainer, TrainConfig, load_run
+    from qlwr.learn.trainer import TrainConfig, Trainer, load_run
 
     runs = {}
     for preset in ("default", "thesis-literal"):
         for method, changes in METHODS:
-            cfg = TrainConfig.from_preset(
-                preset, steps=STEPS, seed=0, history_every=50_000,
-                checkpoint_every=100_000, method=method, **changes,
-            )
-            cfg = TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict())))
+            # Built through to_dict/from_dict, the API that a refactoring keeps.
+            data = TrainConfig.from_preset(
+                preset, steps=STEPS, seed=0, history_every=50_000, checkpoint_every=100_000
+            ).to_dict()
+            cfg = TrainConfig.from_dict({**data, "method": method, **changes})
             label = f"{preset}/{cfg.run_name}"
             d = out / label.replace("/", "_")
             Trainer(cfg, d).run()
@@ -65,8 +65,10 @@ def train_hashes(out: Path) -> dict[str, Path]:
             Trainer(cfg, half).run(until=STEPS // 2)
             resumed = Trainer.from_checkpoint(half).run()
             same = "same" if np.array_equal(resumed.q, run.q) else "DIFFERENT"
-            print(f"train {label}: q {sha(run.q)} q_last {sha(run.q_last)} "
-                  f"config {sha_json(cfg.to_dict())} checkpoint {ck} resumed {same}")
+            print(
+                f"train {label}: q {sha(run.q)} q_last {sha(run.q_last)} "
+                f"config {sha_json(cfg.to_dict())} checkpoint {ck} resumed {same}"
+            )
             runs[label] = d
     return runs
 
@@ -94,9 +96,11 @@ def controller_hashes(runs: dict[str, Path]) -> None:
             )
             fc = first_collision_runs(world, a, poses, max_steps=5_000)
             rec = recovery_run(world, a, tuple(poses[0]), 20_000)
-            print(f"control {preset}/{kind}: first-collision {sha(fc.steps, fc.metres)} "
-                  f"recovery {sha(rec.coverage, rec.collision_xy, rec.window_extent_m)} "
-                  f"spec==payload {spec_same}")
+            print(
+                f"control {preset}/{kind}: first-collision {sha(fc.steps, fc.metres)} "
+                f"recovery {sha(rec.coverage, rec.collision_xy, rec.window_extent_m)} "
+                f"spec==payload {spec_same}"
+            )
         fwd = first_collision_runs(world, load_controller("random?seed=3"), poses, max_steps=5_000)
         print(f"control {preset}/random: first-collision {sha(fwd.steps)}")
 
@@ -107,8 +111,10 @@ def committed_hashes() -> None:
     for d in sorted(COMMITTED_RUNS.glob("*"))[:3]:
         run = load_run(d)
         t = Trainer.from_checkpoint(d)
-        print(f"committed {d.name}: q {sha(run.q)} config {sha_json(run.config.to_dict())} "
-              f"checkpoint-config {sha_json(t.config.to_dict())} step {t.step}")
+        print(
+            f"committed {d.name}: q {sha(run.q)} config {sha_json(run.config.to_dict())} "
+            f"checkpoint-config {sha_json(t.config.to_dict())} step {t.step}"
+        )
 
 
 def main() -> int:

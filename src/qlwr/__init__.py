@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
-
+from qlwr._version import __version__
 from qlwr.env import register as _register
 
 _register()
+
+__all__ = ["__version__"]

@@ -13,21 +13,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from qlwr._benchmarks import BENCHMARKS, benchmark
 from qlwr.sim.simulator import BatchSimulator, Simulator
 from qlwr.sim.world import World
-
-BENCHMARKS: dict[str, Callable[[World, float], float]] = {}
-"""Name -> function(world, scale) returning a rate per second; ``scale`` shrinks work."""
-
-
-def benchmark(name: str):
-    """Register a benchmark under ``name`` (its key in ``qlwr bench --json``)."""
-
-    def deco(func):
-        BENCHMARKS[name] = func
-        return func
-
-    return deco
 
 
 def _timed(func: Callable[[], object]) -> float:
@@ -101,10 +89,15 @@ def run_benchmarks(
 
 
 def _load_optional_benchmarks() -> None:
-    """Import the modules that register benchmarks of their own hot paths."""
+    """Import the modules that register benchmarks of their own hot paths: the
+    controllers' and every learning method's (:attr:`Method.benchmarks
+    <qlwr.learn.methods.Method.benchmarks>`)."""
     import importlib
 
-    for module in ("qlwr.learn.bench", "qlwr.control.bench", "qlwr.extended.bench"):
+    from qlwr.learn.methods import methods
+
+    found = [m.benchmarks for m in methods() if m.benchmarks]
+    for module in dict.fromkeys(("qlwr.control.bench", *found)):
         try:
             importlib.import_module(module)
         except ModuleNotFoundError as exc:

@@ -237,7 +237,7 @@ def _versions() -> dict[str, Any]:
     import stable_baselines3
     import torch
 
-    from qlwr.learn.trainer import software_versions
+    from qlwr._provenance import software_versions
 
     info = software_versions()
     info.update(

@@ -35,7 +35,7 @@ def check_lowest(args: argparse.Namespace, lowest: dict[str, int]) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every available subcommand."""
-    from qlwr import __version__
+    from qlwr._version import __version__
 
     parser = argparse.ArgumentParser(
         prog="qlwr",

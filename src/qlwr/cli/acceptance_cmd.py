@@ -40,7 +40,7 @@ def _is_measures(path: Path) -> bool:
 
 def run(args: argparse.Namespace) -> int:
     from qlwr._files import atomic_write_text, check_output
-    from qlwr.learn.trainer import load_run
+    from qlwr.learn.run_folder import load_run
     from qlwr.sim.world import World
     from qlwr.study.acceptance import AcceptanceBudget, measure
 

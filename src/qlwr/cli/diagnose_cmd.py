@@ -32,7 +32,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from qlwr.cli import check_lowest
     from qlwr.control import load_controller
-    from qlwr.learn.trainer import load_run
+    from qlwr.learn.run_folder import load_run
     from qlwr.study.diagnose import diagnose, write_diagnosis
 
     check_lowest(args, {"runs": 1, "steps": 2000})  # 2,000 steps: the examined tail

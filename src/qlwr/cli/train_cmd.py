@@ -5,29 +5,15 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import re
 import sys
 import time
 from pathlib import Path
 
+from qlwr._counts import parse_count
+from qlwr.learn.methods import get_method, methods
+
 DEFAULT_ARENA = "arena1"
 DEFAULT_STEPS = 650_000_000
-
-_SUFFIXES = {"k": 10**3, "m": 10**6, "g": 10**9, "b": 10**9}
-_COUNT = re.compile(r"^\s*([0-9][0-9_]*(?:\.[0-9_]*)?(?:e[0-9]+)?)\s*([kmgb]?)\s*$", re.I)
-
-
-def parse_count(text: str) -> int:
-    """A step count such as ``650_000_000``, ``650,000,000``, ``650M`` or ``6.5e8``."""
-    m = _COUNT.match(str(text).replace(",", "_"))
-    if not m:
-        raise argparse.ArgumentTypeError(
-            f"expected a whole number such as 650_000_000, 650M or 6.5e8, got {text!r}"
-        )
-    value = float(m.group(1).replace("_", "")) * _SUFFIXES.get(m.group(2).lower(), 1)
-    if value != int(value):
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}")
-    return int(value)
 
 
 def _thresholds(text: str) -> tuple[float, ...]:
@@ -139,45 +125,29 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "--method",
         default=None,
         metavar="NAME",
-        help="learning method: qlearning (default, the thesis'), sarsa-lambda "
-        "(replacing eligibility traces), online-lwr (acts on LWR while learning), "
-        "iterated-vq (episodes with the states redrawn as Voronoi cells of the centroids "
-        "between them) or dqn (Stable-Baselines3 on the raw observation; needs qlwr[deep])",
+        help="learning method: "
+        + ", ".join(f"{m.name} ({m.summary})" for m in methods())
+        + "; see docs/extended.md",
     )
-    p.add_argument(
-        "--lambda",
-        dest="lam",
-        type=float,
-        default=None,
-        help="sarsa-lambda: trace decay lambda in [0, 1] (default 0.9)",
-    )
-    p.add_argument(
-        "--trace-cutoff",
-        type=float,
-        default=None,
-        help="sarsa-lambda: traces below this are dropped, in (0, 1] (default 0.01)",
-    )
-    p.add_argument(
-        "--refit-every",
-        type=parse_count,
-        default=None,
-        help="online-lwr: steps between refits of LWR to the table (default 100_000)",
-    )
-    p.add_argument(
-        "--online-mode",
-        choices=("control", "target"),
-        default=None,
-        help="online-lwr: LWR chooses the greedy action (control, default) or also "
-        "gives the bootstrap target (target)",
-    )
-    p.add_argument(
-        "--episodes",
-        type=parse_count,
-        default=None,
-        help="iterated-vq: learning episodes the steps are cut into (default 4)",
-    )
+    for m in methods():
+        if m.options:
+            group = p.add_argument_group(f"--method {m.name}")
+            for o in m.options:
+                group.add_argument(
+                    o.flag, dest=o.dest, type=o.type, choices=o.choices, default=None, help=o.help
+                )
     p.add_argument("--quiet", action="store_true", help="no progress line")
     return p
+
+
+def _method_options(args: argparse.Namespace) -> dict:
+    """The method options given on the command line, as fields of its configuration."""
+    name = getattr(args, "method", None)
+    if name is None:
+        return {}
+    spec = get_method(name)
+    given = {o.field: getattr(args, o.dest, None) for o in spec.options}
+    return {k: v for k, v in given.items() if v is not None}
 
 
 def _apply_args(cfg, args: argparse.Namespace):
@@ -213,16 +183,13 @@ def _apply_args(cfg, args: argparse.Namespace):
         changes["quantizer"] = Quantizer.from_dict(q)
     if args.method is not None:
         changes["method"] = args.method
-    traces = {"lam": args.lam, "trace_cutoff": args.trace_cutoff}
-    traces = {k: v for k, v in traces.items() if v is not None}
-    if traces:
-        changes["sarsa"] = dataclasses.replace(cfg.sarsa, **traces)
-    online = {"refit_every": args.refit_every, "mode": args.online_mode}
-    online = {k: v for k, v in online.items() if v is not None}
-    if online:
-        changes["online"] = {**cfg.online, **online}
-    if args.episodes is not None:
-        changes["vq"] = dataclasses.replace(cfg.vq, episodes=args.episodes)
+    given = _method_options(args)
+    if given:
+        own = cfg.method_config if args.method in (None, cfg.method) else None
+        spec = get_method(changes.get("method", cfg.method))
+        changes["method_config"] = dataclasses.replace(own or spec.default_config(), **given)
+    elif changes.get("method", cfg.method) != cfg.method:
+        changes["method_config"] = None
     if "history_every" in changes and "checkpoint_every" not in changes:
         every = changes["history_every"]
         changes["checkpoint_every"] = max(every, cfg.checkpoint_every // every * every)
@@ -428,60 +395,39 @@ _LOWEST = {
     "collision_cap": 0,
     "sample_cap": 0,
     "lloyd_iters": 0,
-    "refit_every": 1,
-    "episodes": 1,
 }
 
 
 def _check_options(args: argparse.Namespace) -> None:
-    """Every numeric option in range, named as typed, before anything runs."""
+    """Every numeric option in range, named as typed, before anything runs; every
+    method option given with its method and accepted by its configuration."""
     from qlwr.cli import check_lowest
-    from qlwr.learn.sarsa import SarsaConfig
-    from qlwr.learn.trainer import METHODS
 
     check_lowest(args, _LOWEST)
+    known = methods()
+    for m in known:
+        check_lowest(args, {o.dest: o.lowest for o in m.options if o.lowest is not None})
     method = getattr(args, "method", None)
-    known = (*METHODS, "dqn")
-    if method is not None and method not in known:
-        raise ValueError(f"--method: unknown method {method!r}; expected one of {', '.join(known)}")
-    lam, cutoff = getattr(args, "lam", None), getattr(args, "trace_cutoff", None)
-    if (lam is not None or cutoff is not None) and method != "sarsa-lambda":
-        raise ValueError("--lambda, --trace-cutoff: only apply with --method sarsa-lambda")
-    online = (getattr(args, "refit_every", None), getattr(args, "online_mode", None))
-    if any(v is not None for v in online) and method != "online-lwr":
-        raise ValueError("--refit-every, --online-mode: only apply with --method online-lwr")
-    if getattr(args, "episodes", None) is not None and method != "iterated-vq":
-        raise ValueError("--episodes: only applies with --method iterated-vq")
-    given = {k: v for k, v in (("lam", lam), ("trace_cutoff", cutoff)) if v is not None}
-    try:
-        SarsaConfig(**given)
-    except ValueError as exc:
-        raise ValueError("--" + str(exc).replace("trace_cutoff", "trace-cutoff")) from None
+    names = [m.name for m in known]
+    if method is not None and method not in names:
+        raise ValueError(f"--method: unknown method {method!r}; expected one of {', '.join(names)}")
+    for m in known:
+        flags = [o.flag for o in m.options]
+        if m.name != method and any(getattr(args, o.dest, None) is not None for o in m.options):
+            verb = "applies" if len(flags) == 1 else "apply"
+            raise ValueError(f"{', '.join(flags)}: only {verb} with --method {m.name}")
+    given = _method_options(args)
+    if given:
+        spec = get_method(method)
+        try:
+            spec.config_type(**given)
+        except ValueError as exc:
+            field, _, rest = str(exc).partition(":")
+            flag = next((o.flag for o in spec.options if field in (o.field, o.dest)), None)
+            raise ValueError(f"{flag or '--' + field.replace('_', '-')}:{rest}") from None
     cell = getattr(args, "coverage_cell", None)
     if cell is not None and not (math.isfinite(cell) and cell >= 0):
         raise ValueError(f"--coverage-cell: expected metres >= 0 (0 turns it off), got {cell}")
-
-
-def _dqn(args: argparse.Namespace) -> int:
-    """``--method dqn``: the Stable-Baselines3 baseline (``qlwr[deep]``) on the env."""
-    from qlwr.baselines.dqn import CHECKPOINT_EVERY, DEFAULT_STEPS, print_progress, train_dqn
-
-    tabular = ("seeds", "alpha", "gamma", "epsilon", "q_init", "thresholds", "bump", "sample_cap")
-    given = [f"--{n.replace('_', '-')}" for n in tabular if getattr(args, n, None) is not None]
-    if given:
-        raise ValueError(f"{', '.join(given)}: do not apply to --method dqn")
-    out = train_dqn(
-        args.out,
-        preset=args.preset or "default",
-        arena=args.arena or DEFAULT_ARENA,
-        total_steps=args.steps or DEFAULT_STEPS,
-        seed=args.seed or 0,
-        resume=args.resume,
-        progress=None if args.quiet else print_progress,
-        checkpoint_every=args.checkpoint_every or CHECKPOINT_EVERY,
-    )
-    print(f"wrote {out}")
-    return 0
 
 
 def run(args: argparse.Namespace) -> int:
@@ -490,8 +436,8 @@ def run(args: argparse.Namespace) -> int:
     _check_options(args)
     if args.arena is not None:
         load_arena(args.arena)  # a bad arena is named here, not by a worker later
-    if args.method == "dqn":
-        return _dqn(args)
+    if args.method is not None and get_method(args.method).train_command is not None:
+        return get_method(args.method).train_command(args)
     if args.seeds is not None:
         return _parallel(args)
     return _single(args)

@@ -25,11 +25,11 @@ def run(args: argparse.Namespace) -> int:
     learner = QLearner(world, Quantizer(), QLearningConfig(), 0)
     learner.warmup()
     learner.run(2000)
-    from qlwr.extended.online_lwr import OnlineLWRLearner
-    from qlwr.learn.sarsa import SarsaLearner
+    from qlwr.learn.methods import methods
+    from qlwr.learn.train_config import TrainConfig
 
-    for method in (SarsaLearner, OnlineLWRLearner):
-        method(world, Quantizer(), QLearningConfig(), 0).warmup()
+    for method in methods(tabular=True):
+        TrainConfig(method=method.name).new_learner(world).warmup()
     from qlwr.control import TableController
     from qlwr.control.evaluate import first_collision_runs, recovery_run, start_poses
 

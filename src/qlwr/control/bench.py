@@ -13,8 +13,8 @@ import time
 import numba
 import numpy as np
 
+from qlwr._benchmarks import benchmark
 from qlwr.approx import LWRRegressor
-from qlwr.bench import benchmark
 from qlwr.control.controllers import LWRController
 from qlwr.control.evaluate import recovery_run, start_poses
 from qlwr.learn.qlearning import QLearner, QLearningConfig

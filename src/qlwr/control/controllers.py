@@ -37,7 +37,7 @@ from qlwr.control.policy import (
     ControllerSpec,
 )
 from qlwr.learn.quantize import Quantizer
-from qlwr.learn.trainer import QTABLE_FILE, TrainResult, load_run
+from qlwr.learn.run_folder import QTABLE_FILE, TrainResult, load_run
 from qlwr.sim.robot import N_ACTIONS
 
 RunLike = TrainResult | os.PathLike[str] | str

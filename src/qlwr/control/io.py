@@ -52,7 +52,7 @@ import numpy as np
 from qlwr._files import FileFormatError, NpzFormat, read_npz, write_npz
 from qlwr.control.base import Controller, KernelController, QValueSource
 from qlwr.control.controllers import CONTROLLER_TYPES, LWRController, TableController
-from qlwr.learn.trainer import QTABLE_FILE, RUN_FILE
+from qlwr.learn.run_folder import QTABLE_FILE, RUN_FILE
 
 FORMAT_NAME = "qlwr-controller"
 FORMAT_VERSION = 1
@@ -150,7 +150,7 @@ def save_controller(controller: Controller, path: os.PathLike[str] | str) -> Pat
             f"save: only the built-in controllers ({', '.join(CONTROLLER_TYPES)}) can be "
             f"saved, got {type(controller).__name__}"
         )
-    from qlwr import __version__
+    from qlwr._version import __version__
 
     path = Path(path)
     arrays = {name: np.ascontiguousarray(a) for name, a in controller._file_arrays().items()}
@@ -384,7 +384,7 @@ def _check_options(spec: str, kwargs: dict[str, Any], allowed: set[str]) -> None
 def _from_run(spec: str, kind: str, run_dir: Path, kwargs: dict[str, Any]) -> Controller:
     import inspect
 
-    from qlwr.learn.trainer import load_run
+    from qlwr.learn.run_folder import load_run
 
     cls = CONTROLLER_TYPES[kind]
     params = inspect.signature(cls.from_run).parameters  # type: ignore[attr-defined]
@@ -425,7 +425,7 @@ def load_qsource(path: os.PathLike[str] | str) -> QValueSource:
     ValueError
         If the run or file cannot be loaded.
     """
-    from qlwr.learn.trainer import load_run
+    from qlwr.learn.run_folder import load_run
 
     p = Path(path)
     if p.is_file() and p.name != QTABLE_FILE:

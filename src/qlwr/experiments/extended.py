@@ -31,7 +31,6 @@ from qlwr.experiments.protocol import (
     recovery_payload,
     table_payload,
 )
-from qlwr.learn.iterated_vq import IteratedVQConfig
 
 SWEEP_ID = "extended"
 DQN_SWEEP_ID = "extended-dqn"
@@ -43,24 +42,24 @@ budget): the network learns about a thousand times slower per step than a table.
 EXTENDED_FILE = "extended.json"
 """The stage's result beside the store: the report's rows and each table's training summary."""
 
-METHODS: tuple[tuple[str, str, dict[str, Any]], ...] = (
-    ("sarsa-lambda", "SARSA(lambda=0.9)", {}),
-    ("online-lwr", "online LWR (control)", {"online": {"mode": "control"}}),
-    ("online-lwr", "online LWR (target)", {"online": {"mode": "target"}}),
-    ("iterated-vq", "iterated VQ (4 episodes)", {"vq": IteratedVQConfig(episodes=4)}),
-)
-"""(method, label, TrainConfig changes) of every extra method the stage trains."""
+
+def extra_methods() -> list[tuple[str, str, Any]]:
+    """``(method, label, method configuration)`` of every extra table the stage trains:
+    the :attr:`~qlwr.learn.methods.Method.variants` of every registered method."""
+    from qlwr.learn.methods import methods
+
+    return [(m.name, v.label, v.config) for m in methods() for v in m.variants]
 
 
 def method_configs(cfg: ProtocolConfig) -> list[tuple[str, Any]]:
     """``(label, TrainConfig)`` of every extra table: each method for each seed."""
-    from qlwr.learn.trainer import TrainConfig
+    from qlwr.learn.train_config import TrainConfig
 
     main = cfg.arenas[0]
     out = []
-    for method, label, changes in METHODS:
+    for method, label, config in extra_methods():
         base = TrainConfig.from_preset(
-            cfg.preset, arena=main, steps=cfg.train_steps, method=method, **changes
+            cfg.preset, arena=main, steps=cfg.train_steps, method=method, method_config=config
         )
         out += [(label, replace(base, seed=seed)) for seed in cfg.seeds]
     return out
@@ -150,6 +149,8 @@ def build_extended_conditions(
     """The table and the thesis' LWR controller over every extra table, to the first
     collision and in recovery runs, in the main arena; for iterated VQ also the table
     at the end of every episode, to the first collision; a DQN run's network."""
+    from qlwr.learn.train_config import TrainConfig
+
     main = cfg.arenas[0]
     planned = []
     for (label, seed), run_dir in sorted(dirs.items()):
@@ -162,8 +163,9 @@ def build_extended_conditions(
             rec_payload = recovery_payload(cfg, main, "dqn", run_dir, seed, {})
             planned.append(PlannedCondition(rec, rec_payload, kind="recovery"))
             continue
-        config = info["config"]
-        for e in range(config["vq"]["episodes"] if config["method"] == "iterated-vq" else 0):
+        config = TrainConfig.from_dict(info["config"])
+        count = config.method_spec.episodes
+        for e in range(0 if count is None else count(config)):
             cond = _condition("table", main, main, seed, {"method": label, "episode": e})
             payload = table_payload(cfg, main, "table", run_dir, {"episode": e})
             planned.append(PlannedCondition(cond, payload))
@@ -237,10 +239,9 @@ def _dqn_summary(run_dir: str) -> dict[str, Any]:
 
 def _run_summary(run_dir: str) -> dict[str, Any]:
     info = json.loads((Path(run_dir) / "run.json").read_text())
-    keep = (
-        *("refits", "refit_seconds", "max_abs_q", "q_bound", "diverged", "abs_q_sum"),
-        *("episodes", "episode_ends", "states_observed", "movement"),
-    )
+    from qlwr.learn.methods import get_method
+
+    keep = get_method(info["method"]).summary_keys
     out = {k: info["summary"][k] for k in keep if k in info["summary"]}
     out["steps_per_s"] = info["timings"].get("steps_per_s")
     return out
@@ -435,10 +436,10 @@ def _thesis_group(groups: list[Any], name: str, arena: str, experiment: str) -> 
 
 __all__ = [
     "EXTENDED_FILE",
-    "METHODS",
     "SWEEP_ID",
     "extended_lines",
     "extended_result",
     "extended_stage",
+    "extra_methods",
     "method_configs",
 ]

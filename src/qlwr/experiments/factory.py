@@ -8,7 +8,7 @@ from typing import Any
 
 @functools.lru_cache(maxsize=8)
 def _run(run_dir: str):
-    from qlwr.learn.trainer import load_run
+    from qlwr.learn.run_folder import load_run
 
     return load_run(run_dir)
 

@@ -34,7 +34,7 @@ def write_run_figures(out: Path, cfg: ProtocolConfig, run_dirs: dict) -> dict[st
     from qlwr.control import LWRController
     from qlwr.control.evaluate import recovery_run
     from qlwr.learn.convergence import plot_convergence
-    from qlwr.learn.trainer import load_run
+    from qlwr.learn.run_folder import load_run
     from qlwr.sim.arena import load_arena
     from qlwr.sim.draw import draw_png
 

@@ -261,7 +261,7 @@ def code_version() -> str:
     >>> code_version().startswith("0.")
     True
     """
-    from qlwr import __version__
+    from qlwr._version import __version__
 
     here = Path(__file__).resolve().parent
     try:

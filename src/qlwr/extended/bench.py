@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from qlwr.bench import benchmark
-from qlwr.extended.online_lwr import OnlineLWRConfig, OnlineLWRLearner
+from qlwr._benchmarks import benchmark
+from qlwr.extended.online_lwr import OnlineLWRLearner
+from qlwr.extended.online_lwr_method import OnlineLWRConfig
 from qlwr.learn.bench import updates_per_s
 from qlwr.learn.qlearning import QLearningConfig
 from qlwr.learn.quantize import Quantizer

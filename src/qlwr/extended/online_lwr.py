@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -38,6 +37,7 @@ from qlwr._numba import jit
 from qlwr.approx import LWRRegressor
 from qlwr.control.controllers import LWRController
 from qlwr.control.policy import C_IWORK, C_WORK, ControllerSpec, _policy_action
+from qlwr.extended.online_lwr_method import MODES, OnlineLWRConfig
 from qlwr.learn.qlearning import (
     CNT_COLLISIONS,
     CNT_STATE,
@@ -57,36 +57,10 @@ from qlwr.learn.rewards import R_COLLISION
 from qlwr.sim import World, step_robot
 from qlwr.sim.rng import rand_int, rand_uniform
 
-MODES: tuple[str, ...] = ("control", "target")
-"""What LWR replaces during learning: the greedy action, or also the bootstrap target."""
-
 # Kernel modes.
 _TABLE = 0  # before the first refit: the plain Q-learning kernel's choices
 _CONTROL = 1
 _TARGET = 2
-
-
-@dataclass(frozen=True)
-class OnlineLWRConfig:
-    """Parameters of online LWR.
-
-    Raises
-    ------
-    ValueError
-        If ``refit_every`` is below 1 or ``mode`` is unknown.
-    """
-
-    refit_every: int = 100_000
-    """K: steps between refits of LWR to the current table."""
-    mode: str = "control"
-    """One of :data:`MODES`."""
-
-    def __post_init__(self) -> None:
-        k = self.refit_every
-        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
-            raise ValueError(f"refit_every: expected an integer >= 1, got {k!r}")
-        if self.mode not in MODES:
-            raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {self.mode!r}")
 
 
 @jit

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from qlwr.bench import benchmark
+from qlwr._benchmarks import benchmark
 from qlwr.learn.qlearning import QLearner, QLearningConfig
 from qlwr.learn.quantize import Quantizer
 from qlwr.learn.sarsa import SarsaLearner

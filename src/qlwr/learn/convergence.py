@@ -55,7 +55,7 @@ def kearns_singh_transitions(
 def _curve(history) -> tuple[np.ndarray, np.ndarray]:
     """``(step, abs_q_sum)`` from a History, a ``(n, >=2)`` array or a CSV path."""
     if isinstance(history, (str, os.PathLike)):
-        from qlwr.learn.trainer import History
+        from qlwr.learn.run_folder import History
 
         history = History.from_csv(history)
     if hasattr(history, "abs_q_sum"):

@@ -150,7 +150,7 @@ def write_lloyd(run_dir: os.PathLike[str] | str, n_iter: int) -> Path:
     ValueError
         If the run kept no reservoir sample (train with ``sample_cap > 0``).
     """
-    from qlwr.learn.trainer import load_run
+    from qlwr.learn.run_folder import load_run
 
     run = load_run(run_dir)
     if run.samples is None or run.samples[0].shape[0] == 0:

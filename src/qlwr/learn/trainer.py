@@ -52,367 +52,48 @@ Run folder (all ``.npz`` load with ``allow_pickle=False`` and carry checksums):
 from __future__ import annotations
 
 import contextlib
-import csv
-import functools
-import io
 import json
 import math
 import os
 import platform
-import subprocess
-import sys
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
-from datetime import datetime, timezone
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from qlwr._files import FileFormatError, atomic_write_text
+from qlwr._files import atomic_write_text
 from qlwr._json import config_differences
+from qlwr._provenance import now_utc as _now
+from qlwr._provenance import software_versions
 from qlwr._workers import LOCK_FILE, FolderLock
 from qlwr.learn.checkpoint import CheckpointError, load_npz, save_npz
-from qlwr.learn.iterated_vq import IteratedVQConfig, IteratedVQLearner
-from qlwr.learn.qlearning import ARRAY_NAMES, QLearner, QLearningConfig
-from qlwr.learn.quantize import Quantizer
-from qlwr.learn.sarsa import SarsaConfig, SarsaLearner
-from qlwr.sim.robot import N_ACTIONS, RobotConfig
-from qlwr.sim.sensors import IRSensor, SensorConfig
-from qlwr.sim.world import World
-
-CHECKPOINT_FILE = "checkpoint.npz"
-QTABLE_FILE = "qtable.npz"
-HISTORY_FILE = "history.csv"
-RUN_FILE = "run.json"
-COVERAGE_FILE = "coverage.npz"
-COLLISIONS_FILE = "collisions.npz"
-SAMPLES_FILE = "samples.npz"
-CONVERGENCE_FILE = "convergence.png"
-HISTORY_COLUMNS = ("step", "abs_q_sum", "collisions")
-METHODS: tuple[str, ...] = ("qlearning", "sarsa-lambda", "online-lwr", "iterated-vq")
-"""The tabular learning methods ``TrainConfig.method`` accepts: Q-learning (the
-thesis' Eq. 2-22), SARSA(lambda) with replacing traces (:mod:`qlwr.learn.sarsa`),
-Q-learning acting on LWR while it learns (:mod:`qlwr.extended.online_lwr`) and
-Q-learning in episodes with the states redrawn by vector quantisation between them
-(:mod:`qlwr.learn.iterated_vq`)."""
-
-
-# --------------------------------------------------------------------------- config
-def sensors_from_dict(data: dict[str, Any]) -> SensorConfig:
-    """Rebuild a :class:`SensorConfig` from its ``to_dict`` output."""
-    d = dict(data)
-    d["ir"] = tuple(IRSensor(**s) for s in d["ir"])
-    d["bump_angles_deg"] = tuple(d["bump_angles_deg"])
-    return SensorConfig(**d)
-
-
-def parts_from_dict(data: dict[str, Any]) -> dict[str, Any]:
-    """``robot``, ``sensors``, ``qlearning`` and ``quantizer`` rebuilt from the plain data
-    of a ``TrainConfig`` or a :class:`~qlwr.presets.Preset` (``to_dict``)."""
-    return {
-        "robot": RobotConfig(**data["robot"]),
-        "sensors": sensors_from_dict(data["sensors"]),
-        "qlearning": QLearningConfig.from_dict(data["qlearning"]),
-        "quantizer": Quantizer.from_dict(data["quantizer"]),
-    }
-
-
-MIN_COVERAGE_CELL_M = 0.01
-"""The smallest coverage cell: a 20 m arena (the largest) then has 4 M cells."""
-
-MAX_CAP = 5_000_000
-"""The most collisions or sampled observations a run keeps (some 100-200 MB)."""
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """Everything that determines a training run (saved in ``run.json``)."""
-
-    arena: str = "arena1"
-    """Shipped arena name or path to an arena file."""
-    steps: int = 650_000_000
-    """Total steps (= Q-updates) of the run; the thesis did 650 million."""
-    seed: int = 0
-    """Seed of all random streams (exploration, noise, start pose, samples)."""
-    qlearning: QLearningConfig = field(default_factory=QLearningConfig)
-    """Learning rate, discount, exploration, rewards, initial Q."""
-    quantizer: Quantizer = field(default_factory=Quantizer)
-    """Maps observations to Q-table states."""
-    robot: RobotConfig = field(default_factory=RobotConfig)
-    """Robot body and kinematics."""
-    sensors: SensorConfig = field(default_factory=SensorConfig)
-    """IR and bump sensors."""
-    history_every: int = 50_000
-    """Steps between history rows and Q-table saves (the thesis: 50,000)."""
-    n_average: int = 10
-    """Number of last saved Q-tables averaged into the representative table."""
-    checkpoint_every: int = 10_000_000
-    """Steps between checkpoints; a multiple of ``history_every``."""
-    coverage_cell_m: float = 0.05
-    """Cell size of the coverage grid in metres; 0 turns it off."""
-    collision_cap: int = 100_000
-    """How many of the latest collision positions to keep; 0 keeps none."""
-    sample_cap: int = 0
-    """Size of the reservoir sample of observations for Lloyd iterations; 0: none."""
-    start_pose: tuple[float, float, float] | None = None
-    """Start pose ``(x_m, y_m, theta_rad)``; ``None`` draws a random free pose."""
-    preset: str = ""
-    """Name of the preset the robot, sensors, learner and quantiser came from (a
-    label in ``run.json``; the configuration itself is in the other fields)."""
-    method: str = "qlearning"
-    """How the table is learned: one of :data:`METHODS`."""
-    sarsa: SarsaConfig = field(default_factory=SarsaConfig)
-    """lambda and the trace cutoff, for ``method="sarsa-lambda"``."""
-    online: dict[str, Any] = field(default_factory=dict)
-    """For ``method="online-lwr"``: ``refit_every`` and ``mode`` of
-    :class:`~qlwr.extended.online_lwr.OnlineLWRConfig` (its defaults where absent)."""
-    vq: IteratedVQConfig = field(default_factory=IteratedVQConfig)
-    """The number of episodes, for ``method="iterated-vq"``."""
-
-    @classmethod
-    def from_preset(cls, preset: Any = None, **changes: Any) -> TrainConfig:
-        """A configuration with ``preset``'s robot, sensors, learner and quantiser.
-
-        Parameters
-        ----------
-        preset
-            A :class:`~qlwr.presets.Preset`, a shipped name or a path; ``None`` is
-            the default preset.
-        **changes
-            Any other field (``arena``, ``steps``, ``seed``, ...).
-        """
-        from qlwr.presets import load_preset
-
-        p = load_preset(preset)
-        parts = {"robot": p.robot, "sensors": p.sensors, "qlearning": p.qlearning}
-        return cls(quantizer=p.quantizer, preset=p.name, **parts, **changes)
-
-    def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise ValueError(
-                f"TrainConfig.method: unknown method {self.method!r}; expected one of "
-                f"{', '.join(METHODS)}"
-            )
-        for name in ("steps", "history_every", "n_average", "checkpoint_every"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, np.integer)) or v < (0 if name == "steps" else 1):
-                raise ValueError(f"TrainConfig.{name}: expected a positive integer, got {v!r}")
-        if self.checkpoint_every % self.history_every:
-            raise ValueError(
-                f"TrainConfig.checkpoint_every: expected a multiple of history_every "
-                f"({self.history_every}), got {self.checkpoint_every}"
-            )
-        cell = self.coverage_cell_m
-        if not (math.isfinite(cell) and (cell == 0 or MIN_COVERAGE_CELL_M <= cell)):
-            raise ValueError(
-                f"TrainConfig.coverage_cell_m: expected 0 (off) or a number >= "
-                f"{MIN_COVERAGE_CELL_M} m, got {cell!r}"
-            )
-        for name in ("collision_cap", "sample_cap"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 0 <= v <= MAX_CAP:
-                raise ValueError(
-                    f"TrainConfig.{name}: expected an integer in [0, {MAX_CAP:,}], got {v!r}"
-                )
-        if self.start_pose is not None:
-            object.__setattr__(self, "start_pose", tuple(float(v) for v in self.start_pose))
-        if self.method == "online-lwr":
-            k = self.online_config().refit_every
-            if self.checkpoint_every % k:
-                # A resumed run refits to the table of its checkpoint, which is the fit
-                # of the uninterrupted run only at a refit boundary.
-                raise ValueError(
-                    f"TrainConfig.checkpoint_every: expected a multiple of refit_every ({k}) "
-                    f"for online-lwr, got {self.checkpoint_every}"
-                )
-        elif self.online:
-            raise ValueError("TrainConfig.online: only applies to method 'online-lwr'")
-        if self.method == "iterated-vq" and self.steps < self.vq.episodes:
-            raise ValueError(
-                f"TrainConfig.steps: expected at least one step per episode "
-                f"({self.vq.episodes}), got {self.steps}"
-            )
-
-    def online_config(self):
-        """The :class:`~qlwr.extended.online_lwr.OnlineLWRConfig` of :attr:`online`."""
-        from qlwr.extended.online_lwr import OnlineLWRConfig
-
-        try:
-            return OnlineLWRConfig(**self.online)
-        except TypeError as exc:
-            raise ValueError(f"TrainConfig.online: {exc}") from None
-
-    @property
-    def run_name(self) -> str:
-        """Folder name of the run, ``<arena>__<method>__seed<seed>`` (online LWR in its
-        target mode is ``online-lwr-target``)."""
-        method = self.method
-        if method == "online-lwr" and self.online_config().mode == "target":
-            method += "-target"
-        return f"{Path(self.arena).stem}__{method}__seed{self.seed}"
-
-    def world(self) -> World:
-        """The world the run trains in."""
-        return World(self.arena, self.robot, self.sensors)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Every parameter as plain JSON-ready data."""
-        return {
-            "arena": self.arena,
-            "steps": int(self.steps),
-            "seed": int(self.seed),
-            "qlearning": self.qlearning.to_dict(),
-            "quantizer": self.quantizer.to_dict(),
-            "robot": self.robot.to_dict(),
-            "sensors": self.sensors.to_dict(),
-            "history_every": int(self.history_every),
-            "n_average": int(self.n_average),
-            "checkpoint_every": int(self.checkpoint_every),
-            "coverage_cell_m": float(self.coverage_cell_m),
-            "collision_cap": int(self.collision_cap),
-            "sample_cap": int(self.sample_cap),
-            "start_pose": None if self.start_pose is None else list(self.start_pose),
-            "preset": self.preset,
-            "method": self.method,
-            **({"sarsa": asdict(self.sarsa)} if self.method == "sarsa-lambda" else {}),
-            **({"online": asdict(self.online_config())} if self.method == "online-lwr" else {}),
-            **({"vq": asdict(self.vq)} if self.method == "iterated-vq" else {}),
-        }
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
-        """Rebuild from :meth:`to_dict` output (a run without ``method`` is Q-learning)."""
-        sarsa = SarsaConfig(**data["sarsa"]) if "sarsa" in data else SarsaConfig()
-        vq = IteratedVQConfig(**data["vq"]) if "vq" in data else IteratedVQConfig()
-        return cls(**{**data, **parts_from_dict(data), "sarsa": sarsa, "vq": vq})
-
-    def new_learner(self, world: World) -> QLearner:
-        """The learner of :attr:`method` for this run, placed at its start pose."""
-        kwargs: dict[str, Any] = {
-            "start_pose": self.start_pose,
-            "coverage_cell_m": self.coverage_cell_m,
-            "collision_cap": self.collision_cap,
-            "sample_cap": self.sample_cap,
-        }
-        args = (world, self.quantizer, self.qlearning, self.seed)
-        if self.method == "sarsa-lambda":
-            return SarsaLearner(*args, sarsa=self.sarsa, **kwargs)
-        if self.method == "iterated-vq":
-            return IteratedVQLearner(*args, steps=self.steps, vq=self.vq, **kwargs)
-        if self.method == "online-lwr":
-            # Imported here: qlwr.extended builds on qlwr.control, which imports this module.
-            from qlwr.extended.online_lwr import OnlineLWRLearner
-
-            return OnlineLWRLearner(*args, online=self.online_config(), **kwargs)
-        return QLearner(*args, **kwargs)
-
-
-# --------------------------------------------------------------------------- results
-@dataclass
-class History:
-    """The convergence record: one row per ``history_every`` steps."""
-
-    step: np.ndarray
-    """Steps taken when the row was recorded (int64)."""
-    abs_q_sum: np.ndarray
-    """Sum of ``|Q|`` over the whole table at that step (float64)."""
-    collisions: np.ndarray
-    """Collisions in the window that ended at that step (int64)."""
-
-    def __len__(self) -> int:
-        return int(self.step.shape[0])
-
-    def to_csv(self) -> str:
-        """The rows as CSV text with a header; floats in full precision."""
-        out = io.StringIO()
-        out.write(",".join(HISTORY_COLUMNS) + "\n")
-        rows = zip(
-            self.step.tolist(), self.abs_q_sum.tolist(), self.collisions.tolist(), strict=True
-        )
-        for s, a, c in rows:
-            out.write(f"{s},{a!r},{c}\n")
-        return out.getvalue()
-
-    @classmethod
-    def from_csv(cls, path: os.PathLike[str] | str) -> History:
-        """Read ``history.csv``."""
-        path = Path(path)
-        with open(path, newline="") as f:
-            rows = list(csv.reader(f))
-        if not rows or tuple(rows[0]) != HISTORY_COLUMNS:
-            raise ValueError(f"{path}: expected the header {','.join(HISTORY_COLUMNS)}")
-        try:
-            step = np.array([int(r[0]) for r in rows[1:]], dtype=np.int64)
-            absq = np.array([float(r[1]) for r in rows[1:]], dtype=np.float64)
-            coll = np.array([int(r[2]) for r in rows[1:]], dtype=np.int64)
-        except (ValueError, IndexError) as exc:
-            raise ValueError(f"{path}: malformed row: {exc}") from exc
-        return cls(step, absq, coll)
-
-
-@dataclass
-class TrainResult:
-    """Everything a finished (or checkpointed) run produced.
-
-    The next stages (function approximation, evaluation) read the sample points
-    from here: :meth:`sample_points` gives the visited states' centroids with their
-    representative Q-values.
-    """
-
-    q: np.ndarray
-    """Representative Q-table (states x actions): mean of the last saved tables."""
-    q_last: np.ndarray
-    """The Q-table at the end of the run."""
-    centroids: np.ndarray
-    """Mean IR readings observed per state (states x IR sensors); NaN if unvisited."""
-    visits: np.ndarray
-    """Observations per state (int64)."""
-    history: History
-    """The convergence record."""
-    coverage: np.ndarray
-    """Visit counts of the robot's position on a grid (ny x nx, row 0 lowest y)."""
-    coverage_extent: np.ndarray
-    """``xmin, xmax, ymin, ymax`` of the coverage grid in metres."""
-    collisions: np.ndarray
-    """Latest collision positions, oldest first: ``(n, 3)`` rows ``x_m, y_m, step``."""
-    collisions_total: int
-    """All collisions of the run (the buffer keeps only the latest)."""
-    config: TrainConfig
-    """The run's parameters."""
-    info: dict[str, Any] = field(default_factory=dict)
-    """The contents of ``run.json`` (software versions, timings, summary)."""
-    samples: tuple[np.ndarray, np.ndarray] | None = None
-    """Reservoir sample ``(IR readings, states)`` if the run kept one."""
-    points: np.ndarray | None = None
-    """The points whose Voronoi cells were the states the table was learned on
-    (iterated VQ); ``None`` for the grid of levels."""
-
-    @property
-    def quantizer(self) -> Quantizer:
-        """The run's state quantiser: the configured grid, or the Voronoi cells of
-        :attr:`points`."""
-        if self.points is None:
-            return self.config.quantizer
-        return self.config.quantizer.with_points(self.points)
-
-    def sample_points(self, min_visits: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Regression sample points of the states visited at least ``min_visits`` times.
-
-        Returns
-        -------
-        x : ndarray, shape (n, n_ir + 1)
-            The state's centroid (mean IR readings) followed by its bump code.
-        q : ndarray, shape (n, n_actions)
-            The representative Q-values of the state.
-        states : ndarray of int64, shape (n,)
-            The state indices.
-        """
-        states = np.flatnonzero(self.visits >= max(1, int(min_visits)))
-        bump = self.quantizer.bump_codes()[states].astype(np.float64)
-        x = np.column_stack([self.centroids[states], bump])
-        return x, self.q[states].copy(), states
+from qlwr.learn.qlearning import ARRAY_NAMES
+from qlwr.learn.run_folder import (
+    CHECKPOINT_FILE,
+    COLLISIONS_FILE,
+    CONVERGENCE_FILE,
+    COVERAGE_FILE,
+    HISTORY_COLUMNS,
+    HISTORY_FILE,
+    QTABLE_FILE,
+    RUN_FILE,
+    SAMPLES_FILE,
+    History,
+    TrainResult,
+    load_run,
+    read_run_record,
+)
+from qlwr.learn.train_config import (
+    MAX_CAP,
+    MIN_COVERAGE_CELL_M,
+    TrainConfig,
+    parts_from_dict,
+    sensors_from_dict,
+)
+from qlwr.sim.robot import N_ACTIONS
 
 
 @dataclass(frozen=True)
@@ -429,57 +110,6 @@ class TrainProgress:
     collisions_total: int
 
 
-# --------------------------------------------------------------------------- helpers
-@functools.lru_cache(maxsize=1)
-def _software_versions() -> dict[str, Any]:
-    from qlwr import __version__
-
-    info: dict[str, Any] = {"qlwr": __version__}
-    here = Path(__file__).resolve().parent
-    try:
-        commit = subprocess.run(
-            ["git", "-C", str(here), "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        ).stdout.strip()
-        info["git_commit"] = commit
-        info["git_dirty"] = bool(dirty)
-    except (OSError, subprocess.SubprocessError):
-        pass
-    import numba
-
-    info.update(numpy=np.__version__, numba=numba.__version__, python=sys.version.split()[0])
-    return info
-
-
-def software_versions() -> dict[str, Any]:
-    """The versions of what produced a run, for its ``run.json`` and checkpoints.
-
-    Returns
-    -------
-    dict
-        ``qlwr`` (the package version), in a git checkout ``git_commit`` and
-        ``git_dirty`` (uncommitted changes to tracked files), and the ``numpy``,
-        ``numba`` and ``python`` versions. A fresh copy on every call (the git
-        look-up runs once per process).
-    """
-    return dict(_software_versions())
-
-
-def _now() -> str:
-    return datetime.now(timezone.utc).isoformat(timespec="seconds")
-
-
-# --------------------------------------------------------------------------- trainer
 class Trainer:
     """Runs, checkpoints and resumes one long Q-learning life.
 
@@ -694,11 +324,12 @@ class Trainer:
             problem = f"config: cannot rebuild the run parameters: {exc}"
             raise CheckpointError(path, problem) from exc
         if steps is not None and int(steps) != config.steps:
-            if config.method == "iterated-vq":
+            why = config.method_spec.fixed_steps
+            if why:
                 raise CheckpointError(
                     path,
-                    f"steps: an iterated-vq run cannot change its steps ({config.steps} to "
-                    f"{steps}): its episodes are fixed fractions of them",
+                    f"steps: an {config.method} run cannot change its steps ({config.steps} to "
+                    f"{steps}): {why}",
                 )
             config = replace(config, steps=int(steps))
         trainer = cls(config, path.parent if out_dir is None else out_dir)
@@ -956,94 +587,18 @@ def _open_locked(config: TrainConfig, d: Path, resume: bool) -> Trainer:
     return trainer
 
 
-def read_run_record(path: os.PathLike[str] | str) -> dict[str, Any]:
-    """The JSON object of a run's ``run.json``, checked to hold its ``config``.
-
-    Parameters
-    ----------
-    path
-        The ``run.json`` file.
-
-    Returns
-    -------
-    dict
-        The record.
-
-    Raises
-    ------
-    FileFormatError
-        If the file is not UTF-8, not JSON (truncated?), not an object, or has no
-        ``config`` object; the message names the file and the field.
-    """
-    path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise FileFormatError(path, f"not UTF-8 text (byte {exc.start}); damaged?") from None
-    try:
-        info = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise FileFormatError(
-            path, f"not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno}); truncated?"
-        ) from None
-    if not isinstance(info, dict):
-        raise FileFormatError(path, f"expected a JSON object, got {type(info).__name__}")
-    if not isinstance(info.get("config"), dict):
-        raise FileFormatError(path, "config: missing; expected the run's parameters as an object")
-    return info
-
-
-def load_run(run_dir: os.PathLike[str] | str) -> TrainResult:
-    """Load a finished run's outputs (every file is verified).
-
-    Raises
-    ------
-    FileNotFoundError
-        If a required file is missing (is the run finished?).
-    CheckpointError
-        If a file is corrupt.
-    FileFormatError
-        If ``run.json`` is damaged (:func:`read_run_record`).
-    """
-    d = Path(run_dir)
-    for name in (RUN_FILE, QTABLE_FILE, HISTORY_FILE):
-        if not (d / name).exists():
-            raise FileNotFoundError(f"{d / name}: missing; expected the outputs of `qlwr train`")
-    info = read_run_record(d / RUN_FILE)
-    try:
-        config = TrainConfig.from_dict(info["config"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise FileFormatError(
-            d / RUN_FILE, f"config: not the parameters of a run ({exc})"
-        ) from None
-    qt, _ = load_npz(
-        d / QTABLE_FILE, kind="qtable", required=("q", "q_last", "centroids", "visits")
-    )
-    cov, _ = load_npz(d / COVERAGE_FILE, kind="coverage", required=("counts", "extent"))
-    col, _ = load_npz(d / COLLISIONS_FILE, kind="collisions", required=("xy", "step", "total"))
-    samples = None
-    if (d / SAMPLES_FILE).exists():
-        sm, _ = load_npz(d / SAMPLES_FILE, kind="samples", required=("obs", "state"))
-        samples = (sm["obs"], sm["state"])
-    collisions = np.column_stack([col["xy"], col["step"].astype(np.float64)])
-    return TrainResult(
-        q=qt["q"],
-        q_last=qt["q_last"],
-        centroids=qt["centroids"],
-        visits=qt["visits"],
-        history=History.from_csv(d / HISTORY_FILE),
-        coverage=cov["counts"],
-        coverage_extent=cov["extent"],
-        collisions=collisions.reshape(-1, 3),
-        collisions_total=int(col["total"]),
-        config=config,
-        info=info,
-        samples=samples,
-        points=qt.get("points"),
-    )
-
-
 __all__ = [
+    "CHECKPOINT_FILE",
+    "COLLISIONS_FILE",
+    "CONVERGENCE_FILE",
+    "COVERAGE_FILE",
+    "HISTORY_COLUMNS",
+    "HISTORY_FILE",
+    "MAX_CAP",
+    "MIN_COVERAGE_CELL_M",
+    "QTABLE_FILE",
+    "RUN_FILE",
+    "SAMPLES_FILE",
     "History",
     "TrainConfig",
     "TrainProgress",
@@ -1051,4 +606,9 @@ __all__ = [
     "Trainer",
     "load_run",
     "open_run",
+    "parts_from_dict",
+    "read_run_record",
+    "saved_config",
+    "sensors_from_dict",
+    "software_versions",
 ]

@@ -360,7 +360,7 @@ def load_preset(name_or_path: str | os.PathLike[str] | Preset | None = None) -> 
 
 def preset_from_record(data: dict[str, Any]) -> Preset:
     """Rebuild a :class:`Preset` from its :meth:`Preset.to_dict` (as in ``run.json``)."""
-    from qlwr.learn.trainer import parts_from_dict
+    from qlwr.learn.train_config import parts_from_dict
 
     return Preset(
         name=data["name"],
