@@ -66,12 +66,12 @@ import gymnasium as gym
 import numpy as np
 
 from qlwr.baselines import require_deep
+from qlwr.baselines.dqn_kind import MODEL_FILE
 from qlwr.control.base import Controller
 
 METHOD = "dqn"
 """The ``method`` recorded in ``run.json``."""
 
-MODEL_FILE = "model.zip"
 RUN_FILE = "run.json"
 CHECKPOINT_FILE = "checkpoint.zip"
 RUN_FORMAT = "qlwr-dqn-run"

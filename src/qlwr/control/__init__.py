@@ -7,7 +7,9 @@
   (quantise, then argmax over the Q-table row), :class:`LWRController` (argmax of the
   LWR estimate, the thesis' controller), :class:`KernelRegressionController`,
   :class:`KNNController` and :class:`NNController`.
-* :func:`load_controller` builds one from a short spec (``"lwr:runs/a1?power=2"``),
+* :func:`build_controller` builds one of any registered kind
+  (:class:`ControllerKind`, :func:`register_controller_kind`); :func:`load_controller`
+  does it from a short spec (``"lwr:runs/a1?power=2"``), and
   :func:`save_controller` / :func:`load_controller_file` store it in one ``.npz``.
 * :func:`first_collision_runs`, :func:`recovery_run` and :func:`start_poses`
   evaluate controllers in the simulator (thesis 4.4, 5.5).
@@ -44,12 +46,19 @@ from qlwr.control.io import (
     save_controller,
 )
 from qlwr.control.policy import ControllerSpec
+from qlwr.control.registry import (
+    ControllerKind,
+    build_controller,
+    get_controller_kind,
+    register_controller_kind,
+)
 
 __all__ = [
     "CONTROLLER_TYPES",
     "ApproximatorController",
     "Controller",
     "ControllerFileError",
+    "ControllerKind",
     "ControllerSpec",
     "FirstCollisions",
     "ForwardController",
@@ -62,11 +71,14 @@ __all__ = [
     "RandomController",
     "RecoveryResult",
     "TableController",
+    "build_controller",
     "first_collision_runs",
+    "get_controller_kind",
     "load_controller",
     "load_controller_file",
     "load_qsource",
     "recovery_run",
+    "register_controller_kind",
     "save_controller",
     "start_poses",
 ]

@@ -52,6 +52,13 @@ import numpy as np
 from qlwr._files import FileFormatError, NpzFormat, read_npz, write_npz
 from qlwr.control.base import Controller, KernelController, QValueSource
 from qlwr.control.controllers import CONTROLLER_TYPES, LWRController, TableController
+from qlwr.control.registry import (
+    build_controller,
+    check_options,
+    get_controller_kind,
+    kind_names,
+    run_folder_kind,
+)
 from qlwr.learn.run_folder import QTABLE_FILE, RUN_FILE
 
 FORMAT_NAME = "qlwr-controller"
@@ -63,12 +70,6 @@ RUNS_DIR = "runs"
 """Folder searched for the most recent run when a spec names a kind alone."""
 RUN_ENV = "QLWR_RUN"
 """Environment variable naming the run used by the specs ``"table"``, ``"lwr"``, ..."""
-
-RUN_KINDS: tuple[str, ...] = ("table", "lwr", "kernel", "knn", "nn")
-"""Controller kinds built from a training run."""
-
-EXTRA_KINDS: tuple[str, ...] = ("dqn",)
-"""Controller kinds of :mod:`qlwr.baselines`, which need an optional extra."""
 
 
 class ControllerFileError(FileFormatError):
@@ -261,7 +262,7 @@ def _parse_value(text: str) -> Any:
 
 def _split_spec(spec: str) -> tuple[str | None, str, dict[str, Any]]:
     """``(kind or None, run folder or path, keyword arguments)`` of a spec string."""
-    known = (*RUN_KINDS, *EXTRA_KINDS, "random", "forward")
+    known = kind_names()
     body, query = spec, ""
     if "?" in spec:
         body, _, query = spec.rpartition("?")
@@ -325,20 +326,6 @@ def load_controller(spec: str) -> Controller:
     """
     spec = str(spec)
     kind, rest, kwargs = _split_spec(spec)
-    if kind in ("random", "forward"):
-        if rest:
-            raise ValueError(f"controller {spec!r}: {kind} takes no run")
-        cls = CONTROLLER_TYPES[kind]
-        allowed = {"seed"} if kind == "random" else set()
-        _check_options(spec, kwargs, allowed)
-        seed = kwargs.get("seed")
-        if "seed" in kwargs and not (
-            isinstance(seed, int) and not isinstance(seed, bool) and 0 <= seed < 2**64
-        ):
-            raise ValueError(
-                f"controller {spec!r}: seed: expected an integer in [0, 2**64), got {seed!r}"
-            )
-        return cls(**kwargs)
     if kind is None:
         path = Path(rest)
         if path.is_file():
@@ -347,56 +334,35 @@ def load_controller(spec: str) -> Controller:
             return load_controller_file(path)
         if not path.is_dir():
             raise FileNotFoundError(
-                f"controller {spec!r}: expected random, forward, "
-                f"{', '.join((*RUN_KINDS, *EXTRA_KINDS))} (optionally KIND:RUN_DIR), "
-                "a saved controller file or a run folder; no such file or folder"
+                f"controller {spec!r}: expected {', '.join(kind_names())} (optionally "
+                "KIND:RUN_DIR), a saved controller file or a run folder; no such file or folder"
             )
-        kind = "dqn" if _is_dqn_run(path) else "lwr"
-    if kind == "dqn":
-        return _dqn_from_run(spec, rest, kwargs)
+        kind = run_folder_kind(path)
+    needs_run = get_controller_kind(kind).needs_run
+    if not needs_run:
+        if rest:
+            raise ValueError(f"controller {spec!r}: {kind} takes no run")
+        return build_controller(kind, label=spec, **kwargs)
+    own_runs = get_controller_kind(kind).own_runs is not None
+    if own_runs and not rest:
+        summary = get_controller_kind(kind).summary
+        raise ValueError(f"controller {spec!r}: expected {kind}:RUN_DIR, the folder of {summary}")
     run_dir = Path(rest) if rest else default_run()
-    return _from_run(spec, kind, run_dir, kwargs)
+    if own_runs:
+        return build_controller(kind, run_dir, label=spec, **kwargs)
+    return _with_qsource(spec, kind, run_dir, kwargs)
 
 
-def _is_dqn_run(path: Path) -> bool:
-    from qlwr.baselines.dqn import MODEL_FILE
-
-    return (path / MODEL_FILE).is_file() and not (path / QTABLE_FILE).is_file()
-
-
-def _dqn_from_run(spec: str, rest: str, kwargs: dict[str, Any]) -> Controller:
-    # Imported here: qlwr.baselines.dqn needs PyTorch only once a model is loaded.
-    from qlwr.baselines.dqn import DQNController
-
-    if not rest:
-        raise ValueError(f"controller {spec!r}: expected dqn:RUN_DIR, the folder of a DQN run")
-    _check_options(spec, kwargs, set())
-    return DQNController.from_run(rest)
-
-
-def _check_options(spec: str, kwargs: dict[str, Any], allowed: set[str]) -> None:
-    unknown = sorted(set(kwargs) - allowed)
-    if unknown:
-        accepted = ", ".join(sorted(allowed)) or "none"
-        raise ValueError(f"controller {spec!r}: unknown option(s) {unknown}; accepted: {accepted}")
-
-
-def _from_run(spec: str, kind: str, run_dir: Path, kwargs: dict[str, Any]) -> Controller:
-    import inspect
-
+def _with_qsource(spec: str, kind: str, run_dir: Path, kwargs: dict[str, Any]) -> Controller:
+    """A controller built from a Q-table run, with the run's table and LWR estimates
+    (``qsource``) for the viewer's panel."""
     from qlwr.learn.run_folder import load_run
 
-    cls = CONTROLLER_TYPES[kind]
-    params = inspect.signature(cls.from_run).parameters  # type: ignore[attr-defined]
-    named = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
-    allowed = {n for n, p in params.items() if n != "run_or_dir" and p.kind in named}
-    if kind == "nn":
-        allowed |= {"activation", "solver", "alpha", "max_iter", "tol", "oversize_factor"}
-    _check_options(spec, kwargs, allowed)
-    if kind == "nn" and "oversize_factor" in kwargs and kwargs.get("size") != "oversized":
-        raise ValueError(f"controller {spec!r}: oversize_factor only applies with size=oversized")
+    declared = get_controller_kind(kind)
+    check_options(spec, kwargs, declared.options())
+    declared.check(spec, kwargs)
     run = load_run(run_dir)
-    controller = cls.from_run(run, **kwargs)  # type: ignore[attr-defined]
+    controller = build_controller(kind, run, label=spec, **kwargs)
     controller.source = str(run_dir)
     table = controller if kind == "table" else TableController(run.q, run.quantizer)
     lwr = controller if kind == "lwr" else None
