@@ -21,6 +21,7 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check src tests
+	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -q -n 2
 
 test-long: $(STAMP)
@@ -36,6 +37,7 @@ test-deep: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check src tests
 	$(BIN)/ruff format --check src tests
+	$(BIN)/lint-imports
 
 reproduce: $(STAMP)
 	$(BIN)/qlwr reproduce --out reproduction --resume

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from qlwr.experiments import compare as cmp
+from qlwr.analysis import compare as cmp
+from qlwr.analysis.stats import paired_test, restricted_mean
 from qlwr.experiments.results import ConditionGroup, SeedRuns
-from qlwr.experiments.stats import paired_test, restricted_mean
 
 
 def test_rmst_matches_the_scipy_reference_twin():

@@ -8,8 +8,8 @@ import shutil
 import numpy as np
 import pytest
 
+from qlwr.analysis.compare import VERDICTS
 from qlwr.cli import main
-from qlwr.experiments.compare import VERDICTS
 from qlwr.experiments.protocol import ProtocolConfig, build_conditions
 from qlwr.experiments.results import load_groups
 from qlwr.experiments.store import ResultsStore

@@ -1,4 +1,4 @@
-"""Tests for qlwr.experiments.stats against brute-force twins and textbook values."""
+"""Tests for qlwr.analysis.stats against brute-force twins and textbook values."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from qlwr.experiments.stats import (
+from qlwr.analysis.stats import (
     bootstrap_ci,
     bootstrap_ci_flat,
     kaplan_meier,

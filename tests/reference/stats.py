@@ -1,5 +1,5 @@
 """The product-limit estimate and Greenwood bands written out in NumPy: the twin that
-``qlwr.experiments.stats.kaplan_meier`` (scipy.stats.ecdf) is compared against."""
+``qlwr.analysis.stats.kaplan_meier`` (scipy.stats.ecdf) is compared against."""
 
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ def kaplan_meier(t, c, ci=0.95, conf_type="log-log"):
 def bootstrap_ci_flat(values, stat=np.mean, n_boot=2000, ci=0.95, rng=None):
     """The percentile bootstrap as a plain loop: one resample of ``len(values)`` rows
     at a time, the interval from ``np.quantile``; the twin of
-    ``qlwr.experiments.stats.bootstrap_ci_flat`` (scipy.stats.bootstrap)."""
+    ``qlwr.analysis.stats.bootstrap_ci_flat`` (scipy.stats.bootstrap)."""
     values = np.asarray(values)
     n = len(values)
     gen = np.random.default_rng(rng)

@@ -4,7 +4,7 @@
   results go to, written a chunk at a time in single transactions.
 - :mod:`qlwr.experiments.runner`: :func:`run_sweep`, resumable chunked execution.
 - :mod:`qlwr.experiments.cluster`: :func:`get_executor`, local processes or Dask.
-- :mod:`qlwr.experiments.stats`: Kaplan-Meier, restricted means, bootstrap, tests.
+- :mod:`qlwr.analysis.stats`: Kaplan-Meier, restricted means, bootstrap, tests.
 
 Names are imported on first use, so a worker process that only needs the runner
 does not import Dask or the statistics.

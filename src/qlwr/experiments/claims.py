@@ -1,6 +1,6 @@
 """The thesis' claims, one function each, judged with the training seed as the unit.
 
-Every claim's verdict comes from intervals (:mod:`qlwr.experiments.compare`): a
+Every claim's verdict comes from intervals (:mod:`qlwr.analysis.compare`): a
 restricted-mean contrast with a bootstrap clustered on the training seed, Holm-corrected
 across the family the claim names (e.g. its arenas). The verdict is one of
 ``reproduced``, ``contradicted``, ``not shown`` and ``not judged``, and the row always
@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from qlwr.experiments import compare as cmp
+from qlwr.analysis import compare as cmp
 from qlwr.experiments.results import ConditionGroup, find
 
 RNG_SEED = 0
@@ -34,7 +34,7 @@ class Claim:
 
     text: str
     verdict: str
-    """One of :data:`qlwr.experiments.compare.VERDICTS`."""
+    """One of :data:`qlwr.analysis.compare.VERDICTS`."""
     evidence: str
     """The reason for the verdict, then the numbers."""
 

@@ -153,7 +153,7 @@ def contrast_lines(
     groups: list[ConditionGroup], design: dict[str, Any], seed: int = 0
 ) -> list[str]:
     """The design's contrasts of the cells' LWR-minus-table gains in the first arena
-    (:func:`qlwr.experiments.compare.gain_contrasts`), Holm across them.
+    (:func:`qlwr.analysis.compare.gain_contrasts`), Holm across them.
 
     Parameters
     ----------
@@ -169,7 +169,7 @@ def contrast_lines(
     list of str
         Markdown lines (empty without contrasts).
     """
-    from qlwr.experiments import compare as cmp
+    from qlwr.analysis import compare as cmp
 
     contrasts = design.get("contrasts") or {}
     if not contrasts:

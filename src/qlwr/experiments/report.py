@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from qlwr.experiments import compare as cmp
+from qlwr.analysis import compare as cmp
 from qlwr.experiments import figures, stats
 from qlwr.experiments.claims import (
     RNG_SEED,
@@ -26,7 +26,7 @@ from qlwr.study.acceptance import MAX_STALLED, MAX_STUCK, MIN_COVERAGE, accepted
 
 
 def summarize_group(g: ConditionGroup, rng) -> dict[str, Any]:
-    """Restricted mean with its seed-clustered interval (:mod:`~qlwr.experiments.compare`),
+    """Restricted mean with its seed-clustered interval (:mod:`~qlwr.analysis.compare`),
     median and censored fraction of a group."""
     steps, cens = g.all_steps()
     by_seed = [s for s in g.steps_by_seed() if len(s)]

@@ -8,11 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from qlwr.analysis.compare import STALL_EXTENT_M
 from qlwr.experiments.store import ResultsStore
-
-STALL_EXTENT_M = 0.17
-"""A censored run stalled if its last 2,000 steps stayed within this (the TJ Pro's
-diameter, 2 x 8.5 cm): it turned in place or shuttled instead of avoiding walls."""
 
 
 @dataclass

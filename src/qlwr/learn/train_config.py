@@ -16,10 +16,11 @@ from typing import Any
 import numpy as np
 
 from qlwr.learn.methods.registry import Method, get_method, method_names
+from qlwr.learn.presets import load_preset, parts_from_dict, sensors_from_dict
 from qlwr.learn.qlearning import QLearningConfig
 from qlwr.learn.quantize import Quantizer
 from qlwr.sim.robot import RobotConfig
-from qlwr.sim.sensors import IRSensor, SensorConfig
+from qlwr.sim.sensors import SensorConfig
 from qlwr.sim.world import World
 
 MIN_COVERAGE_CELL_M = 0.01
@@ -27,25 +28,6 @@ MIN_COVERAGE_CELL_M = 0.01
 
 MAX_CAP = 5_000_000
 """The most collisions or sampled observations a run keeps (some 100-200 MB)."""
-
-
-def sensors_from_dict(data: dict[str, Any]) -> SensorConfig:
-    """Rebuild a :class:`SensorConfig` from its ``to_dict`` output."""
-    d = dict(data)
-    d["ir"] = tuple(IRSensor(**s) for s in d["ir"])
-    d["bump_angles_deg"] = tuple(d["bump_angles_deg"])
-    return SensorConfig(**d)
-
-
-def parts_from_dict(data: dict[str, Any]) -> dict[str, Any]:
-    """``robot``, ``sensors``, ``qlearning`` and ``quantizer`` rebuilt from the plain data
-    of a ``TrainConfig`` or a :class:`~qlwr.presets.Preset` (``to_dict``)."""
-    return {
-        "robot": RobotConfig(**data["robot"]),
-        "sensors": sensors_from_dict(data["sensors"]),
-        "qlearning": QLearningConfig.from_dict(data["qlearning"]),
-        "quantizer": Quantizer.from_dict(data["quantizer"]),
-    }
 
 
 @dataclass(frozen=True)
@@ -103,8 +85,6 @@ class TrainConfig:
         **changes
             Any other field (``arena``, ``steps``, ``seed``, ...).
         """
-        from qlwr.presets import load_preset
-
         p = load_preset(preset)
         parts = {"robot": p.robot, "sensors": p.sensors, "qlearning": p.qlearning}
         return cls(quantizer=p.quantizer, preset=p.name, **parts, **changes)

@@ -210,9 +210,9 @@ def diagnose(
 
 def loop_figure(diagnosis: Diagnosis, path: Path, title: str = "") -> Path:
     """Where the traps are: one marker per trapped run, one colour per trap."""
-    from qlwr.experiments.figures import ZORDER_DATA, _plt, draw_arena
+    from qlwr.analysis.plotting import ZORDER_DATA, draw_arena, pyplot
 
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.4, 5))
     draw_arena(ax, diagnosis.arena)
     colours = plt.get_cmap("tab10")

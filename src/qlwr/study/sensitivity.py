@@ -8,7 +8,7 @@ train tables (several seeds, resumable run folders), then measure, in arena1:
 * whether the behaviour does its task (:func:`qlwr.study.acceptance.measure`);
 * whether LWR n = 2 beats the table to the first collision, in steps and in metres,
   as a restricted-mean difference over the same start poses with the training seed as
-  the unit (:func:`qlwr.experiments.compare.compare`), Holm-corrected across variants.
+  the unit (:func:`qlwr.analysis.compare.compare`), Holm-corrected across variants.
 
 ``sensitivity.json`` keeps every number; :func:`sensitivity_lines` renders the
 table for ``report.md``.
@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from qlwr.experiments import compare as cmp
+from qlwr.analysis import compare as cmp
 from qlwr.presets import Preset, load_preset
 from qlwr.study.acceptance import AcceptanceBudget, measure
 
@@ -111,7 +111,7 @@ def _sample(label: str, per_seed: list[Any], measure_name: str) -> cmp.Sample:
 
 def lwr_wins(result: dict[str, Any], measure_name: str, p_adjusted: float | None = None) -> str:
     """The verdict on "LWR beats the table" for one variant, by the report's rules
-    (:mod:`qlwr.experiments.compare`): the restricted-mean difference with the training
+    (:mod:`qlwr.analysis.compare`): the restricted-mean difference with the training
     seed as the unit, its p-value Holm-adjusted across the table's variants
     (``p_adjusted``, default the variant's own).
 

@@ -11,7 +11,7 @@ survival time (RMST: the area under the Kaplan-Meier curve up to ``tau``), which
 handles censoring instead of averaging it away:
 
 - :func:`rmst`, the restricted mean of one sample (its scipy-based reference twin is
-  :func:`qlwr.experiments.stats.restricted_mean`);
+  :func:`qlwr.analysis.stats.restricted_mean`);
 - :func:`sample_of`, a condition's runs per seed as a :class:`Sample`, with stalls
   optionally scored as failures;
 - :func:`bootstrap_rmst`, the clustered bootstrap of several samples' RMSTs at once;
@@ -60,13 +60,17 @@ VERDICTS = (REPRODUCED, CONTRADICTED, NOT_SHOWN, NOT_JUDGED)
 NO_SEED = -1
 """Seed key of a condition without a training seed (random, always forward)."""
 
+STALL_EXTENT_M = 0.17
+"""A censored run stalled if its last 2,000 steps stayed within this (the TJ Pro's
+diameter, 2 x 8.5 cm): it turned in place or shuttled instead of avoiding walls."""
+
 
 # --------------------------------------------------------------------------- RMST
 def rmst(time: np.ndarray, event: np.ndarray, tau: float) -> float:
     """Restricted mean survival time: the area under the Kaplan-Meier curve on [0, tau].
 
     A NumPy product-limit estimate (a run censored at ``t`` is at risk at ``t``); its
-    reference twin is :func:`qlwr.experiments.stats.restricted_mean`.
+    reference twin is :func:`qlwr.analysis.stats.restricted_mean`.
 
     Parameters
     ----------
@@ -160,7 +164,6 @@ def sample_of(
     if measure not in ("steps", "metres"):
         raise ValueError(f"measure: expected 'steps' or 'metres', got {measure!r}")
     from qlwr.control.evaluate import STUCK_WINDOW_STEPS, stalled_runs
-    from qlwr.experiments.results import STALL_EXTENT_M
 
     window = STUCK_WINDOW_STEPS if stall_window is None else int(stall_window)
     seeds = {}
