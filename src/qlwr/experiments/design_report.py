@@ -101,7 +101,7 @@ def across_cells_lines(
 ) -> list[str]:
     """A table comparing the cells: per arena and cell, the table's and LWR n = 2's
     mean steps to the first collision (tables learned in the first arena, each with the
-    interval of :func:`qlwr.experiments.report.summarize_group`) and their difference.
+    interval of :func:`qlwr.experiments.summaries.summarize_group`) and their difference.
 
     Parameters
     ----------
@@ -119,7 +119,7 @@ def across_cells_lines(
     """
     import numpy as np
 
-    from qlwr.experiments.report import summarize_group
+    from qlwr.experiments.summaries import summarize_group
 
     rng = np.random.default_rng(seed)
     arenas = design["shared"]["arenas"]

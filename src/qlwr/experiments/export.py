@@ -111,7 +111,7 @@ def write_export(
     int
         Number of runs written.
     """
-    from qlwr.experiments.report import folder_results, saved_report_context
+    from qlwr.experiments.saved_results import folder_results, saved_report_context
 
     store_path = Path(store_path)
     folder = store_path.parent

@@ -262,9 +262,9 @@ def extended_result(
     rng
         Seed of the bootstrap of the confidence intervals.
     """
-    from qlwr.experiments.report import _recovery_mean, summarize_group
     from qlwr.experiments.results import load_groups
     from qlwr.experiments.store import ResultsStore
+    from qlwr.experiments.summaries import recovery_mean, summarize_group
 
     with ResultsStore(store_path, readonly=True) as store:
         main_groups = load_groups(store, "reproduce")
@@ -303,9 +303,9 @@ def extended_result(
                     "controller": label,
                     **{k: s[k] for k in ("seeds", "n", "mean", "lo", "hi", "median")},
                     **{k: s[k] for k in ("censored", "metres", "stalled")},
-                    "coverage": _recovery_mean(rec, "coverage_fraction"),
-                    "stuck": _recovery_mean(rec, "stuck_fraction"),
-                    "collisions_per_10k": _recovery_mean(rec, "collisions_per_10k"),
+                    "coverage": recovery_mean(rec, "coverage_fraction"),
+                    "stuck": recovery_mean(rec, "stuck_fraction"),
+                    "collisions_per_10k": recovery_mean(rec, "collisions_per_10k"),
                 }
             )
     return {
@@ -319,7 +319,7 @@ def extended_result(
 def _episode_rows(groups: list[Any], summaries: dict[str, Any], gen: Any) -> list[dict]:
     """Iterated VQ's table at the end of each episode, with the points' movement
     into that episode (mean over seeds of the mean distance, IR units)."""
-    from qlwr.experiments.report import summarize_group
+    from qlwr.experiments.summaries import summarize_group
 
     rows = []
     for g in sorted(

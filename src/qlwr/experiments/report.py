@@ -10,7 +10,8 @@ from typing import Any
 import numpy as np
 
 from qlwr.analysis import compare as cmp
-from qlwr.experiments import figures, stats
+from qlwr.analysis import stats
+from qlwr.experiments import figures
 from qlwr.experiments.claims import (
     RNG_SEED,
     Claim,
@@ -21,36 +22,10 @@ from qlwr.experiments.claims import (
     verdict_of,
 )
 from qlwr.experiments.results import STALL_EXTENT_M, ConditionGroup, find, load_groups
+from qlwr.experiments.saved_results import folder_results
 from qlwr.experiments.store import ResultsStore
+from qlwr.experiments.summaries import recovery_mean, summarize_group
 from qlwr.study.acceptance import MAX_STALLED, MAX_STUCK, MIN_COVERAGE, accepted
-
-
-def summarize_group(g: ConditionGroup, rng) -> dict[str, Any]:
-    """Restricted mean with its seed-clustered interval (:mod:`~qlwr.analysis.compare`),
-    median and censored fraction of a group."""
-    steps, cens = g.all_steps()
-    by_seed = [s for s in g.steps_by_seed() if len(s)]
-    est = lo = hi = float("nan")
-    if len(steps):
-        s = cmp.sample_of(g)
-        (rmst,), (boot,) = cmp.bootstrap_rmst([[s]], float(steps.max()), rng=rng)
-        c = cmp.from_boot(s.label, "", "steps", rmst[0], boot[:, 0], s.n_seeds, runs=s.n_runs)
-        est, (lo, hi) = c.estimate, c.interval()
-        lo, hi = max(lo, 0.0), min(hi, float(steps.max()))  # a restricted mean lies in [0, cap]
-    summary = stats.summarize(steps, cens) if len(steps) else {}
-    metres, _ = g.all_metres()
-    return {
-        "label": g.label,
-        "n": len(steps),
-        "seeds": len(by_seed),
-        "mean": float(est),
-        "lo": float(lo),
-        "hi": float(hi),
-        "median": float(summary.get("median", float("nan"))),
-        "censored": float(summary.get("censored_fraction", float("nan"))),
-        "metres": float(np.mean(metres)) if len(metres) else float("nan"),
-        "stalled": g.stalled_fraction(),
-    }
 
 
 def _arena_table(groups, arena: str, train_arena: str, rng) -> tuple[list[str], list[dict]]:
@@ -122,16 +97,9 @@ def _recovery_lines(groups: list[ConditionGroup]) -> list[str]:
             f"| {g.arena} | {g.label} | {len(g.metrics)} | "
             f"{_seed_interval(per_table('collisions_per_10k'))} | "
             f"{_seed_interval(per_table('stuck_windows'))} | "
-            f"{_pct(_recovery_mean(g, 'coverage_fraction'))} |"
+            f"{_pct(recovery_mean(g, 'coverage_fraction'))} |"
         )
     return lines
-
-
-def _recovery_mean(g: ConditionGroup | None, name: str) -> float:
-    if g is None:
-        return float("nan")
-    vals = [m[name] for m in g.metrics.values() if name in m]
-    return float(np.mean(vals)) if vals else float("nan")
 
 
 def acceptance_rows(groups: list[ConditionGroup], arenas: list, main: str) -> list[dict]:
@@ -152,9 +120,9 @@ def acceptance_rows(groups: list[ConditionGroup], arenas: list, main: str) -> li
             ]
             r = rec[0] if rec else None
             row[key] = {
-                "coverage": _recovery_mean(r, "coverage_fraction"),
-                "stuck_fraction": _recovery_mean(r, "stuck_fraction"),
-                "collisions_per_10k": _recovery_mean(r, "collisions_per_10k"),
+                "coverage": recovery_mean(r, "coverage_fraction"),
+                "stuck_fraction": recovery_mean(r, "stuck_fraction"),
+                "collisions_per_10k": recovery_mean(r, "collisions_per_10k"),
                 "stalled_fraction": fc.stalled_fraction() if fc is not None else float("nan"),
             }
         measured = all(math.isfinite(v) for k in ("table", "lwr") for v in row[k].values())
@@ -248,69 +216,6 @@ def _sensitivity_lines(results: dict[str, Any] | None) -> list[str]:
         "",
         *sensitivity_lines(results),
     ]
-
-
-def _read_json(path: Path) -> Any:
-    """A JSON file of the run folder, or None when it is not there."""
-    import json
-
-    if not path.exists():
-        return None
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(
-            f"{path}: not readable as JSON ({exc}); expected a file qlwr wrote"
-        ) from None
-
-
-def folder_results(folder: str | Path) -> dict[str, Any]:
-    """What the report reads from a run folder besides its store.
-
-    Parameters
-    ----------
-    folder
-        The folder of the results store (a reproduction's ``--out``).
-
-    Returns
-    -------
-    dict
-        ``mechanism``: the content of ``mechanism.json`` (5.6), ``sensitivity``: that
-        of ``sensitivity/sensitivity.json``, ``extended``: that of ``extended.json``
-        (``--extended``); each None when the stage did not run.
-    """
-    from qlwr.experiments.extended import EXTENDED_FILE
-    from qlwr.study.mechanism import MECHANISM_FILE
-    from qlwr.study.sensitivity import SENSITIVITY_FILE
-
-    folder = Path(folder)
-    return {
-        "mechanism": _read_json(folder / MECHANISM_FILE),
-        "sensitivity": _read_json(folder / "sensitivity" / SENSITIVITY_FILE),
-        "extended": _read_json(folder / EXTENDED_FILE),
-    }
-
-
-def saved_report_context(folder: str | Path, sweep_id: str) -> dict[str, Any]:
-    """The notes and run figures a reproduction gave its report, from its ``run.json``.
-
-    ``qlwr report`` uses them to render the same report the reproduction wrote, and
-    an export carries them so that its report is that one too.
-
-    Returns
-    -------
-    dict
-        ``notes`` (list of str) and ``figures`` (``{title: file name}`` of the figures
-        drawn from the trained tables, in ``figures/``); empty without a ``run.json``
-        of this sweep.
-    """
-    from qlwr.experiments.reproduce import RUN_FILE
-
-    record = _read_json(Path(folder) / RUN_FILE)
-    if not isinstance(record, dict) or record.get("sweep_id") != sweep_id:
-        return {"notes": [], "figures": {}}
-    report = record.get("report") or {}
-    return {"notes": list(report.get("notes", [])), "figures": dict(report.get("figures", {}))}
 
 
 def mechanism_claim(result: dict[str, Any]) -> Claim:

@@ -32,12 +32,11 @@ from qlwr.experiments.protocol import (
     work_recovery,
 )
 from qlwr.experiments.runner import ProgressPrinter, SweepSummary, code_version, run_sweep
+from qlwr.experiments.saved_results import RUN_FILE
 from qlwr.experiments.store import ResultsStore, StoreError, canonical_json, config_differences
 
 SWEEP_ID = "reproduce"
 STORE_FILE = "results.sqlite"
-RUN_FILE = "run.json"
-"""The record of a reproduction in its output folder (see :class:`RunRecord`)."""
 RUN_FORMAT_VERSION = 1
 
 RAN, CONTINUED, ALREADY_DONE = "ran", "continued", "already done"
