@@ -59,11 +59,8 @@ def _source(path: Path) -> Path:
 def run(args: argparse.Namespace) -> int:
     from qlwr.experiments.design_report import is_design_sweep, write_design_report
     from qlwr.experiments.export import is_export, write_export
-    from qlwr.experiments.report import (
-        saved_report_context,
-        write_report,
-        write_report_from_export,
-    )
+    from qlwr.experiments.report import write_report, write_report_from_export
+    from qlwr.experiments.saved_results import saved_report_context
     from qlwr.experiments.store import ResultsStore
 
     if not args.store.exists():

@@ -25,14 +25,10 @@ Tables
 from __future__ import annotations
 
 import contextlib
-import csv
 import dataclasses
-import hashlib
 import json
-import math
 import operator
 import os
-import re
 import sqlite3
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from datetime import datetime, timezone
@@ -41,254 +37,34 @@ from typing import Any, cast
 
 import numpy as np
 
-from qlwr._files import atomic_output
 from qlwr._json import canonical_json, config_differences
-
-SCHEMA_VERSION = 2
-"""Stored in ``PRAGMA user_version``; bumped on every incompatible schema change."""
-
-APPLICATION_ID = 0x71_6C_77_72  # the ASCII bytes "qlwr", in ``PRAGMA application_id``
-
-SWEEP_STATUSES = ("running", "done", "interrupted", "failed")
-
-_SQLITE_MAGIC = b"SQLite format 3\x00"  # the first 16 bytes of every SQLite 3 file
-_EXPORT_BATCH_ROWS = 65_536
-
-_SCHEMA = """
-CREATE TABLE sweeps (
-    sweep_id     TEXT PRIMARY KEY,
-    created      TEXT NOT NULL,
-    config_json  TEXT NOT NULL,
-    code_version TEXT NOT NULL,
-    status       TEXT NOT NULL DEFAULT 'running'
-                 CHECK (status IN ('running', 'done', 'interrupted', 'failed'))
-);
-CREATE TABLE conditions (
-    condition_id TEXT PRIMARY KEY,
-    sweep_id     TEXT NOT NULL REFERENCES sweeps (sweep_id),
-    controller   TEXT NOT NULL,
-    arena        TEXT NOT NULL,
-    train_arena  TEXT,
-    train_seed   INTEGER,
-    power        REAL,
-    degree       INTEGER,
-    kernel       TEXT,
-    params_json  TEXT NOT NULL,
-    UNIQUE (condition_id, sweep_id)
-);
-CREATE INDEX conditions_by_sweep ON conditions (sweep_id);
-CREATE TABLE chunks (
-    sweep_id     TEXT NOT NULL,
-    chunk_id     TEXT PRIMARY KEY,
-    condition_id TEXT NOT NULL,
-    first_run    INTEGER NOT NULL CHECK (first_run >= 0),
-    n_runs       INTEGER NOT NULL CHECK (n_runs >= 0),
-    status       TEXT NOT NULL DEFAULT 'done' CHECK (status = 'done'),
-    finished_at  TEXT NOT NULL,
-    FOREIGN KEY (condition_id, sweep_id) REFERENCES conditions (condition_id, sweep_id)
-);
-CREATE INDEX chunks_by_sweep ON chunks (sweep_id);
-CREATE TABLE runs (
-    sweep_id     TEXT NOT NULL,
-    condition_id TEXT NOT NULL,
-    run_index    INTEGER NOT NULL CHECK (run_index >= 0),
-    start_seed   INTEGER NOT NULL,
-    x0           REAL NOT NULL,
-    y0           REAL NOT NULL,
-    theta0       REAL NOT NULL,
-    steps        INTEGER NOT NULL CHECK (steps >= 0),
-    censored     INTEGER NOT NULL CHECK (censored IN (0, 1)),
-    collision_x  REAL,
-    collision_y  REAL,
-    elapsed_s    REAL,
-    worker       TEXT,
-    metres       REAL CHECK (metres >= 0),
-    tail_extent_m REAL CHECK (tail_extent_m >= 0),
-    PRIMARY KEY (condition_id, run_index),
-    FOREIGN KEY (condition_id, sweep_id) REFERENCES conditions (condition_id, sweep_id),
-    CHECK ((censored = 1 AND collision_x IS NULL AND collision_y IS NULL)
-        OR (censored = 0 AND collision_x IS NOT NULL AND collision_y IS NOT NULL))
-);
-CREATE INDEX runs_by_sweep ON runs (sweep_id);
-CREATE TABLE metrics (
-    condition_id TEXT NOT NULL REFERENCES conditions (condition_id),
-    name         TEXT NOT NULL,
-    value        REAL,
-    chunk_id     TEXT REFERENCES chunks (chunk_id),
-    PRIMARY KEY (condition_id, name)
-);
-"""
-
-RUN_COLUMNS: tuple[str, ...] = (
-    "sweep_id",
-    "condition_id",
-    "run_index",
-    "start_seed",
-    "x0",
-    "y0",
-    "theta0",
-    "steps",
-    "censored",
-    "collision_x",
-    "collision_y",
-    "elapsed_s",
-    "worker",
-    "metres",
-    "tail_extent_m",
+from qlwr.experiments import store_export
+from qlwr.experiments.store_rows import (
+    _check_id,
+    _metric_value,
+    _run_values,
+    _runs_array,
+    _short,
+    _where,
+    runs_array,
 )
-"""Columns of the ``runs`` table, in order. ``metres`` is the distance travelled
-before the first collision; ``tail_extent_m`` how far a censored run moved in its
-last steps (see :class:`qlwr.control.FirstCollisions`)."""
-
-ROW_REQUIRED: tuple[str, ...] = ("run_index", "start_seed", "x0", "y0", "theta0", "steps")
-ROW_OPTIONAL: tuple[str, ...] = (
-    "condition_id",
-    "censored",
-    "collision_x",
-    "collision_y",
-    "elapsed_s",
-    "worker",
-    "metres",
-    "tail_extent_m",
+from qlwr.experiments.store_schema import (
+    _SCHEMA,
+    _SQLITE_MAGIC,
+    _TABLES,
+    APPLICATION_ID,
+    CONDITION_COLUMNS,
+    EXPORT_COLUMNS,
+    ROW_OPTIONAL,
+    ROW_REQUIRED,
+    RUN_COLUMNS,
+    SCHEMA_VERSION,
+    SWEEP_STATUSES,
+    Condition,
+    StoreError,
+    export_digest,
+    is_csv_export,
 )
-
-CONDITION_COLUMNS: tuple[str, ...] = (
-    "controller",
-    "arena",
-    "train_arena",
-    "train_seed",
-    "power",
-    "degree",
-    "kernel",
-)
-
-EXPORT_COLUMNS: tuple[str, ...] = (
-    "sweep_id",
-    "condition_id",
-    *CONDITION_COLUMNS,
-    "params_json",
-    *RUN_COLUMNS[2:],
-)
-"""Columns of :meth:`ResultsStore.export_csv` and :meth:`ResultsStore.export_parquet`."""
-
-
-_TABLES: tuple[str, ...] = tuple(re.findall(r"CREATE TABLE (\w+)", _SCHEMA))
-"""The tables every results store has."""
-
-
-def is_csv_export(path: str | os.PathLike[str]) -> bool:
-    """Whether ``path`` is a CSV file written by :meth:`ResultsStore.export_csv`.
-
-    Parameters
-    ----------
-    path
-        Any file.
-
-    Returns
-    -------
-    bool
-        True if its first line is the header of :data:`EXPORT_COLUMNS`.
-    """
-    header = ",".join(EXPORT_COLUMNS).encode("ascii")
-    try:
-        with open(path, "rb") as fh:
-            return fh.read(len(header) + 2).rstrip(b"\r\n") == header
-    except OSError:
-        return False
-
-
-def export_digest(metadata: Mapping[str, str], tables: Iterable[Any]) -> str:
-    """Hex SHA-256 of an export's metadata and rows, however the rows are batched.
-
-    Parameters
-    ----------
-    metadata
-        The file's schema metadata, without the checksum itself.
-    tables
-        The rows as pyarrow tables, in file order.
-
-    Returns
-    -------
-    str
-        64 hex digits.
-    """
-    h = hashlib.sha256()
-    for key in sorted(metadata):
-        h.update(json.dumps([key, metadata[key]]).encode("utf-8") + b"\n")
-    for table in tables:
-        h.update(json.dumps([str(t) for t in table.schema]).encode("utf-8") + b"\n")
-        for row in table.to_pylist():
-            h.update(json.dumps(list(row.values()), separators=(",", ":")).encode("utf-8"))
-            h.update(b"\n")
-    return h.hexdigest()
-
-
-class StoreError(ValueError):
-    """A results store that cannot be opened, or a write that violates its rules."""
-
-
-# --------------------------------------------------------------------------------------
-# canonical JSON and condition identity
-# --------------------------------------------------------------------------------------
-
-
-@dataclasses.dataclass(frozen=True)
-class Condition:
-    """One experimental condition of a sweep: which controller, where, with what.
-
-    Examples
-    --------
-    >>> c = Condition(controller="lwr", arena="arena1", train_seed=3, power=2, degree=0)
-    >>> c.condition_id("demo") == Condition("lwr", "arena1", train_seed=3, power=2.0,
-    ...                                     degree=0).condition_id("demo")
-    True
-    """
-
-    controller: str
-    """Controller name, e.g. ``"qtable"``, ``"lwr"``, ``"random"``, ``"mlp"``."""
-    arena: str
-    """Arena the runs are evaluated in."""
-    train_arena: str | None = None
-    """Arena the controller's Q-table was learned in (4.6); None for untrained ones."""
-    train_seed: int | None = None
-    """Seed of the Q-learning run that produced the Q-table."""
-    power: float | None = None
-    """Exponent n of the 1/distance**n weighting (4.4); None when not applicable."""
-    degree: int | None = None
-    """Degree of the local regression (0 = weighted average, 1 = local linear)."""
-    kernel: str | None = None
-    """Name of the weighting function (4.5), e.g. ``"inverse_power"``, ``"gaussian"``."""
-    params: Mapping[str, Any] = dataclasses.field(default_factory=dict)
-    """Any further parameters (neighbours k, bump scaling, ...), JSON-serialisable."""
-
-    def __post_init__(self) -> None:
-        for name in ("controller", "arena"):
-            value = getattr(self, name)
-            if not isinstance(value, str) or not value:
-                raise ValueError(f"Condition.{name}: expected a non-empty string, got {value!r}")
-        # Normalise numbers so that power=2 and power=2.0 are the same condition.
-        if self.power is not None:
-            object.__setattr__(self, "power", float(self.power))
-        for name in ("train_seed", "degree"):
-            value = getattr(self, name)
-            if value is not None:
-                object.__setattr__(self, name, operator.index(value))
-        object.__setattr__(self, "params", json.loads(canonical_json(dict(self.params))))
-
-    def to_dict(self) -> dict[str, Any]:
-        """The condition as a plain dict (``params`` as a nested dict)."""
-        return {name: getattr(self, name) for name in (*CONDITION_COLUMNS, "params")}
-
-    def condition_id(self, sweep_id: str) -> str:
-        """The stable id of this condition within ``sweep_id``.
-
-        A hash (16 hex digits of SHA-256) of the canonical JSON of the condition and
-        its sweep, so the same condition always gets the same id and two sweeps never
-        share one.
-        """
-        text = canonical_json({"sweep_id": sweep_id, **self.to_dict()})
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
-
 
 # --------------------------------------------------------------------------------------
 # the store
@@ -889,40 +665,12 @@ class ResultsStore:
 
     # ---- export and merge -----------------------------------------------------------
 
-    def _select_export(self, sweep_id: str | None) -> sqlite3.Cursor:
-        cols = ", ".join(
-            f"c.{c}" if c in (*CONDITION_COLUMNS, "params_json") else f"r.{c}"
-            for c in EXPORT_COLUMNS
-        )
-        where, args = _where(**{"r.sweep_id": sweep_id})
-        return self._conn.execute(
-            f"SELECT {cols} FROM runs r JOIN conditions c ON c.condition_id = r.condition_id"
-            + where
-            + " ORDER BY r.sweep_id, r.condition_id, r.run_index",
-            args,
-        )
+    # ---- export and merge -----------------------------------------------------------
 
     def export_csv(self, path: str | os.PathLike[str], sweep_id: str | None = None) -> int:
-        """Write the runs joined with their conditions to a CSV file.
-
-        Columns are :data:`EXPORT_COLUMNS`; NULL is written as an empty field and
-        floats with ``repr`` precision, so values round-trip exactly. The file is
-        written to a temporary name and renamed, never left half-written.
-
-        Returns
-        -------
-        int
-            Number of runs written.
-        """
-        n = 0
-        with atomic_output(path, "w", newline="", encoding="utf-8") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(EXPORT_COLUMNS)
-            cur = self._select_export(sweep_id)
-            while batch := cur.fetchmany(_EXPORT_BATCH_ROWS):
-                writer.writerows(["" if v is None else v for v in row] for row in batch)
-                n += len(batch)
-        return n
+        """Write the runs joined with their conditions to a CSV file
+        (:func:`qlwr.experiments.store_export.export_csv`); the number of runs written."""
+        return store_export.export_csv(self._conn, path, sweep_id)
 
     def export_parquet(
         self,
@@ -932,86 +680,11 @@ class ResultsStore:
         metadata: Mapping[str, str] | None = None,
         checksum_key: str | None = None,
     ) -> int:
-        """Write the runs joined with their conditions to a Parquet file (needs pyarrow).
-
-        Columns are :data:`EXPORT_COLUMNS` with ``censored`` as a boolean and NULL as
-        Parquet null; every value round-trips exactly. The file is compressed with
-        zstd: the columns that repeat (condition fields, start poses, seeds) are
-        dictionary-encoded, and the continuous measurements (collision positions,
-        metres) byte-stream-split, so 300 runs of some 500 conditions take about
-        3.5 MB.
-
-        Parameters
-        ----------
-        path
-            The Parquet file (written to a temporary name and renamed).
-        sweep_id
-            Export only this sweep.
-        metadata
-            Key-value metadata of the file's schema (see
-            :mod:`qlwr.experiments.export`, which stores what a report needs there).
-        checksum_key
-            If given, the schema metadata also holds, under this key, the
-            :func:`export_digest` of ``metadata`` and the rows (computed in a first
-            pass over them), so a reader can tell a damaged file.
-
-        Returns
-        -------
-        int
-            Number of runs written.
-        """
-        try:
-            import pyarrow as pa
-            import pyarrow.parquet as pq
-        except ImportError:
-            raise ImportError(
-                "exporting to Parquet needs pyarrow: pip install qlwr[parquet]"
-            ) from None
-        types = {
-            "run_index": pa.int64(),
-            "start_seed": pa.int64(),
-            "steps": pa.int64(),
-            "train_seed": pa.int64(),
-            "degree": pa.int64(),
-            "censored": pa.bool_(),
-            "power": pa.float64(),
-            **{c: pa.float64() for c in ("x0", "y0", "theta0", "collision_x", "collision_y")},
-            "elapsed_s": pa.float64(),
-            "metres": pa.float64(),
-            "tail_extent_m": pa.float64(),
-        }
-        schema = pa.schema([(c, types.get(c, pa.string())) for c in EXPORT_COLUMNS])
-
-        def tables() -> Iterator[Any]:
-            cur = self._select_export(sweep_id)
-            while batch := cur.fetchmany(_EXPORT_BATCH_ROWS):
-                columns = dict(
-                    zip(EXPORT_COLUMNS, map(list, zip(*batch, strict=True)), strict=True)
-                )
-                columns["censored"] = [bool(v) for v in columns["censored"]]
-                yield pa.table(columns, schema=schema)
-
-        meta = {str(k): str(v) for k, v in (metadata or {}).items()}
-        if checksum_key is not None:
-            meta[checksum_key] = export_digest(meta, tables())
-        if meta:
-            schema = schema.with_metadata(meta)
-        # Nearly every value of these is distinct: a dictionary would only grow.
-        continuous = ["collision_x", "collision_y", "metres", "tail_extent_m"]
-        options = {
-            "compression": "zstd",
-            "use_dictionary": [c for c in EXPORT_COLUMNS if c not in continuous],
-            "use_byte_stream_split": continuous,
-        }
-        n = 0
-        with (
-            atomic_output(path, "wb") as fh,
-            pq.ParquetWriter(fh, schema, **options) as writer,
-        ):
-            for table in tables():
-                writer.write_table(table.replace_schema_metadata(schema.metadata))
-                n += table.num_rows
-        return n
+        """Write the runs joined with their conditions to a Parquet file (needs pyarrow;
+        :func:`qlwr.experiments.store_export.export_parquet`); the number of runs written."""
+        return store_export.export_parquet(
+            self._conn, path, sweep_id, metadata=metadata, checksum_key=checksum_key
+        )
 
     def merge_from(self, other: str | os.PathLike[str], sweep_id: str | None = None) -> int:
         """Copy the done chunks of another store into this one.
@@ -1086,165 +759,30 @@ class ResultsStore:
             )
 
 
-# --------------------------------------------------------------------------------------
-# helpers
-# --------------------------------------------------------------------------------------
-
-
-def _check_id(field: str, value: Any) -> None:
-    if not isinstance(value, str) or not value or value != value.strip():
-        raise StoreError(
-            f"{field}: expected a non-empty string without surrounding spaces, got {value!r}"
-        )
-
-
-def _short(values: Sequence[int], limit: int = 8) -> str:
-    if len(values) <= limit:
-        return str(list(values))
-    return f"[{', '.join(map(str, values[: limit // 2]))}, ..., {values[-1]}] ({len(values)})"
-
-
-def _where(**filters: Any) -> tuple[str, tuple[Any, ...]]:
-    parts = [(k, v) for k, v in filters.items() if v is not None]
-    if not parts:
-        return "", ()
-    return " WHERE " + " AND ".join(f"{k} = ?" for k, _ in parts), tuple(v for _, v in parts)
-
-
-def _metric_value(owner: str, name: Any, value: Any) -> float | None:
-    if value is None:
-        return None
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise StoreError(f"{owner}: metric {name!r} must be a number, got {value!r}") from None
-    return None if math.isnan(out) else out
-
-
-def _run_values(
-    sweep_id: str, condition_id: str, chunk_id: str, row: Mapping[str, Any]
-) -> tuple[Any, ...]:
-    """Validate one run row and return it as a tuple in :data:`RUN_COLUMNS` order."""
-    where = f"chunk {chunk_id}, run {row.get('run_index', '?')}"
-    unknown = set(row) - set(ROW_REQUIRED) - set(ROW_OPTIONAL) - {"sweep_id"}
-    if unknown:
-        raise StoreError(f"{where}: unknown fields {sorted(unknown)}")
-    missing = [k for k in ROW_REQUIRED if k not in row]
-    if missing:
-        raise StoreError(f"{where}: missing fields {missing}")
-    if row.get("condition_id", condition_id) != condition_id:
-        raise StoreError(f"{where}: condition_id {row['condition_id']!r} != {condition_id!r}")
-    if row.get("sweep_id", sweep_id) != sweep_id:
-        raise StoreError(f"{where}: sweep_id {row['sweep_id']!r} != {sweep_id!r}")
-
-    def as_int(key: str) -> int:
-        try:
-            return operator.index(row[key])
-        except TypeError:
-            raise StoreError(f"{where}: {key} must be an integer, got {row[key]!r}") from None
-
-    def as_float(key: str, *, nullable: bool = False) -> float | None:
-        value = row.get(key)
-        if value is None and nullable:
-            return None
-        try:
-            out = float(value)  # type: ignore[arg-type]
-        except (TypeError, ValueError):
-            raise StoreError(f"{where}: {key} must be a number, got {value!r}") from None
-        if math.isnan(out):
-            if nullable:
-                return None
-            raise StoreError(f"{where}: {key} is NaN")
-        return out
-
-    censored = row.get("censored", 0)
-    if censored not in (0, 1) or isinstance(censored, float):
-        raise StoreError(f"{where}: censored must be 0 or 1 (or a bool), got {censored!r}")
-    censored = int(censored)
-    cx = as_float("collision_x", nullable=True)
-    cy = as_float("collision_y", nullable=True)
-    if censored and (cx is not None or cy is not None):
-        raise StoreError(f"{where}: a censored run has no collision position")
-    if not censored and (cx is None or cy is None):
-        raise StoreError(f"{where}: collision_x and collision_y are required unless censored")
-    worker = row.get("worker")
-    return (
-        sweep_id,
-        condition_id,
-        as_int("run_index"),
-        as_int("start_seed"),
-        as_float("x0"),
-        as_float("y0"),
-        as_float("theta0"),
-        as_int("steps"),
-        censored,
-        cx,
-        cy,
-        as_float("elapsed_s", nullable=True),
-        None if worker is None else str(worker),
-        _non_negative(where, "metres", as_float("metres", nullable=True)),
-        _non_negative(where, "tail_extent_m", as_float("tail_extent_m", nullable=True)),
-    )
-
-
-def _non_negative(where: str, key: str, value: float | None) -> float | None:
-    if value is not None and value < 0:
-        raise StoreError(f"{where}: {key} must be >= 0, got {value!r}")
-    return value
-
-
-_RUN_FIELD_TYPES: dict[str, Any] = {
-    "run_index": np.int64,
-    "start_seed": np.int64,
-    "steps": np.int64,
-    "censored": np.bool_,
-    **{
-        c: np.float64
-        for c in (
-            *("x0", "y0", "theta0", "collision_x", "collision_y"),
-            *("elapsed_s", "metres", "tail_extent_m"),
-        )
-    },
-}
-_TEXT_FIELDS = ("sweep_id", "condition_id", "worker")
-_NULLABLE_FLOATS = tuple(
-    RUN_COLUMNS.index(c)
-    for c in ("collision_x", "collision_y", "elapsed_s", "metres", "tail_extent_m")
-)
-_WORKER = RUN_COLUMNS.index("worker")
-
-
-def runs_array(rows: Sequence[tuple[Any, ...]]) -> np.ndarray:
-    """Rows in :data:`RUN_COLUMNS` order as the structured array of
-    :meth:`ResultsStore.runs` (NULL floats as NaN, a NULL ``worker`` as ``""``)."""
-    return _runs_array(rows)
-
-
-def _runs_array(rows: Sequence[tuple[Any, ...]]) -> np.ndarray:
-    """Rows of :data:`RUN_COLUMNS` as a structured numpy array (NULL -> NaN or "")."""
-    fields = []
-    for i, name in enumerate(RUN_COLUMNS):
-        if name in _TEXT_FIELDS:
-            width = max([1, *(len(r[i]) for r in rows if r[i] is not None)])
-            fields.append((name, f"U{width}"))
-        else:
-            fields.append((name, _RUN_FIELD_TYPES[name]))
-    nan = float("nan")
-
-    def clean(r: tuple[Any, ...]) -> tuple[Any, ...]:
-        out = list(r)
-        for i in _NULLABLE_FLOATS:
-            if out[i] is None:
-                out[i] = nan
-        out[_WORKER] = out[_WORKER] or ""
-        return tuple(out)
-
-    return np.array([clean(r) for r in rows], dtype=np.dtype(fields))
-
-
 def iter_condition_runs(
     store: ResultsStore, sweep_id: str
 ) -> Iterable[tuple[dict[str, Any], np.ndarray]]:
     """Yield ``(condition, runs)`` for each condition of a sweep (runs as an array)."""
     for cond in store.conditions(sweep_id):
         yield cond, cast(np.ndarray, store.runs(sweep_id, cond["condition_id"]))
+
+
+__all__ = [
+    "APPLICATION_ID",
+    "CONDITION_COLUMNS",
+    "EXPORT_COLUMNS",
+    "ROW_OPTIONAL",
+    "ROW_REQUIRED",
+    "RUN_COLUMNS",
+    "SCHEMA_VERSION",
+    "SWEEP_STATUSES",
+    "Condition",
+    "ResultsStore",
+    "StoreError",
+    "canonical_json",
+    "config_differences",
+    "export_digest",
+    "is_csv_export",
+    "iter_condition_runs",
+    "runs_array",
+]
