@@ -293,8 +293,9 @@ def write_design_report(store_path: str | Path, out_dir: str | Path | None = Non
     ValueError
         If the store holds no design.
     """
-    from qlwr.experiments.report import ReportInputs, folder_results, render_report
+    from qlwr.experiments.report import ReportInputs, render_report
     from qlwr.experiments.reproduce import SWEEP_ID
+    from qlwr.experiments.saved_results import folder_results
     from qlwr.sim.arena import load_arena
 
     store_path = Path(store_path)

@@ -420,6 +420,22 @@ def extended_lines(result: dict[str, Any]) -> list[str]:
     return [*lines, ""]
 
 
+def extended_section(
+    result: dict[str, Any] | None, figs: dict[str, str], fig_dir: Path
+) -> list[str]:
+    """The report's section of the extended stage (nothing when it did not run), and its
+    figure, recorded in ``figs`` (title -> file name in ``fig_dir``)."""
+    if result is None:
+        return []
+    if result.get("rows"):
+        from qlwr.experiments import figures
+
+        figs["learning methods beyond the thesis, and iterated VQ per episode"] = (
+            figures.fig_methods(result, fig_dir / "extended_methods.png").name
+        )
+    return ["", *extended_lines(result)]
+
+
 def _pct(x: float) -> str:
     return "n/a" if x is None or not np.isfinite(x) else f"{x:.0%}"
 
@@ -439,6 +455,7 @@ __all__ = [
     "SWEEP_ID",
     "extended_lines",
     "extended_result",
+    "extended_section",
     "extended_stage",
     "extra_methods",
     "method_configs",
