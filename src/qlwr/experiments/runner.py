@@ -18,18 +18,15 @@ and parameters the caller wrote); files that qlwr reads are never unpickled.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import itertools
 import multiprocessing
 import os
-import socket
 import sqlite3
 import subprocess
 import sys
 import threading
 import time
-import traceback
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import (
     FIRST_COMPLETED,
     Executor,
@@ -43,7 +40,17 @@ from typing import Any
 import numpy as np
 
 from qlwr._workers import stop_process_pool, worker_initializer
-from qlwr.experiments.store import ResultsStore, StoreError, canonical_json
+from qlwr.experiments.chunks import (
+    Chunk,
+    ChunkError,
+    ChunkResult,
+    WorkFn,
+    execute_chunk,
+    make_chunks,
+    start_seed,
+)
+from qlwr.experiments.progress import Progress, ProgressPrinter, SweepSummary
+from qlwr.experiments.store import ResultsStore, StoreError
 
 MP_START_METHOD = "spawn"
 """Start method of the local worker processes. Not ``fork``: a forked child inherits
@@ -54,203 +61,12 @@ numba's threading layer and any running threads of the parent in an undefined st
 CANCEL_TIMEOUT_S = 5.0  # seconds allowed for cancelling pending chunks on a stop
 
 
-@dataclasses.dataclass(frozen=True)
-class Chunk:
-    """A block of consecutive runs of one condition, and what is needed to compute it.
-
-    Parameters
-    ----------
-    chunk_id
-        Unique id within the store (see :func:`make_chunks`).
-    condition_id
-        The condition the runs belong to (from ``ResultsStore.add_condition``).
-    first_run
-        ``run_index`` of the first run; the chunk covers ``first_run ..
-        first_run + n_runs - 1``.
-    n_runs
-        Number of runs (0 for a chunk that only measures metrics).
-    payload
-        JSON-serialisable parameters of the work function: everything the runs
-        depend on (controller, arena, Q-table path, base seed, step cap...).
-    """
-
-    chunk_id: str
-    condition_id: str
-    first_run: int
-    n_runs: int
-    payload: Mapping[str, Any] = dataclasses.field(default_factory=dict)
-
-    @property
-    def run_indices(self) -> range:
-        """The ``run_index`` values of the chunk."""
-        return range(self.first_run, self.first_run + self.n_runs)
-
-
-@dataclasses.dataclass
-class ChunkResult:
-    """What a work function may return instead of a plain list of rows.
-
-    Attributes
-    ----------
-    runs
-        One dict per run (see ``ResultsStore.write_chunk`` for the fields).
-    metrics
-        Named per-condition measurements to store with the chunk.
-    """
-
-    runs: list[dict[str, Any]] = dataclasses.field(default_factory=list)
-    metrics: dict[str, float] = dataclasses.field(default_factory=dict)
-
-
-WorkFn = Callable[[Chunk], "list[dict[str, Any]] | ChunkResult"]
-
-
-@dataclasses.dataclass(frozen=True)
-class Progress:
-    """Progress of a sweep, passed to the ``progress`` callback of :func:`run_sweep`."""
-
-    sweep_id: str
-    done: int
-    """Chunks stored, including those skipped as already done."""
-    total: int
-    """Chunks in the sweep."""
-    skipped: int
-    """Chunks already done before this call (resumed)."""
-    runs_done: int
-    """Runs written by this call."""
-    elapsed_s: float
-    """Seconds since this call started."""
-    runs_per_s: float
-    """Runs written per second by this call."""
-    eta_s: float
-    """Estimated seconds to finish (``inf`` before the first chunk)."""
-
-    def __str__(self) -> str:
-        eta = "?" if not np.isfinite(self.eta_s) else _fmt_seconds(self.eta_s)
-        chunks = self.done - self.skipped
-        if self.runs_done == 0 and chunks > 0:  # chunks that only measure metrics
-            per_s = chunks / self.elapsed_s if self.elapsed_s > 0 else 0.0
-            rate = f"{per_s:,.2f} chunks/s"
-        else:
-            rate = f"{self.runs_done} runs, {self.runs_per_s:,.1f} runs/s"
-        return f"{self.sweep_id}: {self.done}/{self.total} chunks ({rate}, ETA {eta})"
-
-
-@dataclasses.dataclass(frozen=True)
-class SweepSummary:
-    """What :func:`run_sweep` did."""
-
-    sweep_id: str
-    total: int
-    """Chunks in the sweep."""
-    skipped: int
-    """Chunks already done before the call."""
-    written: int
-    """Chunks computed and written by the call."""
-    runs_written: int
-    elapsed_s: float
-
-
 class SweepInterrupted(KeyboardInterrupt):
     """Ctrl-C during :func:`run_sweep`; what was written is kept, resume continues."""
 
 
 class SweepAborted(RuntimeError):
     """The executor failed (a worker died, the cluster was lost); resume continues."""
-
-
-class ChunkError(RuntimeError):
-    """The work function raised for a chunk; the message carries the worker's traceback."""
-
-    def __init__(self, chunk_id: str, message: str, worker_traceback: str) -> None:
-        super().__init__(chunk_id, message, worker_traceback)
-        self.chunk_id = chunk_id
-        self.message = message
-        self.worker_traceback = worker_traceback
-
-    def __str__(self) -> str:
-        return (
-            f"chunk {self.chunk_id}: {self.message}\n"
-            f"--- worker traceback ---\n{self.worker_traceback}"
-        )
-
-
-# --------------------------------------------------------------------------------------
-# building a sweep
-# --------------------------------------------------------------------------------------
-
-
-def make_chunks(
-    condition_id: str,
-    n_runs: int,
-    chunk_size: int,
-    payload: Mapping[str, Any] | None = None,
-    *,
-    first_run: int = 0,
-) -> list[Chunk]:
-    """Split runs ``first_run .. first_run + n_runs - 1`` of a condition into chunks.
-
-    Chunk ids are ``"{condition_id}/{first}-{last}"`` (inclusive run indices), so
-    they are stable across restarts; keep ``chunk_size`` in the sweep configuration,
-    since a resumed sweep with another chunk size would cut different chunks.
-
-    Parameters
-    ----------
-    condition_id
-        The condition.
-    n_runs
-        Total number of runs.
-    chunk_size
-        Runs per chunk (the last chunk may be smaller).
-    payload
-        Shared by all chunks; must be JSON-serialisable.
-    first_run
-        ``run_index`` of the first run.
-
-    Returns
-    -------
-    list of Chunk
-
-    Examples
-    --------
-    >>> [c.chunk_id for c in make_chunks("abc", 5, 2)]
-    ['abc/0-1', 'abc/2-3', 'abc/4-4']
-    """
-    if n_runs < 0 or chunk_size < 1 or first_run < 0:
-        raise ValueError(
-            f"make_chunks: expected n_runs >= 0, chunk_size >= 1, first_run >= 0; got "
-            f"{n_runs}, {chunk_size}, {first_run}"
-        )
-    payload = dict(payload or {})
-    canonical_json(payload)  # fail here, not in a worker, if it is not JSON-serialisable
-    out = []
-    for start in range(first_run, first_run + n_runs, chunk_size):
-        n = min(chunk_size, first_run + n_runs - start)
-        out.append(
-            Chunk(f"{condition_id}/{start}-{start + n - 1}", condition_id, start, n, payload)
-        )
-    return out
-
-
-def start_seed(base_seed: int, run_index: int) -> int:
-    """The seed of run ``run_index``'s start pose: a function of the two arguments only.
-
-    Use the same ``base_seed`` for every condition evaluated in one arena, so the
-    runs with the same ``run_index`` start from the same pose in every condition
-    and can be compared pairwise (``stats.paired_test``).
-
-    Returns
-    -------
-    int
-        A non-negative 63-bit integer (fits SQLite's INTEGER).
-
-    Examples
-    --------
-    >>> start_seed(0, 7) == start_seed(0, 7) != start_seed(0, 8)
-    True
-    """
-    ss = np.random.SeedSequence([int(base_seed), int(run_index)])
-    return int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
 
 
 def code_version() -> str:
@@ -339,68 +155,9 @@ class _QueueDepth:
         return os.cpu_count() or 1
 
 
-def _worker_name() -> str:
-    return f"{socket.gethostname()}:{os.getpid()}"
-
-
-def execute_chunk(work_fn: WorkFn, chunk: Chunk) -> tuple[list[dict[str, Any]], dict[str, float]]:
-    """Run ``work_fn`` on ``chunk`` in a worker; the function the executor is given.
-
-    Fills ``condition_id``, ``worker`` (``host:pid``) and ``elapsed_s`` (the chunk's
-    wall time shared equally by its runs) in the rows that lack them, and turns an
-    exception of the work function into a :class:`ChunkError` carrying its traceback.
-    """
-    t0 = time.perf_counter()
-    try:
-        out = work_fn(chunk)
-    except Exception as exc:
-        raise ChunkError(
-            chunk.chunk_id, f"{type(exc).__name__}: {exc}", traceback.format_exc()
-        ) from None
-    if isinstance(out, ChunkResult):
-        rows, metrics = list(out.runs), dict(out.metrics)
-    elif isinstance(out, Mapping):
-        rows, metrics = list(out.get("runs", ())), dict(out.get("metrics", {}))
-    else:
-        rows, metrics = list(out), {}
-    per_run_s = (time.perf_counter() - t0) / max(1, len(rows))
-    worker = _worker_name()
-    filled = []
-    for row in rows:
-        row = dict(row)
-        row.setdefault("condition_id", chunk.condition_id)
-        row.setdefault("worker", worker)
-        if row.get("elapsed_s") is None:
-            row["elapsed_s"] = per_run_s
-        filled.append(row)
-    return filled, metrics
-
-
 # --------------------------------------------------------------------------------------
 # the driver
 # --------------------------------------------------------------------------------------
-
-
-def _fmt_seconds(s: float) -> str:
-    s = round(s)
-    h, rem = divmod(s, 3600)
-    m, sec = divmod(rem, 60)
-    return f"{h}:{m:02d}:{sec:02d}" if h else f"{m}:{sec:02d}"
-
-
-class ProgressPrinter:
-    """A ``progress`` callback that prints a line to stderr at most every ``every_s``."""
-
-    def __init__(self, every_s: float = 2.0, stream: Any = None) -> None:
-        self.every_s = every_s
-        self.stream = stream
-        self._last = -float("inf")
-
-    def __call__(self, p: Progress) -> None:
-        now = time.monotonic()
-        if p.done == p.total or now - self._last >= self.every_s:
-            self._last = now
-            print(p, file=self.stream or sys.stderr, flush=True)
 
 
 def _check_chunks(store: ResultsStore, sweep_id: str, chunks: Sequence[Chunk]) -> None:
@@ -691,3 +448,23 @@ class _DriverState:
             f"sweep {self.sweep_id} {what}: {done} of {self.total} chunks are saved in "
             f"{store.path}; run the same command again with --resume to continue"
         )
+
+
+__all__ = [
+    "MP_START_METHOD",
+    "Chunk",
+    "ChunkError",
+    "ChunkResult",
+    "Progress",
+    "ProgressPrinter",
+    "SweepAborted",
+    "SweepInterrupted",
+    "SweepSummary",
+    "WorkFn",
+    "code_version",
+    "execute_chunk",
+    "make_chunks",
+    "make_process_pool",
+    "run_sweep",
+    "start_seed",
+]

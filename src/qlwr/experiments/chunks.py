@@ -1,0 +1,205 @@
+"""The unit of work of a sweep: a :class:`Chunk` of consecutive runs of one condition,
+how a sweep is cut into chunks, the seed of every run, and how a worker runs one
+(:func:`execute_chunk`, the function an executor is given)."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import socket
+import time
+import traceback
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+
+from qlwr._json import canonical_json
+
+
+@dataclasses.dataclass(frozen=True)
+class Chunk:
+    """A block of consecutive runs of one condition, and what is needed to compute it.
+
+    Parameters
+    ----------
+    chunk_id
+        Unique id within the store (see :func:`make_chunks`).
+    condition_id
+        The condition the runs belong to (from ``ResultsStore.add_condition``).
+    first_run
+        ``run_index`` of the first run; the chunk covers ``first_run ..
+        first_run + n_runs - 1``.
+    n_runs
+        Number of runs (0 for a chunk that only measures metrics).
+    payload
+        JSON-serialisable parameters of the work function: everything the runs
+        depend on (controller, arena, Q-table path, base seed, step cap...).
+    """
+
+    chunk_id: str
+    condition_id: str
+    first_run: int
+    n_runs: int
+    payload: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+
+    @property
+    def run_indices(self) -> range:
+        """The ``run_index`` values of the chunk."""
+        return range(self.first_run, self.first_run + self.n_runs)
+
+
+@dataclasses.dataclass
+class ChunkResult:
+    """What a work function may return instead of a plain list of rows.
+
+    Attributes
+    ----------
+    runs
+        One dict per run (see ``ResultsStore.write_chunk`` for the fields).
+    metrics
+        Named per-condition measurements to store with the chunk.
+    """
+
+    runs: list[dict[str, Any]] = dataclasses.field(default_factory=list)
+    metrics: dict[str, float] = dataclasses.field(default_factory=dict)
+
+
+WorkFn = Callable[[Chunk], "list[dict[str, Any]] | ChunkResult"]
+
+
+class ChunkError(RuntimeError):
+    """The work function raised for a chunk; the message carries the worker's traceback."""
+
+    def __init__(self, chunk_id: str, message: str, worker_traceback: str) -> None:
+        super().__init__(chunk_id, message, worker_traceback)
+        self.chunk_id = chunk_id
+        self.message = message
+        self.worker_traceback = worker_traceback
+
+    def __str__(self) -> str:
+        return (
+            f"chunk {self.chunk_id}: {self.message}\n"
+            f"--- worker traceback ---\n{self.worker_traceback}"
+        )
+
+
+def make_chunks(
+    condition_id: str,
+    n_runs: int,
+    chunk_size: int,
+    payload: Mapping[str, Any] | None = None,
+    *,
+    first_run: int = 0,
+) -> list[Chunk]:
+    """Split runs ``first_run .. first_run + n_runs - 1`` of a condition into chunks.
+
+    Chunk ids are ``"{condition_id}/{first}-{last}"`` (inclusive run indices), so
+    they are stable across restarts; keep ``chunk_size`` in the sweep configuration,
+    since a resumed sweep with another chunk size would cut different chunks.
+
+    Parameters
+    ----------
+    condition_id
+        The condition.
+    n_runs
+        Total number of runs.
+    chunk_size
+        Runs per chunk (the last chunk may be smaller).
+    payload
+        Shared by all chunks; must be JSON-serialisable.
+    first_run
+        ``run_index`` of the first run.
+
+    Returns
+    -------
+    list of Chunk
+
+    Examples
+    --------
+    >>> [c.chunk_id for c in make_chunks("abc", 5, 2)]
+    ['abc/0-1', 'abc/2-3', 'abc/4-4']
+    """
+    if n_runs < 0 or chunk_size < 1 or first_run < 0:
+        raise ValueError(
+            f"make_chunks: expected n_runs >= 0, chunk_size >= 1, first_run >= 0; got "
+            f"{n_runs}, {chunk_size}, {first_run}"
+        )
+    payload = dict(payload or {})
+    canonical_json(payload)  # fail here, not in a worker, if it is not JSON-serialisable
+    out = []
+    for start in range(first_run, first_run + n_runs, chunk_size):
+        n = min(chunk_size, first_run + n_runs - start)
+        out.append(
+            Chunk(f"{condition_id}/{start}-{start + n - 1}", condition_id, start, n, payload)
+        )
+    return out
+
+
+def start_seed(base_seed: int, run_index: int) -> int:
+    """The seed of run ``run_index``'s start pose: a function of the two arguments only.
+
+    Use the same ``base_seed`` for every condition evaluated in one arena, so the
+    runs with the same ``run_index`` start from the same pose in every condition
+    and can be compared pairwise (``stats.paired_test``).
+
+    Returns
+    -------
+    int
+        A non-negative 63-bit integer (fits SQLite's INTEGER).
+
+    Examples
+    --------
+    >>> start_seed(0, 7) == start_seed(0, 7) != start_seed(0, 8)
+    True
+    """
+    ss = np.random.SeedSequence([int(base_seed), int(run_index)])
+    return int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
+
+
+def _worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def execute_chunk(work_fn: WorkFn, chunk: Chunk) -> tuple[list[dict[str, Any]], dict[str, float]]:
+    """Run ``work_fn`` on ``chunk`` in a worker; the function the executor is given.
+
+    Fills ``condition_id``, ``worker`` (``host:pid``) and ``elapsed_s`` (the chunk's
+    wall time shared equally by its runs) in the rows that lack them, and turns an
+    exception of the work function into a :class:`ChunkError` carrying its traceback.
+    """
+    t0 = time.perf_counter()
+    try:
+        out = work_fn(chunk)
+    except Exception as exc:
+        raise ChunkError(
+            chunk.chunk_id, f"{type(exc).__name__}: {exc}", traceback.format_exc()
+        ) from None
+    if isinstance(out, ChunkResult):
+        rows, metrics = list(out.runs), dict(out.metrics)
+    elif isinstance(out, Mapping):
+        rows, metrics = list(out.get("runs", ())), dict(out.get("metrics", {}))
+    else:
+        rows, metrics = list(out), {}
+    per_run_s = (time.perf_counter() - t0) / max(1, len(rows))
+    worker = _worker_name()
+    filled = []
+    for row in rows:
+        row = dict(row)
+        row.setdefault("condition_id", chunk.condition_id)
+        row.setdefault("worker", worker)
+        if row.get("elapsed_s") is None:
+            row["elapsed_s"] = per_run_s
+        filled.append(row)
+    return filled, metrics
+
+
+__all__ = [
+    "Chunk",
+    "ChunkError",
+    "ChunkResult",
+    "WorkFn",
+    "execute_chunk",
+    "make_chunks",
+    "start_seed",
+]
