@@ -57,9 +57,10 @@ def software_versions() -> dict[str, Any]:
     return dict(_software_versions())
 
 
-def now_utc() -> str:
-    """The current time in UTC, ISO 8601 to the second (``2026-01-31T12:00:00+00:00``)."""
-    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+def now_utc(timespec: str = "seconds") -> str:
+    """The current time in UTC, ISO 8601 (``2026-01-31T12:00:00+00:00``); ``timespec``
+    as for :meth:`datetime.datetime.isoformat` (the results store keeps milliseconds)."""
+    return datetime.now(timezone.utc).isoformat(timespec=timespec)
 
 
 __all__ = ["now_utc", "software_versions"]

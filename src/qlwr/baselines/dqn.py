@@ -58,13 +58,13 @@ import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from qlwr._provenance import now_utc
 from qlwr.baselines import require_deep
 from qlwr.baselines.dqn_kind import MODEL_FILE
 from qlwr.control.base import Controller
@@ -249,7 +249,7 @@ def _versions() -> dict[str, Any]:
 
 
 def _now() -> str:
-    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+    return now_utc()
 
 
 def train_dqn(

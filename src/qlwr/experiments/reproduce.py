@@ -18,10 +18,10 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import replace
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+from qlwr._provenance import now_utc
 from qlwr._workers import FolderLock
 from qlwr.experiments.extended import DQN_STEPS
 from qlwr.experiments.protocol import (
@@ -472,7 +472,7 @@ def machine_info() -> dict[str, Any]:
 
 
 def _now() -> str:
-    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+    return now_utc()
 
 
 class RunRecord:

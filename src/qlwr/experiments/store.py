@@ -31,13 +31,13 @@ import operator
 import os
 import sqlite3
 from collections.abc import Iterable, Iterator, Mapping, Sequence
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
 
 from qlwr._json import canonical_json, config_differences
+from qlwr._provenance import now_utc
 from qlwr.experiments import store_export
 from qlwr.experiments.store_rows import (
     _check_id,
@@ -72,7 +72,7 @@ from qlwr.experiments.store_schema import (
 
 
 def _now() -> str:
-    return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
+    return now_utc("milliseconds")
 
 
 def _check_sqlite_header(path: Path) -> None:
