@@ -97,7 +97,8 @@ def _load_optional_benchmarks() -> None:
     from qlwr.learn.methods import methods
 
     found = [m.benchmarks for m in methods() if m.benchmarks]
-    for module in dict.fromkeys(("qlwr.control.bench", *found)):
+    # The controllers' entries after the thesis' trainer's, the order `qlwr bench` lists.
+    for module in dict.fromkeys((*found[:1], "qlwr.control.bench", *found[1:])):
         try:
             importlib.import_module(module)
         except ModuleNotFoundError as exc:
