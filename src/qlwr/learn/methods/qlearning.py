@@ -21,7 +21,7 @@ def new_learner(config: TrainConfig, world: World) -> QLearner:
 
 METHOD = Method(
     name="qlearning",
-    summary="the thesis' Q-learning (default)",
+    summary="default, the thesis'",
     learner=new_learner,
     benchmarks="qlwr.learn.bench",
 )
