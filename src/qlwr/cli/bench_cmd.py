@@ -28,10 +28,27 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.add_argument("--only", nargs="+", metavar="NAME", help="run only these benchmarks")
     p.add_argument("--scale", type=float, default=1.0, help="fraction of the default work")
+    what = p.add_mutually_exclusive_group()
+    what.add_argument(
+        "--profile",
+        action="store_true",
+        help="split a training step and an LWR-controller step into their parts, in ns",
+    )
+    what.add_argument(
+        "--hashes",
+        action="store_true",
+        help="print hashes of short fixed runs, to compare two checkouts' results",
+    )
     return p
 
 
 def run(args: argparse.Namespace) -> int:
+    if not args.scale > 0 or args.scale > 100:
+        raise ValueError(f"--scale: expected a number in (0, 100], got {args.scale}")
+    if args.hashes:
+        return _hashes(args)
+    if args.profile:
+        return _profile(args)
     from qlwr.bench import run_benchmarks
 
     results = run_benchmarks(args.arena, args.only, args.scale, args.preset)
@@ -51,4 +68,45 @@ def run(args: argparse.Namespace) -> int:
             else ("  meets" if value >= target else "  BELOW") + (f" target {target:,}")
         )
         print(f"  {key:28s} {value:>14,.0f}{verdict}")
+    return 0
+
+
+def _hashes(args: argparse.Namespace) -> int:
+    from qlwr.result_hashes import PRESETS, result_hashes
+
+    presets = (args.preset,) if args.preset else PRESETS
+    hashes = result_hashes(presets, args.arena)
+    if args.json:
+        print(json.dumps(hashes, indent=2))
+    else:
+        for key, value in hashes.items():
+            print(f"{value}  {key}")
+    return 0
+
+
+def _profile(args: argparse.Namespace) -> int:
+    from qlwr.presets import load_preset
+    from qlwr.profile import profile_lwr, profile_training
+
+    world = load_preset(args.preset).world(args.arena)
+    n = max(10_000, int(300_000 * args.scale))
+    profiles = [profile_training(world, n), profile_lwr(world, n)]
+    if args.json:
+        print(
+            json.dumps(
+                [
+                    {"what": p.what, "step_ns": p.step_ns, "parts_ns": p.parts, "notes": p.notes}
+                    for p in profiles
+                ],
+                indent=2,
+            )
+        )
+        return 0
+    print(f"qlwr bench --profile on {args.arena}, preset {args.preset or 'default'}:")
+    for p in profiles:
+        print(f"  {p.what}: {p.step_ns:,.0f} ns per step")
+        for part, ns, share in p.rows():
+            print(f"    {part:38s} {ns:>8,.0f} ns  {100 * share:5.1f}%")
+        notes = ", ".join(f"{k} {v:,.3g}" for k, v in p.notes.items())
+        print(f"    ({notes})")
     return 0

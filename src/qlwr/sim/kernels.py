@@ -365,6 +365,33 @@ def _scan_candidates(world, x, y, theta, scratch):
     scratch[cache + CACHE_VALID] = 1.0
 
 
+@jit(error_model="numpy")
+def _fan_hits(cx, cy, ex, ey, pax, pay, rf, length, best, refl):
+    """Let one segment, ``(pax, pay) + u (ex, ey)`` for ``0 <= u <= 1`` in the sensor's
+    frame, shorten the rays ``(cx[j], cy[j])`` it hits: ``best[j]`` is each ray's nearest
+    hit so far (at most ``length``), ``refl[j]`` the reflectivity ``rf`` of what it hit.
+
+    Ray j hits at ``t = nt / det``, ``u = nu / det``. The numerator of t is the same for
+    every ray; multiplying ``det`` and ``nu`` by its sign turns the tests ``t > 0`` and
+    ``0 <= u <= 1`` into ``det > 0`` and ``0 <= nu <= det`` (exact sign flips), and
+    ``|nt| / det`` is exactly ``nt / det`` then. Written without branches, over
+    contiguous arrays, the loop runs four rays at a time (AVX2); a ray whose ``det`` is
+    0 divides by zero (hence numpy's error model) and is rejected by ``det > 0``.
+    """
+    nt = ex * pay - ey * pax
+    if nt == 0.0:
+        return  # the segment's line passes through the sensor: no ray has t > 0
+    sgn = 1.0 if nt > 0.0 else -1.0
+    ant = abs(nt)
+    for j in range(cx.shape[0]):
+        det = (ex * cy[j] - ey * cx[j]) * sgn
+        nu = (cx[j] * pay - cy[j] * pax) * sgn
+        t = ant / det
+        hit = (det > 0.0) & (nu >= 0.0) & (nu <= det) & (t < best[j]) & (t <= length)
+        best[j] = t if hit else best[j]
+        refl[j] = rf if hit else refl[j]
+
+
 @jit
 def _ir_scan(world, pose, rng, out, scratch):
     """Fill ``out[:S]`` with the IR readings at ``pose``.
@@ -439,30 +466,18 @@ def _ir_scan(world, pose, rng, out, scratch):
                 continue  # left of the fan
             if ch * pay + sh * pax < 0.0 and ch * pby + sh * pbx < 0.0:
                 continue  # right of the fan
-            ex = pbx - pax
-            ey = pby - pay
-            # Ray j hits at t = nt / det, u = nu / det along the segment; the numerator of
-            # t is the same for every ray of the fan, and the sign tests below decide
-            # t > 0 and 0 <= u <= 1 exactly without dividing. (A branch-free version
-            # that divides for every ray measured slower.)
-            nt = ex * pay - ey * pax
-            for j in range(r0, r1):
-                cx = ray_dir[j, 0]
-                cy = ray_dir[j, 1]
-                det = ex * cy - ey * cx
-                nu = cx * pay - cy * pax
-                if det > 0.0:
-                    if nt <= 0.0 or nu < 0.0 or nu > det:
-                        continue
-                elif det < 0.0:
-                    if nt >= 0.0 or nu > 0.0 or nu < det:
-                        continue
-                else:
-                    continue
-                t = nt / det
-                if t < scratch[j] and t <= length:
-                    scratch[j] = t
-                    scratch[n_rays + j] = rf
+            _fan_hits(
+                world.ray_dx[r0:r1],
+                world.ray_dy[r0:r1],
+                pbx - pax,
+                pby - pay,
+                pax,
+                pay,
+                rf,
+                length,
+                scratch[r0:r1],
+                scratch[n_rays + r0 : n_rays + r1],
+            )
         acc = 0.0
         for j in range(r0, r1):
             tj = scratch[j]

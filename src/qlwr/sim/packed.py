@@ -71,6 +71,10 @@ class WorldArrays(NamedTuple):
     """``(S + 1,)`` offsets of each sensor's rays in ``ray_dir``."""
     ray_dir: np.ndarray
     """``(R, 2)`` each ray's unit direction in its sensor's frame."""
+    ray_dx: np.ndarray
+    """``(R,)`` the first column of ``ray_dir``, contiguous (the scan's vector loop)."""
+    ray_dy: np.ndarray
+    """``(R,)`` the second column of ``ray_dir``, contiguous."""
     bump_dir: np.ndarray
     """``(B, 2)`` each bump switch's centre direction in the robot frame."""
     params: np.ndarray

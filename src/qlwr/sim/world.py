@@ -121,6 +121,8 @@ class World:
             ir_cone=sa.cone,
             ray_start=sa.ray_start,
             ray_dir=sa.ray_dir,
+            ray_dx=np.ascontiguousarray(sa.ray_dir[:, 0]),
+            ray_dy=np.ascontiguousarray(sa.ray_dir[:, 1]),
             bump_dir=sa.bump_dir,
             params=params,
         )

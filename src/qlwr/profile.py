@@ -1,0 +1,411 @@
+"""Where the time of one step goes: ``qlwr bench --profile``.
+
+A training step and an LWR-controller step are split into their parts (noise draws,
+move and collision, candidate-list rebuilds, the IR rays, quantising, the Q-update,
+the LWR neighbour search and the regression), each timed in ns per step by a numba
+loop over a recorded trajectory. The trajectories are recorded first (a Q-learner
+after a warm-up, an LWR controller over its table), so every part sees the poses,
+observations and queries of real driving, with the same share of turns, rebuilds
+and collisions. A part's time per step is its time per call times its calls per
+step, so the parts of a step add up to about the step's own time (the remainder,
+``other``, is the loop and book-keeping between them).
+
+The timing loops call the model's kernels unchanged; the replay loops are checked
+(``tests/test_profile.py``) to reproduce the recorded readings and actions exactly,
+so what is timed is what runs.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from qlwr._numba import jit
+from qlwr.approx._kernels import _knn_indices, _lwr_combine, _lwr_weights
+from qlwr.control.policy import (
+    C_DEGREE,
+    C_GROUP_COL,
+    C_IWORK,
+    C_K,
+    C_KERNEL,
+    C_PARAM,
+    C_RIDGE,
+    C_WORK,
+    _policy_action,
+)
+from qlwr.learn.quantize import _state_of
+from qlwr.sim import kernels as _k
+from qlwr.sim.packed import CACHE_THETA, CACHE_X, CACHE_Y
+from qlwr.sim.rng import rand_int, rand_normal, rand_uniform
+from qlwr.sim.robot import P_BACKUP, P_FORWARD, P_IR_NOISE, P_MOTION_NOISE, P_TURN_NOISE
+from qlwr.sim.world import World
+
+
+# --------------------------------------------------------------------------- recording
+@jit
+def _record_drive(world, robot, spec, epsilon, explore_rng, rec_actions, rec):
+    """Drive ``robot`` with the controller ``spec``, taking a uniformly random action
+    with probability ``epsilon`` (drawn from ``explore_rng``, not the robot's stream).
+
+    Keeps per step: the pose before and after (``rec[t, 0:3]``, ``rec[t, 3:6]``),
+    the observation before (``rec[t, 6:6 + n_obs]``) and after (the next
+    ``n_obs``), whether the scan rebuilt its candidate lists and whether it collided
+    (the last two columns), and the action in ``rec_actions``.
+    """
+    work = np.zeros(int(spec.cparams[C_WORK]))
+    iwork = np.zeros(int(spec.cparams[C_IWORK]), dtype=np.int64)
+    cache = 2 * world.ray_dir.shape[0]
+    sc = robot.scratch
+    n_obs = robot.obs.shape[0]
+    for t in range(rec_actions.shape[0]):
+        for i in range(3):
+            rec[t, i] = robot.pose[i]
+        for i in range(n_obs):
+            rec[t, 6 + i] = robot.obs[i]
+        a = _policy_action(robot.obs, robot.rng, spec, work, iwork)
+        if epsilon > 0.0 and rand_uniform(explore_rng) < epsilon:
+            a = rand_int(explore_rng, 4)
+        rec_actions[t] = a
+        cx = sc[cache + CACHE_X]
+        cy = sc[cache + CACHE_Y]
+        ct = sc[cache + CACHE_THETA]
+        hit = _k.step_robot(world, robot, a)
+        moved = sc[cache + CACHE_X] != cx or sc[cache + CACHE_Y] != cy
+        rec[t, 6 + 2 * n_obs] = 1.0 if moved or sc[cache + CACHE_THETA] != ct else 0.0
+        rec[t, 7 + 2 * n_obs] = hit
+        for i in range(3):
+            rec[t, 3 + i] = robot.pose[i]
+        for i in range(n_obs):
+            rec[t, 6 + n_obs + i] = robot.obs[i]
+
+
+# --------------------------------------------------------------------------- timing loops
+@jit
+def _time_normals(rng, n):
+    acc = 0.0
+    for _ in range(n):
+        acc += rand_normal(rng)
+    return acc
+
+
+@jit
+def _time_steps(world, robot, actions):
+    hits = 0
+    for t in range(actions.shape[0]):
+        hits += _k.step_robot(world, robot, actions[t])
+    return hits
+
+
+@jit
+def _time_moves(world, poses, dists, dthetas, bumps):
+    hits = 0
+    pose = np.empty(3)
+    for t in range(poses.shape[0]):
+        for i in range(3):
+            pose[i] = poses[t, i]
+        hits += _k._move(world, pose, dists[t], dthetas[t], bumps)
+    return hits
+
+
+@jit
+def _time_rebuilds(world, poses, scratch):
+    for t in range(poses.shape[0]):
+        _k._scan_candidates(world, poses[t, 0], poses[t, 1], poses[t, 2], scratch)
+
+
+@jit
+def _time_scans(world, poses, rng, out, scratch):
+    acc = 0.0
+    for t in range(poses.shape[0]):
+        _k._ir_scan(world, poses[t], rng, out, scratch)
+        acc += out[0]
+    return acc
+
+
+@jit
+def _time_states(obs, quant):
+    acc = 0
+    for t in range(obs.shape[0]):
+        acc += _state_of(obs[t], quant)
+    return acc
+
+
+@jit
+def _time_policy(obs, rng, spec):
+    work = np.zeros(int(spec.cparams[C_WORK]))
+    iwork = np.zeros(int(spec.cparams[C_IWORK]), dtype=np.int64)
+    acc = 0
+    for t in range(obs.shape[0]):
+        acc += _policy_action(obs[t], rng, spec, work, iwork)
+    return acc
+
+
+@jit
+def _time_knn(X, queries, k, idx, dist):
+    acc = 0.0
+    for t in range(queries.shape[0]):
+        _knn_indices(X, queries[t], k, idx, dist)
+        acc += dist[0]
+    return acc
+
+
+@jit
+def _time_combine(X, Y, queries, k, kernel_id, param, degree, ridge, idx, dist, w, out):
+    # The neighbours are found once per query outside the timed part: see profile_lwr.
+    acc = 0.0
+    for t in range(queries.shape[0]):
+        _lwr_weights(dist[t], k, kernel_id, param, w)
+        _lwr_combine(X, Y, queries[t], idx[t], dist[t], w, k, degree, ridge, out)
+        acc += out[0]
+    return acc
+
+
+def _ns(func, n_per: int, *args) -> float:
+    """ns per item of ``func(*args)`` (compiled before timing), over ``n_per`` items."""
+    func(*args)
+    start = time.perf_counter()
+    func(*args)
+    return (time.perf_counter() - start) * 1e9 / max(n_per, 1)
+
+
+# --------------------------------------------------------------------------- profiles
+@dataclass
+class Profile:
+    """ns per step of each part of a step, and the step's own time."""
+
+    what: str
+    parts: dict[str, float]
+    step_ns: float
+    notes: dict[str, float]
+
+    def rows(self) -> list[tuple[str, float, float]]:
+        """``(part, ns per step, share of the step)``, the remainder as ``other``."""
+        rows = [(k, v, v / self.step_ns) for k, v in self.parts.items()]
+        other = self.step_ns - sum(self.parts.values())
+        rows.append(("other (loop, book-keeping)", other, other / self.step_ns))
+        return rows
+
+
+@dataclass
+class Trajectory:
+    """A recorded drive: where the robot was, what it saw and did, step by step."""
+
+    start_pose: tuple[float, float, float]
+    seed: int
+    actions: np.ndarray
+    poses_before: np.ndarray
+    poses_after: np.ndarray
+    obs_before: np.ndarray
+    obs_after: np.ndarray
+    rebuilt: np.ndarray
+    hits: np.ndarray
+
+
+def record(world: World, spec, n_steps: int, epsilon: float = 0.0, seed: int = 7) -> Trajectory:
+    """Drive ``n_steps`` with the controller ``spec`` (exploring with ``epsilon``) from a
+    random free pose; the robot's noise stream is seeded with ``seed``."""
+    from qlwr.sim.placement import place
+    from qlwr.sim.rng import make_state
+
+    robot = world.new_robot(make_state(seed))
+    place(world, robot, None, make_state(seed + 1))
+    start_pose = tuple(float(v) for v in robot.pose)
+    n_obs = robot.obs.shape[0]
+    actions = np.zeros(n_steps, np.int64)
+    rec = np.zeros((n_steps, 8 + 2 * n_obs))
+    _record_drive(world.arrays, robot, spec, float(epsilon), make_state(seed + 2), actions, rec)
+    return Trajectory(
+        start_pose,
+        seed,
+        actions,
+        np.ascontiguousarray(rec[:, 0:3]),
+        np.ascontiguousarray(rec[:, 3:6]),
+        np.ascontiguousarray(rec[:, 6 : 6 + n_obs]),
+        np.ascontiguousarray(rec[:, 6 + n_obs : 6 + 2 * n_obs]),
+        rec[:, 6 + 2 * n_obs] != 0.0,
+        rec[:, 7 + 2 * n_obs].astype(np.int64),
+    )
+
+
+def replay(world: World, traj: Trajectory):
+    """A robot at ``traj``'s start with its noise stream: stepping it with
+    ``traj.actions`` drives the recorded path again."""
+    from qlwr.sim.placement import place
+    from qlwr.sim.rng import make_state
+
+    robot = world.new_robot(make_state(traj.seed))
+    place(world, robot, traj.start_pose, make_state(traj.seed + 1))
+    return robot
+
+
+def _sim_parts(world: World, traj: Trajectory) -> tuple[dict, dict, float]:
+    """The simulator's parts of a step along ``traj``, in ns per step."""
+    from qlwr.sim.rng import make_state
+
+    arrays = world.arrays
+    params = arrays.params
+    actions = traj.actions
+    n = actions.shape[0]
+    n_ir = arrays.ir_origin.shape[0]
+    moving = (actions == 0) | (actions == 3)
+    ir_draws = n * n_ir * int(params[P_IR_NOISE] > 0)
+    n_normals = (
+        n * int(params[P_TURN_NOISE] > 0)
+        + ir_draws
+        + int(moving.sum()) * int(params[P_MOTION_NOISE] > 0)
+    )
+    normals = _ns(_time_normals, n, make_state(traj.seed + 3), int(n_normals))
+    # _move from the recorded poses of the moving steps, noise-free distances (the
+    # collision work is the same)
+    dists = np.where(actions[moving] == 0, params[P_FORWARD], -params[P_BACKUP])
+    move = _ns(
+        _time_moves,
+        n,
+        arrays,
+        np.ascontiguousarray(traj.poses_before[moving]),
+        np.ascontiguousarray(dists),
+        np.zeros(int(moving.sum())),
+        np.zeros(arrays.bump_dir.shape[0]),
+    )
+    robot = replay(world, traj)
+    rebuild_poses = np.ascontiguousarray(traj.poses_after[traj.rebuilt])
+    rebuild = _ns(_time_rebuilds, n, arrays, rebuild_poses, robot.scratch.copy())
+    out = np.zeros(robot.obs.shape[0])
+    scan = _ns(
+        _time_scans,
+        n,
+        arrays,
+        traj.poses_after,
+        make_state(traj.seed + 4),
+        out,
+        robot.scratch.copy(),
+    )
+    step = _ns(_time_replay, n, world, traj)
+    parts = {
+        "noise draws (Box-Muller)": normals,
+        "move and collision": move,
+        "candidate-list rebuilds": rebuild,
+        "IR rays (cached lists)": max(scan - rebuild - normals * ir_draws / max(n_normals, 1), 0.0),
+    }
+    notes = {
+        "rebuilds_per_step": float(traj.rebuilt.mean()),
+        "moves_per_step": float(moving.mean()),
+        "normals_per_step": float(n_normals / n),
+        "collisions_per_step": float(traj.hits.mean()),
+        "sim_step_ns": step,
+    }
+    return parts, notes, step
+
+
+def _time_replay(world: World, traj: Trajectory) -> int:
+    return int(_time_steps(world.arrays, replay(world, traj), traj.actions))
+
+
+def profile_training(world: World, n_steps: int = 300_000, warmup: int = 2_000_000) -> Profile:
+    """Profile one Q-learning step (the ``train_updates_per_s`` trainer).
+
+    Parameters
+    ----------
+    world
+        Arena, robot and sensors (a preset's world).
+    n_steps
+        Steps of the recorded trajectory (and of every timing loop).
+    warmup
+        Q-learning steps before recording, so the policy is no longer the all-zero one.
+    """
+    from qlwr.control.controllers import TableController
+    from qlwr.learn.qlearning import QLearner, QLearningConfig
+    from qlwr.learn.quantize import Quantizer
+
+    learner = QLearner(world, Quantizer(), QLearningConfig(), seed=0)
+    learner.run(warmup)
+    start = time.perf_counter()
+    learner.run(n_steps)
+    train_ns = (time.perf_counter() - start) * 1e9 / n_steps
+    # The learner's epsilon-greedy policy on its table, driven closed-loop.
+    spec = TableController(learner.q, learner.quantizer).kernel_spec()
+    traj = record(world, spec, n_steps, learner.config.epsilon)
+    parts, notes, sim_step = _sim_parts(world, traj)
+    quant = learner.quantizer.kernel_args()
+    parts["quantise"] = _ns(_time_states, n_steps, traj.obs_after, quant)
+    parts["Q-update, epsilon-greedy, recording"] = max(train_ns - sim_step - parts["quantise"], 0.0)
+    return Profile("training step (Q-learning)", parts, train_ns, notes)
+
+
+def profile_lwr(world: World, n_steps: int = 300_000, train_steps: int = 2_000_000) -> Profile:
+    """Profile one step of an LWR controller (``lwr_controller_steps_per_s``).
+
+    Parameters
+    ----------
+    world
+        Arena, robot and sensors.
+    n_steps
+        Controller steps recorded and timed.
+    train_steps
+        Q-learning steps behind the controller's table.
+    """
+    from qlwr.control.bench import quick_lwr_controller
+    from qlwr.control.evaluate import recovery_run, start_poses
+    from qlwr.sim.rng import make_state
+
+    ctrl = quick_lwr_controller(world, train_steps)
+    spec = ctrl.kernel_spec()
+    pose = start_poses(world, 1, seed=0)[0]
+    recovery_run(world, ctrl, pose, 1000)
+    start = time.perf_counter()
+    recovery_run(world, ctrl, pose, n_steps)
+    step_ns = (time.perf_counter() - start) * 1e9 / n_steps
+    traj = record(world, spec, n_steps)
+    parts, notes, _ = _sim_parts(world, traj)
+    policy = _ns(_time_policy, n_steps, traj.obs_before, make_state(9), spec)
+    # The neighbour search and the regression, on the queries the policy builds.
+    queries, slots = _queries(ctrl, traj.obs_before)
+    k = int(spec.cparams[C_K])
+    knn = 0.0
+    combine = 0.0
+    for g in np.unique(slots):
+        lo, hi = spec.offsets[g], spec.offsets[g + 1]
+        Xg = np.ascontiguousarray(spec.X[lo:hi])
+        Yg = np.ascontiguousarray(spec.Y[lo:hi])
+        Qg = np.ascontiguousarray(queries[slots == g])
+        kk = min(k, Xg.shape[0])
+        knn += _ns(_time_knn, n_steps, Xg, Qg, kk, np.zeros(kk, np.int64), np.zeros(kk))
+        idx = np.zeros((Qg.shape[0], kk), np.int64)
+        dist = np.zeros((Qg.shape[0], kk))
+        for q in range(Qg.shape[0]):
+            _knn_indices(Xg, Qg[q], kk, idx[q], dist[q])
+        combine += _ns(
+            _time_combine,
+            n_steps,
+            Xg,
+            Yg,
+            Qg,
+            kk,
+            int(spec.cparams[C_KERNEL]),
+            spec.cparams[C_PARAM],
+            int(spec.cparams[C_DEGREE]),
+            spec.cparams[C_RIDGE],
+            idx,
+            dist,
+            np.zeros(kk),
+            np.zeros(Yg.shape[1]),
+        )
+    parts["LWR neighbour search"] = knn
+    parts["LWR weights and regression"] = combine
+    parts["quantise, query, argmax"] = max(policy - knn - combine, 0.0)
+    notes["policy_ns"] = policy
+    notes["sample_points"] = float(spec.X.shape[0])
+    notes["repeated_queries"] = float(np.mean(np.all(queries[1:] == queries[:-1], axis=1)))
+    return Profile("LWR controller step (n = 2, k = 10)", parts, step_ns, notes)
+
+
+def _queries(ctrl, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The standardised queries and group slots the policy kernel builds from ``obs``."""
+    spec = ctrl.kernel_spec()
+    feats = np.array([ctrl.features(o) for o in obs])
+    q = (feats - spec.mean) / spec.scale
+    gc = int(spec.cparams[C_GROUP_COL])
+    slots = np.array([int(np.flatnonzero(spec.groups == v)[0]) for v in q[:, gc]])
+    return np.ascontiguousarray(q), slots
