@@ -146,6 +146,60 @@ def test_knn_indices_matches_reference(problem):
 
 
 @SETTINGS
+@given(sample_problem(), st.data())
+def test_column_major_knn_matches_reference(problem, data):
+    # The controllers' search: rows lo:hi of X given as X.T, a group column skipped
+    # where every row holds the query's value there.
+    X, _, Q, k = problem
+    n, d = X.shape
+    lo = data.draw(st.integers(0, n - 1))
+    hi = data.draw(st.integers(lo + 1, n))
+    skip = data.draw(st.integers(-1, d - 1))
+    Xg = X.copy()
+    XT = np.ascontiguousarray(Xg.T)
+    m = min(k, hi - lo)
+    d2s = np.full(n, np.nan)
+    for q in range(len(Q)):
+        query = Q[q].copy()
+        if skip >= 0:
+            query[skip] = 0.5
+            Xg[:, skip] = 0.5
+            XT = np.ascontiguousarray(Xg.T)
+        o_idx, o_dist = np.empty(m, dtype=np.int64), np.empty(m)
+        assert K._knn_indices_cols(XT, lo, hi, skip, query, k, o_idx, o_dist, d2s) == m
+        r_idx, r_dist = ref.knn_indices_cols(XT, lo, hi, skip, query, k)
+        assert_array_equal(o_idx, r_idx)
+        assert_array_equal(o_dist, r_dist)
+        # the selection alone, on the distances the search left in its scratch
+        s_idx, s_dist = np.empty(m, dtype=np.int64), np.empty(m)
+        K._select_nearest(d2s.copy(), hi - lo, m, s_idx, s_dist)
+        assert_array_equal(s_idx, ref.select_nearest(d2s.copy(), hi - lo, m)[0])
+        assert_array_equal(s_idx, r_idx)
+
+
+@SETTINGS
+@given(sample_problem(), st.sampled_from(KERNEL_PARAMS), st.sampled_from([0, 1]), st.data())
+def test_column_major_lwr_matches_reference(problem, kernel, degree, data):
+    X, Y, Q, k = problem
+    lo = data.draw(st.integers(0, X.shape[0] - 1))
+    hi = data.draw(st.integers(lo + 1, X.shape[0]))
+    kid, param = kernel
+    ridge = 1e-6
+    kk = max(min(k, hi - lo), 1)
+    XT = np.ascontiguousarray(X.T)
+    tol = 0.0 if degree == 0 else 1e-6
+    for q in Q:
+        out = np.empty(Y.shape[1])
+        scratch = (np.empty(kk, np.int64), np.empty(kk), np.empty(kk), np.empty(X.shape[0]))
+        K._lwr_cols_predict(X, XT, lo, hi, -1, Y, q, kk, kid, param, degree, ridge, *scratch, out)
+        rows = np.empty(Y.shape[1])  # the row-major kernel on the same rows: every bit
+        K._lwr_kernel_predict_one(X[lo:hi], Y[lo:hi], q, kk, kid, param, degree, ridge, rows)
+        assert_array_equal(out, rows)
+        expect = ref.lwr_cols_predict(X, XT, lo, hi, -1, Y, q, kk, kid, param, degree, ridge)
+        assert_allclose(out, expect, rtol=tol, atol=tol * (1 + np.abs(expect).max()))
+
+
+@SETTINGS
 @given(sample_problem(), st.sampled_from(KERNEL_PARAMS), st.sampled_from([0, 1]))
 def test_lwr_kernels_match_reference(problem, kernel, degree):
     X, Y, Q, k = problem

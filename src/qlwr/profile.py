@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from qlwr._numba import jit
-from qlwr.approx._kernels import _knn_indices, _lwr_combine, _lwr_weights
+from qlwr.approx._kernels import _knn_indices, _knn_indices_cols, _lwr_combine, _lwr_weights
 from qlwr.control.policy import (
     C_DEGREE,
     C_GROUP_COL,
@@ -143,10 +143,10 @@ def _time_policy(obs, rng, spec):
 
 
 @jit
-def _time_knn(X, queries, k, idx, dist):
+def _time_knn(XT, lo, hi, skip, queries, k, idx, dist, d2s):
     acc = 0.0
     for t in range(queries.shape[0]):
-        _knn_indices(X, queries[t], k, idx, dist)
+        _knn_indices_cols(XT, lo, hi, skip, queries[t], k, idx, dist, d2s)
         acc += dist[0]
     return acc
 
@@ -371,7 +371,19 @@ def profile_lwr(world: World, n_steps: int = 300_000, train_steps: int = 2_000_0
         Yg = np.ascontiguousarray(spec.Y[lo:hi])
         Qg = np.ascontiguousarray(queries[slots == g])
         kk = min(k, Xg.shape[0])
-        knn += _ns(_time_knn, n_steps, Xg, Qg, kk, np.zeros(kk, np.int64), np.zeros(kk))
+        knn += _ns(
+            _time_knn,
+            n_steps,
+            spec.XT,
+            lo,
+            hi,
+            int(spec.cparams[C_GROUP_COL]),
+            Qg,
+            kk,
+            np.zeros(kk, np.int64),
+            np.zeros(kk),
+            np.zeros(hi - lo),
+        )
         idx = np.zeros((Qg.shape[0], kk), np.int64)
         dist = np.zeros((Qg.shape[0], kk))
         for q in range(Qg.shape[0]):

@@ -73,6 +73,18 @@ def knn_indices(X, query, k):
     return order.astype(np.int64), np.sqrt(d2[order])
 
 
+def select_nearest(d2s, n, m):
+    """``(indices, distances)`` of the ``m`` smallest of ``d2s[:n]``, stable in ties."""
+    order = np.argsort(d2s[:n], kind="stable")[:m]
+    return order.astype(np.int64), np.sqrt(d2s[order])
+
+
+def knn_indices_cols(XT, lo, hi, skip, query, k):
+    """:func:`knn_indices` on rows ``lo:hi`` of ``XT.T``; column ``skip`` (equal to the
+    query's in every row) contributes exact zeros, so it is simply part of the sum."""
+    return knn_indices(np.ascontiguousarray(XT.T[lo:hi]), query, k)
+
+
 def knn_indices_batch(X, Q, k):
     pairs = [knn_indices(X, q, k) for q in Q]
     return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
@@ -184,6 +196,10 @@ def lwr_kernel_predict_one(X, Y, query, k, kernel_id, param, degree, ridge):
 
 def lwr_neighbours_predict(X, Y, query, k, kernel_id, param, degree, ridge):
     return lwr_kernel_predict_one(X, Y, query, k, kernel_id, param, degree, ridge)
+
+
+def lwr_cols_predict(X, XT, lo, hi, skip, Y, query, k, kernel_id, param, degree, ridge):
+    return lwr_kernel_predict_one(X[lo:hi], Y[lo:hi], query, k, kernel_id, param, degree, ridge)
 
 
 def lwr_predict_one(X, Y, query, k, power, degree, ridge):

@@ -11,7 +11,9 @@ compare the two bit for bit, except the degree-1 solve (hand-written Cholesky he
 Speed (n = 500, d = 5, k = 10): the squared distances are computed feature-outer
 into a scratch buffer (vectorisable across rows of a C-ordered ``X``), then a
 partial insertion sort keeps the k nearest; one degree-0 query takes a few
-microseconds, about half of it neighbour selection.
+microseconds, about half of it neighbour selection. The controllers search
+column-major instead (:func:`_knn_indices_cols`, ``X`` transposed, a group column
+skipped), the same neighbours bit for bit in about 60% of the time.
 
 Conventions shared by every kernel:
 
@@ -105,6 +107,24 @@ def _sorted_insert(d2, i, pos, out_idx, out_dist):
 
 
 @jit
+def _select_nearest(d2s, n, m, out_idx, out_dist):
+    """The ``m`` smallest of ``d2s[:n]`` (squared distances) into ``out_idx`` and, as
+    distances, ``out_dist``: sorted, ties broken by the lower index (a partial
+    insertion sort). Returns ``m``."""
+    for i in range(m):
+        _sorted_insert(d2s[i], i, i, out_idx, out_dist)
+    worst = out_dist[m - 1]
+    for i in range(m, n):
+        d2 = d2s[i]
+        if d2 < worst:
+            _sorted_insert(d2, i, m - 1, out_idx, out_dist)
+            worst = out_dist[m - 1]
+    for j in range(m):
+        out_dist[j] = np.sqrt(out_dist[j])
+    return m
+
+
+@jit
 def _knn_indices(X, query, k, out_idx, out_dist):
     """Write the ``min(k, n)`` nearest rows of ``X`` into ``out_idx`` and ``out_dist``.
 
@@ -119,17 +139,37 @@ def _knn_indices(X, query, k, out_idx, out_dist):
         return 0
     d2s = np.empty(n)
     _sq_dists(X, query, d2s)
-    for i in range(m):
-        _sorted_insert(d2s[i], i, i, out_idx, out_dist)
-    worst = out_dist[m - 1]
-    for i in range(m, n):
-        d2 = d2s[i]
-        if d2 < worst:
-            _sorted_insert(d2, i, m - 1, out_idx, out_dist)
-            worst = out_dist[m - 1]
-    for j in range(m):
-        out_dist[j] = np.sqrt(out_dist[j])
-    return m
+    return _select_nearest(d2s, n, m, out_idx, out_dist)
+
+
+@jit
+def _knn_indices_cols(XT, lo, hi, skip, query, k, out_idx, out_dist, d2s):
+    """:func:`_knn_indices` over rows ``lo:hi`` of ``X``, given column-major as its
+    transpose ``XT`` (``(d, n)``, C-ordered), with the caller's scratch ``d2s``
+    (``>= hi - lo``); indices are relative to ``lo``.
+
+    Column ``skip`` (-1 for none) is left out of the sums: the caller guarantees that
+    it equals the query's there in every row (a group column), so its terms are exact
+    zeros and leaving them out changes no bit. The sums run feature by feature over
+    contiguous rows of ``XT``, the same order per point as :func:`_sq_dist`, which
+    LLVM runs four points at a time: the same neighbours and distances as
+    :func:`_knn_indices`, bit for bit, in about half the time for ``d = 5``.
+    """
+    n = hi - lo
+    m = min(k, n)
+    if m <= 0:
+        return 0
+    for i in range(n):
+        d2s[i] = 0.0
+    for j in range(XT.shape[0]):
+        if j == skip:
+            continue
+        qj = query[j]
+        col = XT[j, lo:hi]
+        for i in range(n):
+            diff = col[i] - qj
+            d2s[i] += diff * diff
+    return _select_nearest(d2s, n, m, out_idx, out_dist)
 
 
 @jit
@@ -380,6 +420,21 @@ def _lwr_neighbours_predict(X, Y, query, k, kernel_id, param, degree, ridge, idx
         return
     _lwr_weights(dist, m, kernel_id, param, w)
     _lwr_combine(X, Y, query, idx, dist, w, m, degree, ridge, out)
+
+
+@jit
+def _lwr_cols_predict(
+    X, XT, lo, hi, skip, Y, query, k, kernel_id, param, degree, ridge, idx, dist, w, d2s, out
+):
+    """:func:`_lwr_neighbours_predict` on rows ``lo:hi`` of ``X`` and ``Y``, the
+    neighbours found by :func:`_knn_indices_cols` (same result, bit for bit)."""
+    Xg = X[lo:hi]
+    Yg = Y[lo:hi]
+    m = _knn_indices_cols(XT, lo, hi, skip, query, k, idx, dist, d2s)
+    if _coincident_mean(Xg, Yg, query, idx, dist, m, out) > 0:
+        return
+    _lwr_weights(dist, m, kernel_id, param, w)
+    _lwr_combine(Xg, Yg, query, idx, dist, w, m, degree, ridge, out)
 
 
 @jit

@@ -4,17 +4,19 @@
 neighbour regression, neural network) so that the evaluation kernels of
 :mod:`qlwr.control.evaluate` drive any built-in controller inside one compiled loop,
 with no Python per step. A controller describes itself to the kernel by a
-:class:`ControllerSpec`, a ``typing.NamedTuple`` of 15 arrays with the same types for
+:class:`ControllerSpec`, a ``typing.NamedTuple`` of 16 arrays with the same types for
 every kind (unused arrays are tiny placeholders), so one compiled evaluation kernel
 serves all controllers::
 
     cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean, scale,
-    mlp_sizes, mlp_w, y_mean, y_scale, points
+    mlp_sizes, mlp_w, y_mean, y_scale, points, XT
+
+(``XT`` is ``X`` transposed, C-ordered, for the column-major neighbour search.)
 
 ``cparams`` is a float64 parameter vector indexed by the ``C_*`` constants below
 (kind, number of actions, bump mode, group column, neighbours, regression kind,
-weighting kernel and its parameter, local-fit degree, ridge, activation, and the
-lengths of the per-robot work arrays). The call is::
+weighting kernel and its parameter, local-fit degree, ridge, activation, the
+lengths of the per-robot work arrays and where its distances start). The call is::
 
     action = _policy_action(obs, rng, spec, work, iwork)
 
@@ -49,8 +51,9 @@ deterministically, as in the trainer's greedy policy).
 
 Work layout: ``work[0:A]`` Q-values (``A`` actions), ``work[A:A + d]`` the query
 (``d = n_ir + 1``), then ``2 * max(k, widest hidden layer)`` entries for neighbour
-distances and weights, or the two activation buffers of the network; ``iwork``
-holds ``k`` neighbour indices.
+distances and weights, or the two activation buffers of the network, then (from
+``cparams[C_D2]``) one squared distance per sample point for the neighbour search;
+``iwork`` holds ``k`` neighbour indices.
 """
 
 from __future__ import annotations
@@ -61,7 +64,12 @@ from typing import NamedTuple
 import numpy as np
 
 from qlwr._numba import jit
-from qlwr.approx._kernels import _knn_mean_one, _lwr_neighbours_predict, _nw_predict_one
+from qlwr.approx._kernels import (
+    _knn_mean_one,
+    _lwr_cols_predict,
+    _lwr_neighbours_predict,
+    _nw_predict_one,
+)
 from qlwr.learn.quantize import _grid_state, _nearest_state
 from qlwr.sim.rng import rand_int
 
@@ -103,7 +111,8 @@ C_RIDGE = 9
 C_ACTIVATION = 10
 C_WORK = 11  # length of the float64 work array
 C_IWORK = 12  # length of the int64 work array
-N_CPARAMS = 13
+C_D2 = 13  # where the squared distances of the neighbour search start in the work array
+N_CPARAMS = 14
 
 
 # --------------------------------------------------------------------------- kernels
@@ -131,6 +140,51 @@ def _regress(Xb, Yb, query, reg, k, kernel_id, param, degree, ridge, idx, dist, 
         _knn_mean_one(Xb, Yb, query, k, out)
     else:
         _nw_predict_one(Xb, Yb, query, kernel_id, param, out)
+
+
+@jit
+def _regress_rows(
+    spec, lo, hi, skip, query, reg, k, kernel_id, param, degree, ridge, idx, dist, w, d2s, out
+):
+    """:func:`_regress` on rows ``lo:hi`` of the spec's sample points; LWR searches
+    them column-major (``spec.XT``, bit for bit the same neighbours, faster)."""
+    if reg == REG_LWR:
+        kk = max(min(k, hi - lo), 1)
+        _lwr_cols_predict(
+            spec.X,
+            spec.XT,
+            lo,
+            hi,
+            skip,
+            spec.Y,
+            query,
+            kk,
+            kernel_id,
+            param,
+            degree,
+            ridge,
+            idx,
+            dist,
+            w,
+            d2s,
+            out,
+        )
+    else:
+        _regress(
+            spec.X[lo:hi],
+            spec.Y[lo:hi],
+            query,
+            reg,
+            k,
+            kernel_id,
+            param,
+            degree,
+            ridge,
+            idx,
+            dist,
+            w,
+            out,
+        )
 
 
 @jit
@@ -199,7 +253,8 @@ def _policy_action(obs, rng, spec, work, iwork):
     query[n_ir] = float(state // n_ir_states)  # the bump code
     for j in range(d):
         query[j] = (query[j] - spec.mean[j]) / spec.scale[j]
-    rest = work[n_actions + d :]
+    d2_at = int(cparams[C_D2])
+    rest = work[n_actions + d : d2_at]
     half = rest.shape[0] // 2
     if kind == KIND_MLP:
         _mlp_forward(
@@ -222,8 +277,7 @@ def _policy_action(obs, rng, spec, work, iwork):
     ridge = cparams[C_RIDGE]
     dist = rest[:half]
     w = rest[half:]
-    X = spec.X
-    Y = spec.Y
+    d2s = work[d2_at:]
     groups = spec.groups
     gc = int(cparams[C_GROUP_COL])
     if gc >= 0 and groups.shape[0] > 0:
@@ -235,15 +289,50 @@ def _policy_action(obs, rng, spec, work, iwork):
         if j < 0:
             query[gc] = 0.0
             Xf = spec.X_fallback
-            _regress(Xf, Y, query, reg, k, kernel_id, param, degree, ridge, iwork, dist, w, out)
+            _regress(
+                Xf, spec.Y, query, reg, k, kernel_id, param, degree, ridge, iwork, dist, w, out
+            )
         else:
-            s = spec.offsets[j]
-            e = spec.offsets[j + 1]
-            Xg = X[s:e]
-            Yg = Y[s:e]
-            _regress(Xg, Yg, query, reg, k, kernel_id, param, degree, ridge, iwork, dist, w, out)
+            # every point of group j has the query's value in column gc: skip it
+            lo = spec.offsets[j]
+            hi = spec.offsets[j + 1]
+            _regress_rows(
+                spec,
+                lo,
+                hi,
+                gc,
+                query,
+                reg,
+                k,
+                kernel_id,
+                param,
+                degree,
+                ridge,
+                iwork,
+                dist,
+                w,
+                d2s,
+                out,
+            )
     else:
-        _regress(X, Y, query, reg, k, kernel_id, param, degree, ridge, iwork, dist, w, out)
+        _regress_rows(
+            spec,
+            0,
+            spec.X.shape[0],
+            -1,
+            query,
+            reg,
+            k,
+            kernel_id,
+            param,
+            degree,
+            ridge,
+            iwork,
+            dist,
+            w,
+            d2s,
+            out,
+        )
     return _argmax(out)
 
 
@@ -292,6 +381,7 @@ class ControllerSpec(NamedTuple):
     y_mean: np.ndarray
     y_scale: np.ndarray
     points: np.ndarray
+    XT: np.ndarray
 
     @classmethod
     def make(
@@ -388,7 +478,9 @@ class ControllerSpec(NamedTuple):
         cparams[C_DEGREE] = degree
         cparams[C_RIDGE] = ridge
         cparams[C_ACTIVATION] = activation
-        cparams[C_WORK] = n_actions + d + 2 * max(k, hidden)
+        cparams[C_D2] = n_actions + d + 2 * max(k, hidden)
+        n_d2 = X_arr.shape[0] if kind == KIND_REGRESSION else 0
+        cparams[C_WORK] = cparams[C_D2] + n_d2
         cparams[C_IWORK] = k
         pts = np.zeros((0, n_ir)) if points is None else _f64(points, 2)
         if pts.shape[0] and (kind != KIND_TABLE or pts.shape != (q_arr.shape[0], n_ir)):
@@ -397,7 +489,8 @@ class ControllerSpec(NamedTuple):
                 f"for a table controller; got {pts.shape}"
             )
         arrays = (q_arr, thr, X_arr, Y_arr, off, grp, Xf, mean_arr, scale_arr, sizes, w_arr)
-        return cls(cparams, *arrays, ym, ys, pts)
+        XT = np.ascontiguousarray(X_arr.T)
+        return cls(cparams, *arrays, ym, ys, pts, XT)
 
     @property
     def kind(self) -> int:
