@@ -43,6 +43,13 @@ def _configure_cache() -> None:
 
 _configure_cache()
 
+# The parallel kernels run on numba's OpenMP layer. GNU OpenMP's default lets idle
+# threads spin at every barrier, which is fast on an idle machine and disastrous on a
+# shared one: with a training job on both cores, one step of 256 robots took 16 ms
+# instead of 1.4 ms (BENCHMARKS.md). Passive waiting (threads sleep) keeps the shared
+# case at 1.5 ms and costs nothing measurable idle. A user's own setting wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 JIT_OPTIONS: dict[str, bool] = {"cache": True, "nogil": True, "fastmath": False}
 """Options shared by every serial kernel."""
 

@@ -65,6 +65,36 @@ def bench_env(world: World, scale: float = 1.0) -> float:
     return n / _timed(run)
 
 
+@benchmark("vector_env_steps_per_s")
+def bench_vector_env(world: World, scale: float = 1.0) -> float:
+    """256 robots through ``gymnasium.make_vec`` (the native vector env), random actions
+    drawn beforehand; robot-steps per second, on all cores."""
+    import gymnasium as gym
+
+    n_envs = 256
+    envs = gym.make_vec(
+        "qlwr/TJPro-v0",
+        num_envs=n_envs,
+        arena=world.arena,
+        robot=world.robot,
+        sensors=world.sensors,
+    )
+    envs.reset(seed=0)
+    n = max(20, int(2_000 * scale))
+    actions = np.random.default_rng(0).integers(0, 4, (n, n_envs))
+    for a in actions[:10]:
+        envs.step(a)
+
+    def run():
+        step = envs.step
+        for a in actions:
+            step(a)
+
+    rate = n * n_envs / _timed(run)
+    envs.close()
+    return rate
+
+
 @benchmark("batched_steps_per_s")
 def bench_batched(world: World, scale: float = 1.0) -> float:
     """Many robots stepped in parallel on all cores, random actions inside the kernel."""

@@ -183,6 +183,11 @@ class TJProEnv(gym.Env):
 
 
 def register() -> None:
-    """Register ``qlwr/TJPro-v0`` with Gymnasium (idempotent)."""
+    """Register ``qlwr/TJPro-v0`` with Gymnasium (idempotent); ``gymnasium.make_vec``
+    builds the native :class:`~qlwr.vector_env.TJProVectorEnv` for it."""
     if "qlwr/TJPro-v0" not in gym.registry:
-        gym.register(id="qlwr/TJPro-v0", entry_point="qlwr.env:TJProEnv")
+        gym.register(
+            id="qlwr/TJPro-v0",
+            entry_point="qlwr.env:TJProEnv",
+            vector_entry_point="qlwr.vector_env:TJProVectorEnv",
+        )
