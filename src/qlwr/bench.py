@@ -121,13 +121,29 @@ def run_benchmarks(
         "rays_per_step": float(world.sensors.n_rays),
         "segments": float(world.arena.n_segments),
     }
-    for name in names or list(BENCHMARKS):
-        if name not in BENCHMARKS:
-            raise ValueError(
-                f"benchmark: unknown name {name!r}; expected one of {sorted(BENCHMARKS)}"
-            )
+    wanted = list(names or [*BENCHMARKS, THESIS_CELL])
+    known = sorted([*BENCHMARKS, THESIS_CELL])
+    for name in wanted:
+        if name not in known:
+            raise ValueError(f"benchmark: unknown name {name!r}; expected one of {known}")
+    cell = THESIS_CELL in wanted
+    if cell:  # its rates come from this run
+        from qlwr.experiments.cell_estimate import RATE_KEYS
+
+        wanted = [n for n in wanted if n != THESIS_CELL]
+        wanted += [k for k in dict.fromkeys(RATE_KEYS.values()) if k not in wanted]
+    for name in wanted:
         results[name] = float(BENCHMARKS[name](world, scale))
+    if cell:
+        from qlwr.experiments.cell_estimate import cell_seconds
+
+        results[THESIS_CELL] = cell_seconds(results, cores=2)["total_s"]
     return results
+
+
+THESIS_CELL = "thesis_cell_s"
+"""The estimated wall time of one thesis-scale cell on 2 cores, from this run's rates
+(:mod:`qlwr.experiments.cell_estimate`); lower is better."""
 
 
 def _load_optional_benchmarks() -> None:

@@ -13,6 +13,7 @@ TARGETS = {
     "batched_steps_per_s": 2_000_000,
     "train_updates_per_s": 1_000_000,
     "lwr_controller_steps_per_s": 200_000,
+    "thesis_cell_s": 3_600,
 }
 
 
@@ -62,10 +63,10 @@ def run(args: argparse.Namespace) -> int:
     )
     for key, value in results.items():
         target = TARGETS.get(key)
+        lower_is_better = key.endswith("_s") and not key.endswith("per_s")
+        meets = target is not None and (value <= target if lower_is_better else value >= target)
         verdict = (
-            ""
-            if target is None
-            else ("  meets" if value >= target else "  BELOW") + (f" target {target:,}")
+            "" if target is None else ("  meets" if meets else "  MISSES") + f" target {target:,}"
         )
         print(f"  {key:28s} {value:>14,.0f}{verdict}")
     return 0

@@ -15,7 +15,7 @@ import numpy as np
 
 from qlwr.approx import LWRRegressor
 from qlwr.bench import benchmark
-from qlwr.control.controllers import LWRController
+from qlwr.control.controllers import LWRController, TableController
 from qlwr.control.evaluate import recovery_run, start_poses
 from qlwr.learn.qlearning import QLearner, QLearningConfig
 from qlwr.learn.quantize import Quantizer
@@ -37,9 +37,7 @@ def quick_lwr_controller(world: World, steps: int = _TRAIN_STEPS, seed: int = 0)
     seed
         Seed of the learner.
     """
-    qz = Quantizer(n_ir=world.sensors.n_ir, n_bump=world.sensors.n_bump)
-    learner = QLearner(world, qz, QLearningConfig(), seed=seed)
-    learner.run(int(steps))
+    qz, learner = _quick_learner(world, steps, seed)
     centroids = learner.centroids()
     states = np.flatnonzero(learner.visits > 0)
     x = np.column_stack([centroids[states], qz.bump_codes()[states].astype(np.float64)])
@@ -48,10 +46,15 @@ def quick_lwr_controller(world: World, steps: int = _TRAIN_STEPS, seed: int = 0)
     return LWRController(est.fit(x, learner.q[states]), qz)
 
 
-@benchmark("lwr_controller_steps_per_s")
-def bench_lwr_controller(world: World, scale: float = 1.0) -> float:
-    """One robot driven by an LWR controller (n = 2, 10 neighbours), one core."""
-    ctrl = quick_lwr_controller(world, max(100_000, int(_TRAIN_STEPS * scale)))
+def _quick_learner(world: World, steps: int, seed: int = 0) -> tuple[Quantizer, QLearner]:
+    qz = Quantizer(n_ir=world.sensors.n_ir, n_bump=world.sensors.n_bump)
+    learner = QLearner(world, qz, QLearningConfig(), seed=seed)
+    learner.run(int(steps))
+    return qz, learner
+
+
+def _controller_rate(world: World, ctrl, scale: float) -> float:
+    """Steps per second of one recovery run driven by ``ctrl``, on one core."""
     pose = start_poses(world, 1, seed=0)[0]
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
@@ -63,3 +66,17 @@ def bench_lwr_controller(world: World, scale: float = 1.0) -> float:
         return n / (time.perf_counter() - start)
     finally:
         numba.set_num_threads(threads)
+
+
+@benchmark("lwr_controller_steps_per_s")
+def bench_lwr_controller(world: World, scale: float = 1.0) -> float:
+    """One robot driven by an LWR controller (n = 2, 10 neighbours), one core."""
+    ctrl = quick_lwr_controller(world, max(100_000, int(_TRAIN_STEPS * scale)))
+    return _controller_rate(world, ctrl, scale)
+
+
+@benchmark("table_controller_steps_per_s")
+def bench_table_controller(world: World, scale: float = 1.0) -> float:
+    """One robot driven by a Q-table (the LWR benchmark's), one core."""
+    qz, learner = _quick_learner(world, max(100_000, int(_TRAIN_STEPS * scale)))
+    return _controller_rate(world, TableController(learner.q, qz), scale)
