@@ -53,6 +53,36 @@ def bench_env(world: World, scale: float = 1.0) -> float:
     return n / _timed(run)
 
 
+@benchmark("vector_env_steps_per_s")
+def bench_vector_env(world: World, scale: float = 1.0) -> float:
+    """256 robots through ``gymnasium.make_vec`` (the native vector env), random actions
+    drawn beforehand; robot-steps per second, on all cores."""
+    import gymnasium as gym
+
+    n_envs = 256
+    envs = gym.make_vec(
+        "qlwr/TJPro-v0",
+        num_envs=n_envs,
+        arena=world.arena,
+        robot=world.robot,
+        sensors=world.sensors,
+    )
+    envs.reset(seed=0)
+    n = max(20, int(2_000 * scale))
+    actions = np.random.default_rng(0).integers(0, 4, (n, n_envs))
+    for a in actions[:10]:
+        envs.step(a)
+
+    def run():
+        step = envs.step
+        for a in actions:
+            step(a)
+
+    rate = n * n_envs / _timed(run)
+    envs.close()
+    return rate
+
+
 @benchmark("batched_steps_per_s")
 def bench_batched(world: World, scale: float = 1.0) -> float:
     """Many robots stepped in parallel on all cores, random actions inside the kernel."""
@@ -79,13 +109,29 @@ def run_benchmarks(
         "rays_per_step": float(world.sensors.n_rays),
         "segments": float(world.arena.n_segments),
     }
-    for name in names or list(BENCHMARKS):
-        if name not in BENCHMARKS:
-            raise ValueError(
-                f"benchmark: unknown name {name!r}; expected one of {sorted(BENCHMARKS)}"
-            )
+    wanted = list(names or [*BENCHMARKS, THESIS_CELL])
+    known = sorted([*BENCHMARKS, THESIS_CELL])
+    for name in wanted:
+        if name not in known:
+            raise ValueError(f"benchmark: unknown name {name!r}; expected one of {known}")
+    cell = THESIS_CELL in wanted
+    if cell:  # its rates come from this run
+        from qlwr.experiments.cell_estimate import RATE_KEYS
+
+        wanted = [n for n in wanted if n != THESIS_CELL]
+        wanted += [k for k in dict.fromkeys(RATE_KEYS.values()) if k not in wanted]
+    for name in wanted:
         results[name] = float(BENCHMARKS[name](world, scale))
+    if cell:
+        from qlwr.experiments.cell_estimate import cell_seconds
+
+        results[THESIS_CELL] = cell_seconds(results, cores=2)["total_s"]
     return results
+
+
+THESIS_CELL = "thesis_cell_s"
+"""The estimated wall time of one thesis-scale cell on 2 cores, from this run's rates
+(:mod:`qlwr.experiments.cell_estimate`); lower is better."""
 
 
 def _load_optional_benchmarks() -> None:
