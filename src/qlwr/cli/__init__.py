@@ -16,6 +16,7 @@ COMMANDS = (
     "diagnose",
     "acceptance",
     "sensitivity",
+    "study",
     "report",
     "view",
     "arenas",
