@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
         summary_lines,
     )
 
-    check_lowest(args, {"seeds": 1, "steps": 200_000, "poses": 1, "cap": 1})
+    check_lowest(args, {"seeds": 1, "steps": 100_000, "poses": 1, "cap": 1})
     names = list(STUDIES) if "all" in args.names else args.names
     if args.tiny:
         budget = TINY

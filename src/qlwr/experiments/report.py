@@ -250,6 +250,21 @@ def _sensitivity_lines(results: dict[str, Any] | None) -> list[str]:
     ]
 
 
+def _thesis_checks_lines(folder: Path | None) -> list[str]:
+    """The verdicts of ``qlwr study`` if it wrote into ``FOLDER/thesis-checks``."""
+    from qlwr.study.thesis_checks import load_results, summary_lines
+
+    found = load_results(Path(folder) / "thesis-checks") if folder is not None else {}
+    if not found:
+        return []
+    return [
+        "",
+        "## The thesis' further experiments (`qlwr study`, docs/thesis-checks.md)",
+        "",
+        *summary_lines(found),
+    ]
+
+
 def _read_json(path: Path) -> Any:
     """A JSON file of the run folder, or None when it is not there."""
     import json
@@ -658,6 +673,7 @@ def render_report(inputs: ReportInputs, out_dir: str | Path) -> Path:
         "",
         *_sensitivity_lines(inputs.sensitivity),
     ]
+    lines += _thesis_checks_lines(inputs.figure_source)
     if inputs.extended is not None:
         from qlwr.experiments.extended import extended_lines
 

@@ -24,10 +24,10 @@ class CheckBudget:
     chatter_window: int = 1_000_000
     """The last updates of training, over which the Q-table is sampled every 50,000
     updates to measure its chattering."""
-    n_poses: int = 50
+    n_poses: int = 40
     """Start poses of the runs to the first collision, the same for every condition
     of an arena."""
-    cap: int = 50_000
+    cap: int = 100_000
     """Step cap of a run to the first collision (a longer run is censored)."""
     recovery_runs: int = 2
     """Long runs per table and arena for the collisions by corner."""

@@ -121,7 +121,8 @@ def seed_mean(
         missing = missing or not len(y) or not np.isfinite(y).all()
     k = len(x) if y is None else min(len(x), len(y))
     if missing:
-        return cmp.from_boot(a, b, measure, math.nan, np.zeros(0), k, "a seed has no value")
+        why = cmp.too_few_seeds(k) or "a seed has no value (e.g. no collision to rank)"
+        return cmp.from_boot(a, b, measure, math.nan, np.zeros(0), k, why)
     est = float(x.mean() - (0.0 if y is None else y.mean()))
     boot = x[gen.integers(0, len(x), (n_boot, len(x)))].mean(axis=1)
     if y is not None:
