@@ -78,6 +78,11 @@ def test_the_studies_measure_what_they_claim_to(studied):
     for p in curve:
         for k in ("default", "negative"):
             assert 0 < p[k]["rmst"] <= MICRO.cap
+            assert 0 <= p[k]["stalled"] <= 1
+    assert results["backup"]["measured"]["stalls_as_failures"]["verdict"] in cmp.VERDICTS
+    assert set(results["side-ir"]["measured"]["stalled"]) == {"default", "no-side-ir"}
+    kinds = results["corner-angles"]["measured"]["tau_by_kind"]
+    assert set(kinds) == {"convex corners", "concave corners"}
     for row in results["oversized-nn"]["measured"]["per_seed"]:
         big, small = row["oversized"], row["rule_of_thumb"]
         assert big["weights"] > big["sample_points"]

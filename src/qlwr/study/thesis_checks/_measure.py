@@ -38,6 +38,7 @@ def first_collisions(
     world_of: Callable[[Any], Any],
     controllers: Sequence[Callable[[], Any]],
     budget: CheckBudget,
+    tails: bool = False,
 ) -> list[dict[str, list]]:
     """Runs to the first collision of one controller per training seed.
 
@@ -53,17 +54,22 @@ def first_collisions(
         Per seed, a function building the controller (called only when not cached).
     budget
         Start poses and cap.
+    tails
+        The runs must record how far a censored run moved in its last 2,000 steps
+        (``tail_extent_m``, for the stall rule); a cached measurement without it is
+        measured again.
 
     Returns
     -------
     list of dict
-        Per seed: ``steps``, ``censored``, ``collision_xy`` (lists).
+        Per seed: ``steps``, ``censored``, ``collision_xy`` and ``tail_extent_m``
+        (lists; the last NaN, written null, for a run that collided).
     """
     path = Path(cache) / f"{key}.json"
     want = {"n_poses": budget.n_poses, "cap": budget.cap, "seeds": len(controllers)}
     if path.exists():
         data = json.loads(path.read_text())
-        if data.get("key") == want:
+        if data.get("key") == want and (not tails or "tail_extent_m" in data["runs"][0]):
             return data["runs"]
     runs = []
     for i, make in enumerate(controllers):
@@ -75,6 +81,7 @@ def first_collisions(
                 "steps": r.steps.tolist(),
                 "censored": r.censored.tolist(),
                 "collision_xy": np.nan_to_num(r.collision_xy, nan=-1.0).tolist(),
+                "tail_extent_m": [None if math.isnan(x) else x for x in r.tail_extent_m],
             }
         )
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -82,19 +89,43 @@ def first_collisions(
     return runs
 
 
-def sample(label: str, runs: Sequence[dict[str, list]], seeded: bool = True) -> cmp.Sample:
+def stalled(r: dict[str, list]) -> np.ndarray:
+    """The stall rule of :func:`qlwr.experiments.compare.sample_of`: censored, and the
+    last 2,000 steps within one body diameter."""
+    from qlwr.control.evaluate import stalled_runs
+    from qlwr.experiments.results import STALL_EXTENT_M
+
+    tail = np.array([np.nan if x is None else x for x in r["tail_extent_m"]], dtype=float)
+    return stalled_runs(np.asarray(r["censored"], dtype=bool), tail, STALL_EXTENT_M)
+
+
+def sample(
+    label: str,
+    runs: Sequence[dict[str, list]],
+    seeded: bool = True,
+    stalls_as_failures: bool = False,
+) -> cmp.Sample:
     """Per-seed runs as a :class:`~qlwr.experiments.compare.Sample` (steps, censored at
-    the cap); ``seeded=False`` for a controller without a training seed (random)."""
+    the cap); ``seeded=False`` for a controller without a training seed (random).
+
+    With ``stalls_as_failures`` a stalled run (:func:`stalled`) fails at the start of
+    its last 2,000 steps, as in :func:`qlwr.experiments.compare.sample_of`.
+    """
+    from qlwr.control.evaluate import STUCK_WINDOW_STEPS
+
     seeds = {}
+    n_cens = n_all = 0
     for s, r in enumerate(runs):
-        t = np.asarray(r["steps"], dtype=np.float64)
-        seeds[s if seeded else cmp.NO_SEED] = (
-            np.arange(len(t)),
-            t,
-            ~np.asarray(r["censored"], dtype=bool),
-        )
-    cens = np.concatenate([np.asarray(r["censored"], dtype=bool) for r in runs])
-    return cmp.Sample(label, seeds, float(cens.mean()) if len(cens) else math.nan)
+        t = np.asarray(r["steps"], dtype=np.float64).copy()
+        event = ~np.asarray(r["censored"], dtype=bool)
+        if stalls_as_failures:
+            stall = stalled(r)
+            t[stall] = np.maximum(t[stall] - STUCK_WINDOW_STEPS, 0.0)
+            event = event | stall
+        seeds[s if seeded else cmp.NO_SEED] = (np.arange(len(t)), t, event)
+        n_cens += int((~event).sum())
+        n_all += len(t)
+    return cmp.Sample(label, seeds, n_cens / n_all if n_all else math.nan)
 
 
 def seed_mean(

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from qlwr.control import TableController
 from qlwr.experiments import compare as cmp
 from qlwr.study.thesis_checks import _measure as ms
@@ -21,11 +23,16 @@ ARENA = "arena1"
 CONDITIONS = {"default": "default (back-up +1)", "negative-backup": "negative back-up"}
 
 
-def curve_samples(ctx: Context) -> dict[int, dict[str, cmp.Sample]]:
-    """``{updates: {condition: Sample}}``: the tables' runs at every point of the curve."""
+def curve_samples(
+    ctx: Context, stalls_as_failures: bool = False
+) -> tuple[dict[int, dict[str, cmp.Sample]], dict[int, dict[str, float]]]:
+    """The tables' runs at every point of the curve (with stalled runs scored as failures
+    if asked): ``{updates: {condition: Sample}}``, and the share of stalled runs
+    ``{updates: {condition: share}}``."""
     out: dict[int, dict[str, cmp.Sample]] = {}
+    stalls: dict[int, dict[str, float]] = {}
     for updates in ctx.budget.curve:
-        out[updates] = {}
+        out[updates], stalls[updates] = {}, {}
         for cond, label in CONDITIONS.items():
             runs = milestone_tables(cond, ARENA, updates, ctx.budget, ctx.runs, ctx.log)
             got = ms.first_collisions(
@@ -34,9 +41,11 @@ def curve_samples(ctx: Context) -> dict[int, dict[str, cmp.Sample]]:
                 lambda i, runs=runs: runs[i].config.world(),
                 [lambda r=r: TableController.from_run(r) for r in runs],
                 ctx.budget,
+                tails=True,
             )
-            out[updates][cond] = ms.sample(label, got)
-    return out
+            out[updates][cond] = ms.sample(label, got, stalls_as_failures=stalls_as_failures)
+            stalls[updates][cond] = float(np.mean(np.concatenate([ms.stalled(r) for r in got])))
+    return out, stalls
 
 
 def judge_curve(
@@ -73,7 +82,7 @@ def judge_curve(
 
 def run(ctx: Context) -> dict[str, Any]:
     """Train (or reuse) both schedules' tables, measure the curve, judge."""
-    samples = curve_samples(ctx)
+    samples, _ = curve_samples(ctx)
     tau = float(ctx.budget.cap)
     curve = ctx.budget.curve
     first, last = curve[0], curve[-1]
@@ -103,7 +112,17 @@ def run(ctx: Context) -> dict[str, Any]:
                 "difference": ms.member_record(c, 1.0 - cmp.ALPHA, "negative - default"),
             }
         )
+    failing, stall_share = curve_samples(ctx, stalls_as_failures=True)
+    for p in points:
+        for key, cond in (("negative", neg), ("default", dflt)):
+            p[key]["stalled"] = stall_share[p["updates"]][cond]
+    stalls_verdict = judge_curve(
+        (failing[first][neg], failing[first][dflt]),
+        (failing[last][neg], failing[last][dflt]),
+        tau,
+    )
     result["measured"] = {
+        "stalls_as_failures": {k: stalls_verdict[k] for k in ("verdict", "reason", "members")},
         "backup_reward": NEGATIVE_BACKUP_REWARD,
         "curve": points,
         "gain_contrast": ms.member_record(gain, 1.0 - cmp.ALPHA, "gain(negative) - gain(default)"),
@@ -119,17 +138,21 @@ def _figure(ctx: Context, points: list[dict[str, Any]]) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for key, label, colour in (
-        ("default", CONDITIONS["default"], "tab:blue"),
-        ("negative", CONDITIONS["negative-backup"], "tab:red"),
+    updates = [p["updates"] / 1e6 for p in points]
+    for key, label, colour, shift in (
+        ("default", CONDITIONS["default"], "tab:blue", 0.97),
+        ("negative", CONDITIONS["negative-backup"], "tab:red", 1.03),
     ):
-        x = [p["updates"] / 1e6 for p in points]
+        x = [u * shift for u in updates]  # side by side, so the intervals do not overlap
         y = [p[key]["rmst"] for p in points]
         lo = [p[key]["rmst"] - p[key]["low"] for p in points]
         hi = [p[key]["high"] - p[key]["rmst"] for p in points]
         ax.errorbar(x, y, yerr=[lo, hi], marker="o", capsize=3, label=label, color=colour)
     ax.axhline(ctx.budget.cap, color="grey", lw=0.8, ls="--", label="cap")
+    ax.set_ylim(0, ctx.budget.cap * 1.15)
     ax.set_xscale("log")
+    ax.minorticks_off()
+    ax.set_xticks(updates, [f"{u:g}" for u in updates])
     ax.set_xlabel("Q-updates (millions)")
     ax.set_ylabel("restricted mean steps to first collision")
     ax.set_title(f"Back-up reward, arena1 ({ctx.budget.seeds} seeds, 95% CI)")
@@ -159,7 +182,8 @@ STUDY = Study(
         "> 0), and less far at the last point (default - negative > 0); both intervals must "
         "exclude 0 (Holm across the two) for 'reproduced'; either lying wholly on the other "
         "side is 'contradicted'. Secondary: the gain from the first to the last point is "
-        "smaller under the negative schedule."
+        "smaller under the negative schedule; the same verdict with stalled runs scored as "
+        "failures."
     ),
     run=run,
 )

@@ -139,12 +139,19 @@ def measure_seed(ctx: Context, run: Any, seed: int) -> dict[str, Any]:
     return out
 
 
-def _pooled(seed_data: dict[str, Any], arenas=ARENAS) -> tuple[np.ndarray, ...]:
+def _pooled(
+    seed_data: dict[str, Any], arenas=ARENAS, convex: bool | None = None
+) -> tuple[np.ndarray, ...]:
+    """Angles, counts and exposures of the corners of ``arenas`` (of one kind if
+    ``convex`` is given)."""
     rows = [seed_data["arenas"][a] for a in arenas]
     angle = np.concatenate([r["angle_deg"] for r in rows])
     count = np.concatenate([r["collisions"] for r in rows]).astype(float)
     expo = np.concatenate([r["exposure_steps"] for r in rows])
-    return angle, count, expo
+    if convex is None:
+        return angle, count, expo
+    keep = np.concatenate([r["convex"] for r in rows]).astype(bool) == convex
+    return angle[keep], count[keep], expo[keep]
 
 
 def run(ctx: Context) -> dict[str, Any]:
@@ -168,6 +175,16 @@ def run(ctx: Context) -> dict[str, Any]:
         )
         for a in ARENAS
     }
+    by_kind = {
+        kind: ms.member_record(
+            ms.seed_mean(
+                "Kendall tau", "", kind, [kendall(*_pooled(d, convex=flag)[:2]) for d in data]
+            ),
+            0.95,
+            kind,
+        )
+        for kind, flag in (("convex corners", True), ("concave corners", False))
+    }
     classes = _by_class(data)
     result["measured"] = {
         "tau_per_seed": taus,
@@ -177,6 +194,7 @@ def run(ctx: Context) -> dict[str, Any]:
             "exposure-normalised",
         ),
         "tau_per_arena": per_arena,
+        "tau_by_kind": by_kind,
         "share_at_corners": ms.member_record(
             ms.seed_mean("share", "", "collisions within 10 cm of a corner", at_corner),
             0.95,
@@ -269,7 +287,8 @@ STUDY = Study(
         "pooled) is negative; the seed mean's interval lying below 0 is 'reproduced', above 0 "
         "'contradicted'. Secondary: the same per arena and with the count divided by the "
         "steps spent within 30 cm of the corner; collisions per corner by angle class; the "
-        "share of collisions at a corner."
+        "share of collisions at a corner; (added after the first result) the same for convex "
+        "and for concave corners apart."
     ),
     run=run,
 )

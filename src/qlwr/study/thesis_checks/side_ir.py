@@ -14,6 +14,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from qlwr.control import TableController
 from qlwr.experiments import compare as cmp
 from qlwr.study.thesis_checks import _measure as ms
@@ -46,7 +48,7 @@ def run(ctx: Context) -> dict[str, Any]:
         values(WITHOUT, "relative"),
         minus=values(WITH, "relative"),
     )
-    samples = {}
+    samples, stalled = {}, {}
     for cond, label in ((WITH, "default table"), (WITHOUT, "no-side-IR table")):
         got = ms.first_collisions(
             ctx.evals,
@@ -54,14 +56,25 @@ def run(ctx: Context) -> dict[str, Any]:
             lambda i, cond=cond: runs[cond][i].config.world(),
             [lambda r=r: TableController.from_run(r) for r in runs[cond]],
             ctx.budget,
+            tails=True,
         )
         samples[cond] = ms.sample(label, got)
-    perf = cmp.compare(samples[WITH], samples[WITHOUT], float(ctx.budget.cap), rng=ms.BOOT_SEED)
+        samples[cond + "/stalls"] = ms.sample(label, got, stalls_as_failures=True)
+        stalled[cond] = float(np.mean(np.concatenate([ms.stalled(r) for r in got])))
+    tau = float(ctx.budget.cap)
+    perf = cmp.compare(samples[WITH], samples[WITHOUT], tau, rng=ms.BOOT_SEED)
+    perf_stalls = cmp.compare(
+        samples[WITH + "/stalls"], samples[WITHOUT + "/stalls"], tau, rng=ms.BOOT_SEED
+    )
     result["measured"] = {
         "per_seed": {c: stats[c] for c in stats},
         "states": {c: int(runs[c][0].q.shape[0]) for c in runs},
         "relative_chatter": ms.member_record(relative, 1.0 - cmp.ALPHA, "relative chatter"),
         "first_collision": ms.member_record(perf, 1.0 - cmp.ALPHA, "default - no side IR"),
+        "first_collision_stalls_failing": ms.member_record(
+            perf_stalls, 1.0 - cmp.ALPHA, "default - no side IR, stalls as failures"
+        ),
+        "stalled": stalled,
     }
     return result
 
