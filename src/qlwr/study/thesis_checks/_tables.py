@@ -87,9 +87,13 @@ def train_config(condition: str, arena: str, seed: int, budget: CheckBudget) -> 
     )
 
 
+def table_dir(root: Path, condition: str, run_name: str) -> Path:
+    """The run folder of a table (its final outputs, checkpoint and chattering)."""
+    return Path(root) / condition / run_name
+
+
 def milestone_dir(root: Path, condition: str, updates: int, run_name: str) -> Path:
-    """The folder of a table's copy after ``updates`` (the final table's own folder at
-    the end)."""
+    """The folder of a table's copy after ``updates`` (a milestone)."""
     return Path(root) / condition / f"at-{updates}" / run_name
 
 
@@ -156,8 +160,7 @@ def train_table(
 ) -> TrainResult:
     """Train (or reuse, or resume) one table; keep its milestones and its chattering."""
     cfg = train_config(condition, arena, seed, budget)
-    folder = milestone_dir(root, condition, budget.steps, cfg.run_name).parent.parent
-    folder = folder / cfg.run_name
+    folder = table_dir(root, condition, cfg.run_name)
     if _complete(folder):
         return load_run(folder)
     log(f"thesis checks: training {condition} {cfg.run_name} ({budget.steps:,} updates)")
@@ -213,5 +216,4 @@ def milestone_tables(
 
 def chatter_of(run: TrainResult, root: Path, condition: str) -> dict[str, Any]:
     """The chattering recorded for a final table."""
-    path = Path(root) / condition / run.config.run_name / CHATTER_FILE
-    return json.loads(path.read_text())
+    return json.loads((table_dir(root, condition, run.config.run_name) / CHATTER_FILE).read_text())
