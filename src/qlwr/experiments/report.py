@@ -26,6 +26,7 @@ from qlwr.experiments.report_tables import (
     _mechanism_lines,
     _recovery_lines,
     _sensitivity_lines,
+    _thesis_checks_lines,
     acceptance_rows,
     mechanism_claim,
 )
@@ -256,6 +257,11 @@ def _sensitivity_section(d: ReportDraft) -> list[str]:
     ]
 
 
+def _thesis_checks_section(d: ReportDraft) -> list[str]:
+    """The verdicts of ``qlwr study`` when it wrote into the store's folder."""
+    return _thesis_checks_lines(d.inputs.figure_source)
+
+
 def _extended_section(d: ReportDraft) -> list[str]:
     """The extended stage's section (:func:`qlwr.experiments.extended.extended_section`)."""
     from qlwr.experiments.extended import extended_section
@@ -298,6 +304,7 @@ SECTIONS: tuple[Callable[[ReportDraft], list[str]], ...] = (
     _acceptance_section,
     _mechanism_section,
     _sensitivity_section,
+    _thesis_checks_section,
     _extended_section,
     _recovery_section,
     _figures_section,
@@ -324,6 +331,7 @@ __all__ = [
     "SECTIONS",
     "ReportDraft",
     "ReportInputs",
+    "_thesis_checks_lines",
     "acceptance_rows",
     "inputs_from_export",
     "inputs_from_store",

@@ -4,6 +4,7 @@ acceptance (4.1), sensitivity and the thesis' mechanism (5.6)."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -210,6 +211,21 @@ def _sensitivity_lines(results: dict[str, Any] | None) -> list[str]:
         "table paired over the same start poses).",
         "",
         *sensitivity_lines(results),
+    ]
+
+
+def _thesis_checks_lines(folder: Path | None) -> list[str]:
+    """The verdicts of ``qlwr study`` if it wrote into ``FOLDER/thesis-checks``."""
+    from qlwr.study.thesis_checks import load_results, summary_lines
+
+    found = load_results(Path(folder) / "thesis-checks") if folder is not None else {}
+    if not found:
+        return []
+    return [
+        "",
+        "## The thesis' further experiments (`qlwr study`, docs/thesis-checks.md)",
+        "",
+        *summary_lines(found),
     ]
 
 
