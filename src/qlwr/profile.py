@@ -36,10 +36,11 @@ from qlwr.control.policy import (
     _policy_action,
 )
 from qlwr.learn.quantize import _state_of
-from qlwr.sim import kernels as _k
+from qlwr.sim import step_robot
 from qlwr.sim.packed import CACHE_THETA, CACHE_X, CACHE_Y
 from qlwr.sim.rng import rand_int, rand_normal, rand_uniform
 from qlwr.sim.robot import P_BACKUP, P_FORWARD, P_IR_NOISE, P_MOTION_NOISE, P_TURN_NOISE
+from qlwr.sim.timing import time_moves, time_rebuilds, time_scans
 from qlwr.sim.world import World
 
 
@@ -71,7 +72,7 @@ def _record_drive(world, robot, spec, epsilon, explore_rng, rec_actions, rec):
         cx = sc[cache + CACHE_X]
         cy = sc[cache + CACHE_Y]
         ct = sc[cache + CACHE_THETA]
-        hit = _k.step_robot(world, robot, a)
+        hit = step_robot(world, robot, a)
         moved = sc[cache + CACHE_X] != cx or sc[cache + CACHE_Y] != cy
         rec[t, 6 + 2 * n_obs] = 1.0 if moved or sc[cache + CACHE_THETA] != ct else 0.0
         rec[t, 7 + 2 * n_obs] = hit
@@ -94,34 +95,8 @@ def _time_normals(rng, n):
 def _time_steps(world, robot, actions):
     hits = 0
     for t in range(actions.shape[0]):
-        hits += _k.step_robot(world, robot, actions[t])
+        hits += step_robot(world, robot, actions[t])
     return hits
-
-
-@jit
-def _time_moves(world, poses, dists, dthetas, bumps):
-    hits = 0
-    pose = np.empty(3)
-    for t in range(poses.shape[0]):
-        for i in range(3):
-            pose[i] = poses[t, i]
-        hits += _k._move(world, pose, dists[t], dthetas[t], bumps)
-    return hits
-
-
-@jit
-def _time_rebuilds(world, poses, scratch):
-    for t in range(poses.shape[0]):
-        _k._scan_candidates(world, poses[t, 0], poses[t, 1], poses[t, 2], scratch)
-
-
-@jit
-def _time_scans(world, poses, rng, out, scratch):
-    acc = 0.0
-    for t in range(poses.shape[0]):
-        _k._ir_scan(world, poses[t], rng, out, scratch)
-        acc += out[0]
-    return acc
 
 
 @jit
@@ -261,7 +236,7 @@ def _sim_parts(world: World, traj: Trajectory) -> tuple[dict, dict, float]:
     # collision work is the same)
     dists = np.where(actions[moving] == 0, params[P_FORWARD], -params[P_BACKUP])
     move = _ns(
-        _time_moves,
+        time_moves,
         n,
         arrays,
         np.ascontiguousarray(traj.poses_before[moving]),
@@ -271,10 +246,10 @@ def _sim_parts(world: World, traj: Trajectory) -> tuple[dict, dict, float]:
     )
     robot = replay(world, traj)
     rebuild_poses = np.ascontiguousarray(traj.poses_after[traj.rebuilt])
-    rebuild = _ns(_time_rebuilds, n, arrays, rebuild_poses, robot.scratch.copy())
+    rebuild = _ns(time_rebuilds, n, arrays, rebuild_poses, robot.scratch.copy())
     out = np.zeros(robot.obs.shape[0])
     scan = _ns(
-        _time_scans,
+        time_scans,
         n,
         arrays,
         traj.poses_after,

@@ -31,9 +31,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from qlwr.learn.rewards import R_COLLISION, reward_vector
-from qlwr.sim import kernels
 from qlwr.sim.arena import Arena
-from qlwr.sim.placement import place
+from qlwr.sim.placement import place, step_all
 from qlwr.sim.rng import make_state
 from qlwr.sim.robot import N_ACTIONS, RobotConfig
 from qlwr.sim.sensors import SensorConfig
@@ -179,7 +178,7 @@ class TJProVectorEnv(VectorEnv):
         if a.size and (a.min() < 0 or a.max() >= N_ACTIONS):
             raise ValueError(f"actions: expected integers in 0..{N_ACTIONS - 1}")
         a = np.ascontiguousarray(a, dtype=np.int64)
-        kernels._step_batch(self.world.arrays, self.robots, a, self._collided)
+        step_all(self.world, self.robots, a, self._collided)
         collided = self._collided == 1
         rewards = np.where(collided, self._rewards[R_COLLISION], self._rewards[a])
         self._steps += 1

@@ -16,6 +16,7 @@ from qlwr.sim.placement import (
     random_pose,
     sense,
     sense_all,
+    step_all,
     stepper,
 )
 from qlwr.sim.robot import ACTION_NAMES, N_ACTIONS, Action, RobotConfig
@@ -47,6 +48,7 @@ __all__ = [
     "sense",
     "sense_all",
     "sense_robot",
+    "step_all",
     "step_robot",
     "stepper",
 ]

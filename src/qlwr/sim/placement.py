@@ -178,3 +178,9 @@ def sense_all(world: World, robots: RobotState) -> None:
 
 
 __all__ = ["check_pose", "check_poses", "place", "random_pose", "sense", "sense_all", "stepper"]
+
+
+def step_all(world: World, robots: RobotState, actions: np.ndarray, collided: np.ndarray) -> None:
+    """Step robot ``m`` of a batch by ``actions[m]`` (int64, checked by the caller), in
+    parallel; ``collided[m]`` (int64) becomes 1 where it collided, else 0."""
+    _k._step_batch(world.arrays, robots, actions, collided)
