@@ -15,7 +15,8 @@ import pytest
 import qlwr
 
 ROOT = Path(__file__).resolve().parents[1]
-NEEDS_DEEP = {"qlwr.baselines._sb3"}  # imports PyTorch at module level (qlwr[deep])
+# import PyTorch or Stable-Baselines3 at module level (the extra qlwr[deep])
+NEEDS_DEEP = {"qlwr.baselines._sb3", "qlwr.baselines.sb3_vec_env"}
 
 
 @pytest.mark.parametrize(
@@ -23,7 +24,7 @@ NEEDS_DEEP = {"qlwr.baselines._sb3"}  # imports PyTorch at module level (qlwr[de
 )
 def test_module_imports(name):
     if name in NEEDS_DEEP:
-        pytest.importorskip("torch")
+        pytest.importorskip("stable_baselines3")
     importlib.import_module(name)
 
 

@@ -100,13 +100,22 @@ def test_ctrl_c_stops_the_training_and_starts_no_queued_seed(tmp_path):
     assert kids, "the worker did not start"
     time.sleep(2.0)
     os.killpg(proc.pid, signal.SIGINT)
+    # Promptly means well before a queued seed could train (50 M updates take minutes);
+    # the bound is generous because a loaded machine (a test suite on every core) can
+    # stall the parent for a while.
     try:
-        _, err = proc.communicate(timeout=30)
+        _, err = proc.communicate(timeout=90)
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
-        pytest.fail("qlwr train still ran 30 s after Ctrl-C")
+        _, err = proc.communicate()
+        pytest.fail(f"qlwr train still ran 90 s after Ctrl-C; stderr: {err[-500:]!r}")
     assert proc.returncode != 0 and b"interrupted" in err
-    assert not any(alive(k) for k in kids), "a worker outlived the interrupted command"
+    # (the pool's resource tracker ends when it reads its parent's end of the pipe: give
+    # every child a moment, as the kill -9 test does)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(alive(k) for k in kids):
+        time.sleep(0.2)
+    assert not any(alive(k) for k in kids), "a worker outlived the interrupted command by 10 s"
     started = sorted(p.name for p in out.iterdir() if p.is_dir())
     assert started == ["arena1__qlearning__seed0"], started
 

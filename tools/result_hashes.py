@@ -7,7 +7,9 @@ then, over the default preset's Q-learning table, the first-collision step count
 20 start poses and a recovery run for the table and LWR controllers, each built both
 from a spec string and from a protocol payload; and the loaded tables and configs of
 a committed run folder. Run it with ``PYTHONPATH=src python tools/result_hashes.py``
-before and after a change and compare the output line by line.
+before and after a change and compare the output line by line. It is the thorough
+check of a refactoring; ``qlwr bench --hashes`` (:mod:`qlwr.result_hashes`, whose
+digest it uses) is the quick one of a kernel change.
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from qlwr.result_hashes import _digest as sha
+
 STEPS = 200_000
 METHODS = (
     ("qlearning", {}),
@@ -29,14 +33,6 @@ METHODS = (
     ("iterated-vq", {}),
 )
 COMMITTED_RUNS = Path(__file__).resolve().parents[1] / "docs/results/thesis-scale/runs/primary-200M"
-
-
-def sha(*arrays: np.ndarray) -> str:
-    h = hashlib.sha256()
-    for a in arrays:
-        a = np.ascontiguousarray(a)
-        h.update(str(a.dtype).encode() + str(a.shape).encode() + a.tobytes())
-    return h.hexdigest()[:16]
 
 
 def sha_json(obj) -> str:
