@@ -280,6 +280,9 @@ def _policy_action(obs, rng, spec, work, iwork):
     d2s = work[d2_at:]
     groups = spec.groups
     gc = int(cparams[C_GROUP_COL])
+    lo = 0
+    hi = spec.X.shape[0]
+    skip = -1
     if gc >= 0 and groups.shape[0] > 0:
         j = -1
         for g in range(groups.shape[0]):
@@ -292,47 +295,15 @@ def _policy_action(obs, rng, spec, work, iwork):
             _regress(
                 Xf, spec.Y, query, reg, k, kernel_id, param, degree, ridge, iwork, dist, w, out
             )
-        else:
-            # every point of group j has the query's value in column gc: skip it
-            lo = spec.offsets[j]
-            hi = spec.offsets[j + 1]
-            _regress_rows(
-                spec,
-                lo,
-                hi,
-                gc,
-                query,
-                reg,
-                k,
-                kernel_id,
-                param,
-                degree,
-                ridge,
-                iwork,
-                dist,
-                w,
-                d2s,
-                out,
-            )
-    else:
-        _regress_rows(
-            spec,
-            0,
-            spec.X.shape[0],
-            -1,
-            query,
-            reg,
-            k,
-            kernel_id,
-            param,
-            degree,
-            ridge,
-            iwork,
-            dist,
-            w,
-            d2s,
-            out,
-        )
+            return _argmax(out)
+        # every point of group j has the query's value in column gc: skip it
+        lo = spec.offsets[j]
+        hi = spec.offsets[j + 1]
+        skip = gc
+    _regress_rows(
+        spec, lo, hi, skip, query, reg, k, kernel_id, param, degree, ridge, iwork, dist, w,
+        d2s, out,
+    )  # fmt: skip
     return _argmax(out)
 
 
