@@ -90,8 +90,14 @@ def test_ctrl_c_stops_the_training_and_starts_no_queued_seed(tmp_path):
     out = tmp_path / "out"
     cmd = [*QLWR, "train", "--seeds", "3", "--workers", "1", "--steps", "50M"]
     cmd += ["--out", str(out), "--quiet"]
+    # A child inherits an ignored SIGINT (pytest-xdist's workers ignore it), and Python
+    # then keeps ignoring it: give the command a terminal's default, as a user has.
     proc = subprocess.Popen(
-        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
+        cmd,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not any(out.rglob(".qlwr.lock")):
