@@ -145,13 +145,15 @@ class TJProVectorEnv(VectorEnv):
                     f"options['pose']: expected shape ({self.num_envs}, 3), got {poses.shape}"
                 )
         for i in range(self.num_envs):
-            self._reset_one(i, None if poses is None else poses[i])
+            self.reset_one(i, None if poses is None else poses[i])
         self._steps[:] = 0
         self._prev_done[:] = False
         return self.robots.obs.astype(np.float32), {}
 
-    def _reset_one(self, i: int, pose: np.ndarray | None) -> None:
-        """Sub-env ``i``'s reset, drawing as :meth:`qlwr.env.TJProEnv.reset` does."""
+    def reset_one(self, i: int, pose: np.ndarray | None = None) -> None:
+        """Start sub-env ``i`` over (at ``pose``, or a random free pose), drawing from its
+        own generator as :meth:`qlwr.env.TJProEnv.reset` does; the autoreset and the
+        Stable-Baselines3 adapter's same-step reset use it."""
         rng = self._env_rngs[i]
         self.robots.rng[i] = make_state(int(rng.integers(2**63)))
         if pose is None:
@@ -190,7 +192,7 @@ class TJProVectorEnv(VectorEnv):
         # NEXT_STEP autoreset: the sub-envs that ended in the previous step start over
         # now (what they did in this step is replaced by the reset).
         for i in np.flatnonzero(self._prev_done):
-            self._reset_one(int(i), None)
+            self.reset_one(int(i))
         rewards[self._prev_done] = 0.0
         collided[self._prev_done] = False
         truncated[self._prev_done] = False

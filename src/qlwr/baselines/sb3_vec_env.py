@@ -82,7 +82,7 @@ class TJProSB3VecEnv(VecEnv):
         for i in np.flatnonzero(dones):
             infos[i]["terminal_observation"] = obs[i].copy()
             infos[i]["TimeLimit.truncated"] = True
-            self.venv._reset_one(int(i), None)
+            self.venv.reset_one(int(i))
             obs[i] = self.venv.robots.obs[i]
             self._steps[i] = 0
         return obs, rewards.astype(np.float32), dones, infos
