@@ -33,6 +33,7 @@ from qlwr.experiments.runner import (
     Progress,
     SweepAborted,
     SweepInterrupted,
+    dispatch_order,
     make_chunks,
     make_process_pool,
     run_sweep,
@@ -122,6 +123,16 @@ def setup_sweep(store: ResultsStore, **payload: Any) -> list[Chunk]:
             cid, N_RUNS, CHUNK_SIZE, {"base_seed": BASE_SEED, "controller_skill": skill, **payload}
         )
     return chunks
+
+
+def late_run(store: ResultsStore) -> int:
+    """The ``first_run`` whose chunks (one per condition) are all dealt out late.
+
+    A trap set on it fires only after other chunks of the toy sweep have been handed to
+    the workers, whatever the dispatch order.
+    """
+    order = [c.first_run for c in dispatch_order(setup_sweep(store))]
+    return max(set(order), key=lambda r: order.index(r))
 
 
 def expected_rows(chunks: list[Chunk], work=toy_work) -> list[dict[str, Any]]:
@@ -262,7 +273,8 @@ def test_resume_skips_done_chunks(store: ResultsStore, pool: Any) -> None:
 
     rest = run_sweep(store, SWEEP, chunks, toy_work, executor=Spy())  # type: ignore[arg-type]
     assert (rest.skipped, rest.written) == (5, 7)
-    assert seen == [c.chunk_id for c in chunks[5:]]
+    first_ids = {c.chunk_id for c in chunks[:5]}
+    assert seen == [c.chunk_id for c in dispatch_order(chunks) if c.chunk_id not in first_ids]
     assert stored_rows(store) == expected_rows(chunks)
     again = run_sweep(store, SWEEP, chunks, toy_work, executor=Spy())  # type: ignore[arg-type]
     assert (again.skipped, again.written) == (12, 0) and len(seen) == 7
@@ -275,7 +287,7 @@ def test_interrupt_then_resume_gives_identical_rows(
 ) -> None:
     trap = tmp_path / "trap"
     trap.touch()
-    chunks = setup_sweep(store, trap=str(trap), trap_run=9, trap_kind="interrupt")
+    chunks = setup_sweep(store, trap=str(trap), trap_run=late_run(store), trap_kind="interrupt")
     with pytest.raises(SweepInterrupted, match="--resume") as info:
         run_sweep(store, SWEEP, chunks, toy_work, executor=pool, max_pending=3)
     assert isinstance(info.value, KeyboardInterrupt)
@@ -311,12 +323,33 @@ def test_work_error_names_chunk_and_keeps_results(
 ) -> None:
     trap = tmp_path / "trap"
     trap.touch()
-    chunks = setup_sweep(store, trap=str(trap), trap_run=12, trap_kind="error")
-    with pytest.raises(ChunkError, match=r"/12-14: RuntimeError: trap in chunk") as info:
+    run = late_run(store)
+    chunks = setup_sweep(store, trap=str(trap), trap_run=run, trap_kind="error")
+    failing = rf"/{run}-{run + CHUNK_SIZE - 1}: RuntimeError: trap"
+    with pytest.raises(ChunkError, match=failing) as info:
         run_sweep(store, SWEEP, chunks, toy_work, executor=pool, max_pending=2)
     assert "toy_work" in info.value.worker_traceback
     assert store.sweep(SWEEP)["status"] == "failed"
     assert 0 < len(store.done_chunks(SWEEP)) < len(chunks)
+
+
+def test_dispatch_order_is_a_fixed_shuffle_whose_start_samples_the_sweep() -> None:
+    cheap = make_chunks("cheap", 300, 1)
+    costly = make_chunks("costly", 300, 1)
+    planned = cheap + costly  # planned condition by condition
+    order = dispatch_order(planned)
+    assert sorted(c.chunk_id for c in order) == sorted(c.chunk_id for c in planned)
+    assert [c.chunk_id for c in dispatch_order(planned[::-1])] == [c.chunk_id for c in order]
+    assert [c.chunk_id for c in dispatch_order(planned[1:])] != [c.chunk_id for c in order[1:]]
+
+    def cost(chunks: list[Chunk]) -> float:  # a costly chunk takes 100 times longer
+        return float(np.mean([100.0 if c.condition_id == "costly" else 1.0 for c in chunks]))
+
+    tenth = len(planned) // 10
+    # Paced by the first tenth, the ETA is within 20% when shuffled...
+    assert abs(cost(order[:tenth]) / cost(planned) - 1) < 0.2
+    # ...and off by almost 100% in the planned order.
+    assert cost(planned[:tenth]) / cost(planned) < 0.05
 
 
 def test_bad_rows_and_unknown_conditions(store: ResultsStore) -> None:

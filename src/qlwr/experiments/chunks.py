@@ -5,11 +5,12 @@ how a sweep is cut into chunks, the seed of every run, and how a worker runs one
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import os
 import socket
 import time
 import traceback
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -136,6 +137,41 @@ def make_chunks(
     return out
 
 
+def dispatch_order(chunks: Sequence[Chunk]) -> list[Chunk]:
+    """The order in which a sweep hands its chunks to the workers: a fixed shuffle.
+
+    A sweep's conditions differ in cost by orders of magnitude (a random controller
+    collides within a few hundred steps, an LWR controller may drive to the step cap),
+    and they are planned condition by condition. Dealt out in that order, the first
+    chunks would say nothing about the rest, and neither would an ETA paced by them.
+    Shuffled, every stretch of the sweep is a random sample of its chunks, so the rate
+    of its first tenth predicts the rest. The permutation depends only on the set of
+    chunk ids, so a resumed sweep (which skips the done ones), another executor or
+    another machine deals the same order; which chunk runs first never changes what
+    it computes.
+
+    Parameters
+    ----------
+    chunks
+        All chunks of the sweep.
+
+    Returns
+    -------
+    list of Chunk
+        The same chunks, in dispatch order.
+
+    Examples
+    --------
+    >>> chunks = make_chunks("abc", 6, 1)
+    >>> sorted(c.chunk_id for c in dispatch_order(chunks)) == [c.chunk_id for c in chunks]
+    True
+    """
+    key = hashlib.sha256("\n".join(sorted(c.chunk_id for c in chunks)).encode()).digest()
+    order = np.random.default_rng(int.from_bytes(key[:8], "little")).permutation(len(chunks))
+    ranked = sorted(chunks, key=lambda c: c.chunk_id)
+    return [ranked[i] for i in order]
+
+
 def start_seed(base_seed: int, run_index: int) -> int:
     """The seed of run ``run_index``'s start pose: a function of the two arguments only.
 
@@ -199,6 +235,7 @@ __all__ = [
     "ChunkError",
     "ChunkResult",
     "WorkFn",
+    "dispatch_order",
     "execute_chunk",
     "make_chunks",
     "start_seed",

@@ -45,6 +45,7 @@ from qlwr.experiments.chunks import (
     ChunkError,
     ChunkResult,
     WorkFn,
+    dispatch_order,
     execute_chunk,
     make_chunks,
     start_seed,
@@ -203,7 +204,9 @@ def run_sweep(
     sweep_id
         The sweep.
     chunks
-        All chunks of the sweep (done ones are skipped).
+        All chunks of the sweep (done ones are skipped). They are dealt to the
+        workers in :func:`~qlwr.experiments.chunks.dispatch_order`, a fixed shuffle,
+        so the ETA paced by the first chunks holds for the rest.
     work_fn
         ``work_fn(chunk)`` returns the chunk's rows (list of dicts) or a
         :class:`ChunkResult`. A top-level function of an importable module (it is
@@ -247,7 +250,7 @@ def run_sweep(
             f"{store.path}: sweep {sweep_id!r} already has {len(done)} done chunks; "
             "pass --resume to continue it"
         )
-    todo = [c for c in chunks if c.chunk_id not in done]
+    todo = [c for c in dispatch_order(chunks) if c.chunk_id not in done]
     total = len(chunks)
     skipped = total - len(todo)
     state = _DriverState(sweep_id, total, skipped, len(todo), progress)
