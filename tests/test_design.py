@@ -345,6 +345,18 @@ def test_the_report_has_a_section_per_cell_and_renders_again(tiny, capsys):
     assert (out / "cells" / "big" / "mechanism.json").exists()  # the cell with powers
     assert main(["report", str(out), "--out", str(out / "again")]) == 0
     assert (out / "again" / "report.md").read_text() == report
+    assert "## Deviations from the preregistration\n\nNone recorded" in report
+
+
+def test_the_report_lists_the_recorded_deviations(tiny, tmp_path):
+    out = tmp_path / "copy"
+    shutil.copytree(tiny["out"], out)
+    (out / "deviations.md").write_text("- Cell `big` was cut to 1 seed.\n", encoding="utf-8")
+    assert main(["report", str(out), "--out", str(tmp_path / "again")]) == 0
+    report = (tmp_path / "again" / "report.md").read_text()
+    section = report.split("## Deviations from the preregistration\n\n")[1]
+    assert section.startswith("- Cell `big` was cut to 1 seed.\n")
+    assert "None recorded" not in report
 
 
 def test_run_json_records_the_cells(tiny):

@@ -22,6 +22,8 @@ CELLS_DIR = "cells"
 """``OUT/cells/<cell>/``: each cell's report, figures and mechanism results."""
 CONTEXT_FILE = "report-context.json"
 """``OUT/cells/<cell>/report-context.json``: the cell's report notes and run figures."""
+DEVIATIONS_FILE = "deviations.md"
+"""``OUT/deviations.md``: the departures from the preregistration, kept by hand."""
 _BASELINES = ("random", "forward")
 
 
@@ -271,6 +273,24 @@ def demote(text: str, cell: str) -> list[str]:
     return out
 
 
+def deviation_lines(folder: Path) -> list[str]:
+    """The report's section of departures from the preregistration.
+
+    A design is preregistered: whatever departs from the written plan while or after it
+    runs (an interim look, a change of machine or code, a cell cut short) is recorded by
+    hand, as Markdown, in ``folder/DEVIATIONS_FILE`` and shown here verbatim, so that
+    the report never reads as if the plan had been followed when it was not.
+    """
+    path = folder / DEVIATIONS_FILE
+    try:
+        body = path.read_text(encoding="utf-8").strip().splitlines()
+    except FileNotFoundError:
+        body = []
+    if not body:
+        body = [f"None recorded (`{DEVIATIONS_FILE}` next to the store lists them)."]
+    return ["## Deviations from the preregistration", "", *body]
+
+
 def write_design_report(store_path: str | Path, out_dir: str | Path | None = None) -> Path:
     """Render ``OUT/report.md`` and ``OUT/cells/<cell>/report.md`` of a design's store.
 
@@ -325,6 +345,7 @@ def write_design_report(store_path: str | Path, out_dir: str | Path | None = Non
     for name in design["order"]:
         c = design["cells"][name]
         lines.append(f"| {name} | `{c['preset']}` | {c['train_steps']:,} | {c['seeds']} |")
+    lines += ["", *deviation_lines(store_path.parent)]
     across = across_cells_lines(groups, design)
     if across:
         lines += ["", *across]
