@@ -18,10 +18,11 @@ from qlwr.presets import load_preset
 from qlwr.sim.arena import list_arenas, load_arena
 from qlwr.sim.draw import RAY, ROBOT, ROBOT_BUMPED
 from qlwr.sim.simulator import Simulator
+from qlwr.viewer import SPEED_LADDER, ViewerApp
 from qlwr.viewer import controllers as C
 from qlwr.viewer import recorder as R
-from qlwr.viewer.app import SPEED_LADDER, ViewerApp, _Trail
 from qlwr.viewer.panel import KEYS, PANEL_BG, PANEL_WIDTH_PX
+from qlwr.viewer.trail import Trail
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -143,7 +144,7 @@ def test_viewer_steps_like_the_simulator(tmp_path):
 
 
 def test_measured_rate_is_reported(app, monkeypatch):
-    monkeypatch.setattr("qlwr.viewer.app.RATE_WINDOW_S", 0.0)
+    monkeypatch.setattr("qlwr.viewer.stepping.RATE_WINDOW_S", 0.0)
     app.update(0.2)
     assert app.measured_rate > 0
     assert app.panel_info().measured == app.measured_rate
@@ -404,7 +405,7 @@ def test_screenshot_key_writes_png(app, tmp_path):
 
 
 def test_gif_recording_by_key(app, tmp_path, monkeypatch):
-    monkeypatch.setattr("qlwr.viewer.app.ffmpeg_available", lambda: False)
+    monkeypatch.setattr("qlwr.viewer.capture.ffmpeg_available", lambda: False)
     app.handle_event(key(pygame.K_v))
     assert app.recorder is not None
     for _ in range(8):
@@ -442,7 +443,7 @@ def test_recorder_stops_at_frame_limit(tmp_path):
 
 
 def test_trail_ring_buffer():
-    t = _Trail(5)
+    t = Trail(5)
     for k in range(4):
         t.extend(np.array([[k, k]] * 3, dtype=float))
     a = t.array()

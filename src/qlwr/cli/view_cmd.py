@@ -143,7 +143,7 @@ def _run_headless(args: argparse.Namespace) -> int:
     if frame_steps < 1:
         raise ValueError(f"--frame-steps: expected >= 1, got {frame_steps}")
     if args.screenshot:
-        from qlwr.viewer.app import check_screenshot
+        from qlwr.viewer.capture import check_screenshot
 
         check_screenshot(args.screenshot)
     if args.record:

@@ -5,7 +5,7 @@ second, toggle its IR rays (thesis 3.3, 3.4.6). :class:`ViewerApp` runs in a win
 or headless; see ``docs/viewer.md``.
 """
 
-from qlwr.viewer.app import SPEED_LADDER, ViewerApp
+from qlwr.viewer.app import ViewerApp
 from qlwr.viewer.controllers import (
     CONTROLLER_NAMES,
     ForwardController,
@@ -14,6 +14,7 @@ from qlwr.viewer.controllers import (
 )
 from qlwr.viewer.panel import KEYS
 from qlwr.viewer.recorder import Recorder
+from qlwr.viewer.speed import SPEED_LADDER
 
 __all__ = [
     "CONTROLLER_NAMES",
