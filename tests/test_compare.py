@@ -7,8 +7,19 @@ import math
 import numpy as np
 import pytest
 
-from qlwr.analysis import compare as cmp
+from qlwr.analysis.compare import compare, gain_contrasts
+from qlwr.analysis.cox import cox_hazard_ratio
+from qlwr.analysis.rmst import rmst
+from qlwr.analysis.samples import Sample, sample_of
 from qlwr.analysis.stats import paired_test, restricted_mean
+from qlwr.analysis.verdicts import (
+    CONTRADICTED,
+    NOT_JUDGED,
+    NOT_SHOWN,
+    REPRODUCED,
+    holm_levels,
+    judge,
+)
 from qlwr.experiments.results import ConditionGroup, SeedRuns
 
 
@@ -19,14 +30,14 @@ def test_rmst_matches_the_scipy_reference_twin():
         t = rng.integers(1, 100, n).astype(float)
         event = rng.random(n) < 0.6
         tau = float(rng.integers(1, 120))
-        assert cmp.rmst(t, event, tau) == pytest.approx(restricted_mean(t, ~event, tau), rel=1e-12)
+        assert rmst(t, event, tau) == pytest.approx(restricted_mean(t, ~event, tau), rel=1e-12)
 
 
 def test_rmst_of_capped_runs_is_the_mean_at_the_cap():
     t = np.array([10.0, 20.0, 100.0, 100.0])
-    assert cmp.rmst(t, t < 100, 100.0) == pytest.approx(57.5)
-    assert cmp.rmst(t, np.zeros(4, bool), 100.0) == 100.0
-    assert math.isnan(cmp.rmst(np.zeros(0), np.zeros(0, bool), 1.0))
+    assert rmst(t, t < 100, 100.0) == pytest.approx(57.5)
+    assert rmst(t, np.zeros(4, bool), 100.0) == 100.0
+    assert math.isnan(rmst(np.zeros(0), np.zeros(0, bool), 1.0))
 
 
 def sample(label, per_seed, cap=100_000):
@@ -36,7 +47,7 @@ def sample(label, per_seed, cap=100_000):
         x = np.minimum(np.asarray(x, dtype=np.float64), cap)
         seeds[s] = (np.arange(len(x)), x, x < cap)
     cens = np.concatenate([v[1] >= cap for v in seeds.values()])
-    return cmp.Sample(label, seeds, float(cens.mean()))
+    return Sample(label, seeds, float(cens.mean()))
 
 
 # The measurement the verdict rule got wrong (docs/results/extended/): LWR ahead in 138
@@ -66,13 +77,13 @@ def test_pooled_runs_overstate_what_five_seeds_show():
     )
     assert (pooled["n_positive"], pooled["n_negative"]) == (138, 63)
     assert pooled["median_difference"] == 0 and pooled["p_value"] < 1e-6
-    c = cmp.compare(a, b, 100_000, rng=0)
+    c = compare(a, b, 100_000, rng=0)
     # the seed-level t interval on the five seed means is about -1,900 to +7,900
     assert c.estimate == pytest.approx(np.mean(SEED_DIFFS), abs=1)
     assert -3000 < c.low < -1000 and 7000 < c.high < 9000
     assert 0.1 < c.p_value < 0.3
-    v = cmp.judge([c])
-    assert v.verdict == cmp.NOT_SHOWN and "includes no effect" in v.reason
+    v = judge([c])
+    assert v.verdict == NOT_SHOWN and "includes no effect" in v.reason
 
 
 def consistent(delta, seeds=10, base=20_000, spread=1500, cap=100_000, seed=0):
@@ -85,37 +96,37 @@ def consistent(delta, seeds=10, base=20_000, spread=1500, cap=100_000, seed=0):
     return sample("LWR", lwr, cap), sample("table", table, cap)
 
 
-@pytest.mark.parametrize(("delta", "verdict"), [(3000, cmp.REPRODUCED), (-3000, cmp.CONTRADICTED)])
+@pytest.mark.parametrize(("delta", "verdict"), [(3000, REPRODUCED), (-3000, CONTRADICTED)])
 def test_a_seed_level_effect_is_reproduced_or_contradicted(delta, verdict):
-    c = cmp.compare(*consistent(delta), 100_000, rng=0)
+    c = compare(*consistent(delta), 100_000, rng=0)
     assert c.seeds == 10 and c.reason is None
-    assert cmp.judge([c]).verdict == verdict
+    assert judge([c]).verdict == verdict
     # the thesis' direction reversed turns the verdict round
-    other = cmp.CONTRADICTED if verdict == cmp.REPRODUCED else cmp.REPRODUCED
-    assert cmp.judge([c], direction=-1).verdict == other
+    other = CONTRADICTED if verdict == REPRODUCED else REPRODUCED
+    assert judge([c], direction=-1).verdict == other
 
 
 def test_a_ceiling_at_the_cap_is_not_judged():
     # most runs of the better controller reach the cap
-    c = cmp.compare(*consistent(3000, base=30_000, cap=30_000), 30_000, rng=0)
+    c = compare(*consistent(3000, base=30_000, cap=30_000), 30_000, rng=0)
     assert c.reason is not None and c.reason.startswith("ceiling at the cap")
-    v = cmp.judge([c])
-    assert v.verdict == cmp.NOT_JUDGED and "ceiling" in v.reason
+    v = judge([c])
+    assert v.verdict == NOT_JUDGED and "ceiling" in v.reason
 
 
 def test_holm_levels_and_rejections():
-    levels, rejected = cmp.holm_levels([0.01, 0.04])
+    levels, rejected = holm_levels([0.01, 0.04])
     assert levels == [pytest.approx(0.975), pytest.approx(0.95)] and rejected == [True, True]
-    _, rejected = cmp.holm_levels([0.03, 0.04])
+    _, rejected = holm_levels([0.03, 0.04])
     assert rejected == [False, False]
 
 
 def test_a_family_is_reproduced_only_when_every_member_is():
-    good = cmp.compare(*consistent(3000), 100_000, rng=0)
-    weak = cmp.compare(*consistent(100, seed=1), 100_000, rng=0)
-    assert cmp.judge([good, good]).verdict == cmp.REPRODUCED
-    v = cmp.judge([good, weak])
-    assert v.verdict == cmp.NOT_SHOWN and len(v.levels) == 2
+    good = compare(*consistent(3000), 100_000, rng=0)
+    weak = compare(*consistent(100, seed=1), 100_000, rng=0)
+    assert judge([good, good]).verdict == REPRODUCED
+    v = judge([good, weak])
+    assert v.verdict == NOT_SHOWN and len(v.levels) == 2
 
 
 @pytest.mark.parametrize(
@@ -131,19 +142,19 @@ def test_comparisons_that_cannot_be_made_say_why(a, b, reason):
     base_a, base_b = consistent(3000)
     made = {
         "t": base_b,
-        "empty": cmp.Sample("empty", {}, math.nan),
-        "one": cmp.Sample("one", {0: base_a.seeds[0]}, 0.0),
-        "shifted": cmp.Sample(
+        "empty": Sample("empty", {}, math.nan),
+        "one": Sample("one", {0: base_a.seeds[0]}, 0.0),
+        "shifted": Sample(
             "shifted", {s: (i + 1000, t, e) for s, (i, t, e) in base_a.seeds.items()}, 0.0
         ),
     }
-    c = cmp.compare(made.get(a), made[b], 100_000, rng=0)
+    c = compare(made.get(a), made[b], 100_000, rng=0)
     assert c.reason is not None and reason in c.reason
-    assert cmp.judge([c]).verdict == cmp.NOT_JUDGED
+    assert judge([c]).verdict == NOT_JUDGED
 
 
 def test_the_hazard_ratio_points_the_way_of_the_restricted_means():
-    c = cmp.compare(*consistent(8000, seeds=5), 100_000, rng=0)
+    c = compare(*consistent(8000, seeds=5), 100_000, rng=0)
     assert c.estimate > 0 and c.hazard_ratio < 1 and c.hr_low < c.hazard_ratio < c.hr_high
     assert 0 <= c.hr_p <= 1
 
@@ -151,7 +162,7 @@ def test_the_hazard_ratio_points_the_way_of_the_restricted_means():
 def test_a_separated_cox_fit_reports_no_ratio():
     a = sample("a", [np.arange(10_000, 10_060)] * 3)
     b = sample("b", [np.arange(1, 61)] * 3)
-    assert all(math.isnan(x) for x in cmp.cox_hazard_ratio(a, b))
+    assert all(math.isnan(x) for x in cox_hazard_ratio(a, b))
 
 
 def test_stalls_scored_as_failures_at_the_start_of_their_window():
@@ -160,8 +171,8 @@ def test_stalls_scored_as_failures_at_the_start_of_their_window():
     tail = np.array([np.nan, 0.01, 3.0])  # run 1 stalled, run 2 kept moving
     g = ConditionGroup("table", "arena1", "arena1", None, None, None, {})
     g.seeds[0] = SeedRuns(np.arange(3), steps, censored, np.zeros((3, 2)), steps * 0.01, tail)
-    kept = cmp.sample_of(g)
-    scored = cmp.sample_of(g, stalls_as_failures=True, stall_window=2000)
+    kept = sample_of(g)
+    scored = sample_of(g, stalls_as_failures=True, stall_window=2000)
     assert kept.seeds[0][1].tolist() == [500, 20_000, 20_000]
     assert kept.seeds[0][2].tolist() == [True, False, False]
     assert scored.seeds[0][1].tolist() == [500, 18_000, 20_000]
@@ -169,13 +180,13 @@ def test_stalls_scored_as_failures_at_the_start_of_their_window():
     assert kept.censored_fraction == pytest.approx(2 / 3)
     assert scored.censored_fraction == pytest.approx(1 / 3)
     with pytest.raises(ValueError, match="measure"):
-        cmp.sample_of(g, "seconds")
+        sample_of(g, "seconds")
 
 
 def test_the_bootstrap_resamples_seeds_not_only_runs():
     # many runs per seed, seeds that disagree: the interval is as wide as the seeds say
     a, b = consistent(2000, seeds=6, spread=6000)
-    c = cmp.compare(a, b, 100_000, rng=0)
+    c = compare(a, b, 100_000, rng=0)
     per_seed = [a.seeds[s][1].mean() - b.seeds[s][1].mean() for s in range(6)]
     t_half = 2.571 * np.std(per_seed, ddof=1) / np.sqrt(6)
     assert (c.high - c.low) / 2 == pytest.approx(t_half, rel=0.35)
@@ -194,9 +205,9 @@ def test_the_t_interval_covers_better_than_the_percentile_one_on_five_seeds():
             ta = tb + effect + rng.normal(0, 500, 60)
             seeds_a[s] = (np.arange(60), ta, np.ones(60, bool))
             seeds_b[s] = (np.arange(60), tb, np.ones(60, bool))
-        c = cmp.compare(
-            cmp.Sample("a", seeds_a, 0.0),
-            cmp.Sample("b", seeds_b, 0.0),
+        c = compare(
+            Sample("a", seeds_a, 0.0),
+            Sample("b", seeds_b, 0.0),
             20_000,
             rng=r,
             cox=False,
@@ -215,18 +226,18 @@ def test_gain_contrasts_weigh_independent_cells():
         "small": consistent(1000, seed=2),
         "none": consistent(0, seed=3),
     }
-    got = cmp.gain_contrasts(
+    got = gain_contrasts(
         cells,
         {"big-small": {"big": 1.0, "small": -1.0}, "gone": {"big": 1.0, "absent": -1.0}},
         100_000,
         rng=0,
     )
     c, gone = got
-    gains = {n: cmp.compare(a, b, 100_000, cox=False).estimate for n, (a, b) in cells.items()}
+    gains = {n: compare(a, b, 100_000, cox=False).estimate for n, (a, b) in cells.items()}
     assert c.estimate == pytest.approx(gains["big"] - gains["small"])
     assert c.reason is None and c.low > 0 and c.seeds == 10
     assert gone.reason is not None and "absent" in gone.reason
     # a contrast of equal gains is not shown
-    (flat,) = cmp.gain_contrasts(cells, {"x": {"none": 1.0, "small": -1.0}}, 100_000, rng=0)
-    assert cmp.judge([flat]).verdict in (cmp.NOT_SHOWN, cmp.CONTRADICTED)
-    assert cmp.judge([c]).verdict == cmp.REPRODUCED
+    (flat,) = gain_contrasts(cells, {"x": {"none": 1.0, "small": -1.0}}, 100_000, rng=0)
+    assert judge([flat]).verdict in (NOT_SHOWN, CONTRADICTED)
+    assert judge([c]).verdict == REPRODUCED

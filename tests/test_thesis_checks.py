@@ -3,30 +3,23 @@ verdict rule both ways on synthetic seed-clustered data."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
 import numpy as np
 import pytest
 
-from qlwr.analysis import compare as cmp
+from qlwr.analysis.samples import Sample
+from qlwr.analysis.verdicts import CONTRADICTED, NOT_JUDGED, NOT_SHOWN, REPRODUCED, VERDICTS
 from qlwr.sim import load_arena
 from qlwr.study import thesis_checks as tc
 from qlwr.study.thesis_checks import backup, corner_angles, other_arenas, oversized_nn, side_ir
-from qlwr.study.thesis_checks._budget import CheckBudget
+from qlwr.study.thesis_checks._budget import TINY, CheckBudget
 from qlwr.study.thesis_checks._tables import chatter, condition_preset
 
-MICRO = CheckBudget(
-    seeds=2,
-    steps=200_000,
-    milestones=(50_000,),
-    chatter_window=100_000,
-    n_poses=3,
-    cap=300,
-    recovery_runs=1,
-    recovery_steps=2_000,
-    agreement_steps=200,
-    nn_max_iter=30,
+MICRO = dataclasses.replace(
+    TINY, seeds=2, n_poses=3, cap=300, recovery_steps=2_000, agreement_steps=200, nn_max_iter=30
 )
 CAP = 10_000.0
 
@@ -41,7 +34,7 @@ def sample(label, means, n=40, cap=CAP, seed=0, spread=None):
         x = np.minimum(np.maximum(x, 1.0), cap)
         seeds[s] = (np.arange(n), x, x < cap)
     cens = np.concatenate([~v[2] for v in seeds.values()])
-    return cmp.Sample(label, seeds, float(cens.mean()))
+    return Sample(label, seeds, float(cens.mean()))
 
 
 # --------------------------------------------------------------------- end to end
@@ -58,7 +51,7 @@ def test_every_study_runs_end_to_end_and_says_why_it_cannot_judge(studied):
     assert list(results) == list(tc.STUDIES)
     for name, r in results.items():
         saved = json.loads((out / f"{name}.json").read_text())
-        assert saved["verdict"] == r["verdict"] == cmp.NOT_JUDGED, name
+        assert saved["verdict"] == r["verdict"] == NOT_JUDGED, name
         # Two seeds: the rule says so, in the reason and on each member.
         assert "2 training seeds" in r["reason"], (name, r["reason"])
         assert r["hypothesis"] and r["statement"] and r["members"]
@@ -79,7 +72,7 @@ def test_the_studies_measure_what_they_claim_to(studied):
         for k in ("default", "negative"):
             assert 0 < p[k]["rmst"] <= MICRO.cap
             assert 0 <= p[k]["stalled"] <= 1
-    assert results["backup"]["measured"]["stalls_as_failures"]["verdict"] in cmp.VERDICTS
+    assert results["backup"]["measured"]["stalls_as_failures"]["verdict"] in VERDICTS
     assert set(results["side-ir"]["measured"]["stalled"]) == {"default", "no-side-ir"}
     kinds = results["corner-angles"]["measured"]["tau_by_kind"]
     assert set(kinds) == {"convex corners", "concave corners"}
@@ -183,25 +176,25 @@ def test_backup_verdict_both_ways():
             CAP,
         )
 
-    assert verdict(fast, slow, bad, good)["verdict"] == cmp.REPRODUCED
+    assert verdict(fast, slow, bad, good)["verdict"] == REPRODUCED
     got = verdict(slow, fast, bad, good)
-    assert got["verdict"] == cmp.CONTRADICTED and "the other way" in got["reason"]
-    assert verdict(fast, fast, good, good)["verdict"] == cmp.NOT_SHOWN
+    assert got["verdict"] == CONTRADICTED and "the other way" in got["reason"]
+    assert verdict(fast, fast, good, good)["verdict"] == NOT_SHOWN
     capped = verdict(fast, slow, [1e6] * 5, [1e6] * 5)
-    assert capped["verdict"] == cmp.NOT_JUDGED and "ceiling at the cap" in capped["reason"]
+    assert capped["verdict"] == NOT_JUDGED and "ceiling at the cap" in capped["reason"]
     few = verdict(fast[:2], slow[:2], bad[:2], good[:2])
-    assert few["verdict"] == cmp.NOT_JUDGED and "2 training seeds" in few["reason"]
+    assert few["verdict"] == NOT_JUDGED and "2 training seeds" in few["reason"]
 
 
 def test_side_ir_verdict_both_ways():
     more, less = [2.0, 2.1, 1.9, 2.2, 2.05], [1.0, 1.1, 0.9, 1.0, 1.05]
-    assert side_ir.judge_chatter(more, less)["verdict"] == cmp.REPRODUCED
-    assert side_ir.judge_chatter(less, more)["verdict"] == cmp.CONTRADICTED
+    assert side_ir.judge_chatter(more, less)["verdict"] == REPRODUCED
+    assert side_ir.judge_chatter(less, more)["verdict"] == CONTRADICTED
     mixed = side_ir.judge_chatter([1.0, 2.0, 1.5], [1.4, 1.6, 1.5])
-    assert mixed["verdict"] == cmp.NOT_SHOWN and "includes no effect" in mixed["reason"]
-    assert side_ir.judge_chatter(more[:2], less[:2])["verdict"] == cmp.NOT_JUDGED
+    assert mixed["verdict"] == NOT_SHOWN and "includes no effect" in mixed["reason"]
+    assert side_ir.judge_chatter(more[:2], less[:2])["verdict"] == NOT_JUDGED
     lost = side_ir.judge_chatter([2.0, math.nan, 2.0], less[:3])
-    assert lost["verdict"] == cmp.NOT_JUDGED and "no value" in lost["reason"]
+    assert lost["verdict"] == NOT_JUDGED and "no value" in lost["reason"]
     m = side_ir.judge_chatter(more, less)["members"][0]
     assert m["low"] > 0 and m["estimate"] == pytest.approx(np.mean(more) - np.mean(less))
 
@@ -210,13 +203,13 @@ def test_oversized_network_verdict_both_ways():
     table = sample("table", [3000] * 5)
     weak = sample("network", [300] * 5, seed=1)
     fits = [0.99, 0.98, 1.0, 0.99, 0.985]
-    assert oversized_nn.judge_network(fits, weak, table, CAP)["verdict"] == cmp.REPRODUCED
+    assert oversized_nn.judge_network(fits, weak, table, CAP)["verdict"] == REPRODUCED
     poor = oversized_nn.judge_network([0.6, 0.65, 0.7, 0.62, 0.66], weak, table, CAP)
-    assert poor["verdict"] == cmp.CONTRADICTED and "agreement" in poor["reason"]
+    assert poor["verdict"] == CONTRADICTED and "agreement" in poor["reason"]
     strong = sample("network", [6000] * 5, seed=1)
-    assert oversized_nn.judge_network(fits, strong, table, CAP)["verdict"] == cmp.CONTRADICTED
+    assert oversized_nn.judge_network(fits, strong, table, CAP)["verdict"] == CONTRADICTED
     edge = oversized_nn.judge_network([0.9, 1.0, 0.95], weak, sample("t", [3000] * 3), CAP)
-    assert edge["verdict"] == cmp.NOT_SHOWN
+    assert edge["verdict"] == NOT_SHOWN
 
 
 def test_other_arenas_verdict_both_ways():
@@ -224,22 +217,22 @@ def test_other_arenas_verdict_both_ways():
     same = sample("arena1", [3000] * 5, seed=1, spread=0.1)
     worse = sample("arena1", [1000] * 5, seed=1, spread=0.1)
     pairs = lambda moved: {"arena2": (moved, native), "arena3": (moved, native)}  # noqa: E731
-    assert other_arenas.judge_transfer(pairs(same), CAP)["verdict"] == cmp.REPRODUCED
+    assert other_arenas.judge_transfer(pairs(same), CAP)["verdict"] == REPRODUCED
     got = other_arenas.judge_transfer(pairs(worse), CAP)
-    assert got["verdict"] == cmp.CONTRADICTED
+    assert got["verdict"] == CONTRADICTED
     # Worse by less than the margin is not a contradiction: not shown.
     slightly = sample("arena1", [2850] * 5, n=40, seed=1)
     assert other_arenas.judge_transfer({"arena2": (slightly, native)}, CAP)["verdict"] in (
-        cmp.NOT_SHOWN,
-        cmp.REPRODUCED,
+        NOT_SHOWN,
+        REPRODUCED,
     )
 
 
 def test_corner_verdict_both_ways():
-    assert corner_angles.judge_taus([-0.3, -0.25, -0.35, -0.2, -0.3])["verdict"] == cmp.REPRODUCED
-    assert corner_angles.judge_taus([0.3, 0.25, 0.35])["verdict"] == cmp.CONTRADICTED
-    assert corner_angles.judge_taus([-0.1, 0.1, 0.0])["verdict"] == cmp.NOT_SHOWN
-    assert corner_angles.judge_taus([-0.3, math.nan, -0.2])["verdict"] == cmp.NOT_JUDGED
+    assert corner_angles.judge_taus([-0.3, -0.25, -0.35, -0.2, -0.3])["verdict"] == REPRODUCED
+    assert corner_angles.judge_taus([0.3, 0.25, 0.35])["verdict"] == CONTRADICTED
+    assert corner_angles.judge_taus([-0.1, 0.1, 0.0])["verdict"] == NOT_SHOWN
+    assert corner_angles.judge_taus([-0.3, math.nan, -0.2])["verdict"] == NOT_JUDGED
 
 
 # --------------------------------------------------------------------- corner geometry

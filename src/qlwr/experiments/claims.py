@@ -15,7 +15,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from qlwr.analysis import compare as cmp
+from qlwr.analysis.bootstrap import N_BOOT, bootstrap_rmst
+from qlwr.analysis.compare import Comparison, compare, from_boot
+from qlwr.analysis.rules import ceiling_reason, seeds_reason, too_few_seeds
+from qlwr.analysis.samples import NO_SEED, sample_of
+from qlwr.analysis.text import comparison_text, level_text
+from qlwr.analysis.verdicts import CONTRADICTED, NOT_JUDGED, NOT_SHOWN, REPRODUCED, Verdict, judge
 from qlwr.experiments.results import ConditionGroup, find
 
 RNG_SEED = 0
@@ -34,7 +39,7 @@ class Claim:
 
     text: str
     verdict: str
-    """One of :data:`qlwr.analysis.compare.VERDICTS`."""
+    """One of :data:`qlwr.analysis.verdicts.VERDICTS`."""
     evidence: str
     """The reason for the verdict, then the numbers."""
 
@@ -68,14 +73,14 @@ def _cap(*groups: ConditionGroup | None) -> float | None:
     return max(longest) if longest else None
 
 
-def _claim(text: str, verdict: cmp.Verdict, parts: list[str]) -> Claim:
+def _claim(text: str, verdict: Verdict, parts: list[str]) -> Claim:
     return Claim(text, verdict.verdict, f"{verdict.reason}. " + "; ".join(parts))
 
 
-def _member_text(arena: str, c: cmp.Comparison, level: float, unit: str) -> str:
+def _member_text(arena: str, c: Comparison, level: float, unit: str) -> str:
     return (
         f"{arena}: {c.a} {fmt(c.rmst_a)}{unit} vs {c.b} {fmt(c.rmst_b)}{unit}, "
-        f"{cmp.comparison_text(c, unit, level, reason=False)}"
+        f"{comparison_text(c, unit, level, reason=False)}"
     )
 
 
@@ -90,12 +95,12 @@ def _lwr_beats_table(
         if table is None or lwr is None:
             continue
         tau = _cap(table, lwr) if measure == "steps" else None
-        a = cmp.sample_of(lwr, measure, stalls_as_failures=stalls)
-        b = cmp.sample_of(table, measure, stalls_as_failures=stalls)
+        a = sample_of(lwr, measure, stalls_as_failures=stalls)
+        b = sample_of(table, measure, stalls_as_failures=stalls)
         cox = measure == "steps" and not stalls
-        members.append(cmp.compare(a, b, tau, measure, rng=RNG_SEED, cox=cox))
+        members.append(compare(a, b, tau, measure, rng=RNG_SEED, cox=cox))
         names.append(arena.name)
-    verdict = cmp.judge(members, +1)
+    verdict = judge(members, +1)
     parts = [
         _member_text(n, c, lv, unit)
         for n, c, lv in zip(names, members, verdict.levels, strict=True)
@@ -196,30 +201,30 @@ def claim_best_power(groups: list[ConditionGroup], arenas: list, main: str) -> C
     text = "the best power n lies in 1.5 to 2.5"
     ns = np.array([n for n, _ in curve])
     inside = (ns >= 1.5) & (ns <= 2.5)
-    samples = [cmp.sample_of(g) for _, g in curve]
+    samples = [sample_of(g) for _, g in curve]
     if len(curve) < MIN_POWERS or inside.all() or not inside.any():
         why = (
             f"{len(curve)} power{'s' if len(curve) != 1 else ''} evaluated (n = "
             + ", ".join(f"{n:g}" for n in ns)
             + f"; at least {MIN_POWERS}, inside and outside 1.5-2.5, needed)"
         )
-        return Claim(text, cmp.NOT_JUDGED, why)
+        return Claim(text, NOT_JUDGED, why)
     tau = _cap(*(g for _, g in curve))
     try:
-        (est,), (boot,) = cmp.bootstrap_rmst([samples], tau, rng=RNG_SEED)
+        (est,), (boot,) = bootstrap_rmst([samples], tau, rng=RNG_SEED)
     except ValueError as exc:
-        return Claim(text, cmp.NOT_JUDGED, str(exc))
+        return Claim(text, NOT_JUDGED, str(exc))
     best = samples[int(np.argmax(est))]
-    reason = cmp.seeds_reason(*samples) or cmp.ceiling_reason(best)
+    reason = seeds_reason(*samples) or ceiling_reason(best)
     stat = est[inside].max() - est[~inside].max()
     dist = boot[:, inside].max(axis=1) - boot[:, ~inside].max(axis=1)
-    c = cmp.from_boot("best of 1.5-2.5", "best other n", "steps", stat, dist, best.n_seeds, reason)
-    verdict = cmp.judge([c], +1)
+    c = from_boot("best of 1.5-2.5", "best other n", "steps", stat, dist, best.n_seeds, reason)
+    verdict = judge([c], +1)
     curve_text = ", ".join(f"n={n:g}: {fmt(m)}" for n, m in zip(ns, est, strict=True))
     return _claim(
         text,
         verdict,
-        [f"best n = {ns[int(np.argmax(est))]:g}; {cmp.comparison_text(c)}; {curve_text}"],
+        [f"best n = {ns[int(np.argmax(est))]:g}; {comparison_text(c)}; {curve_text}"],
     )
 
 
@@ -253,7 +258,7 @@ def claim_high_power_tends_to_table(
             return None
         return Claim(
             text,
-            cmp.NOT_JUDGED,
+            NOT_JUDGED,
             "the share of visited states in which LWR's greedy action equals the table's "
             "is not measured by this run; steps to the first collision do not say whether "
             "the actions agree",
@@ -264,18 +269,18 @@ def claim_high_power_tends_to_table(
     powers = sorted(set.intersection(*(set(v) for v in per_seed.values())))
     high = [n for n in powers if n > 3]
     if not high or 2.0 not in powers:
-        return Claim(text, cmp.NOT_JUDGED, "the agreement was not measured at n = 2 and n > 3")
+        return Claim(text, NOT_JUDGED, "the agreement was not measured at n = 2 and n > 3")
     n_hi = high[-1]
     seeds = sorted(per_seed)
     diff = np.array([per_seed[s][n_hi] - per_seed[s][2.0] for s in seeds])
     top = np.array([per_seed[s][n_hi] for s in seeds])
     gen = np.random.default_rng(RNG_SEED)
-    draws = gen.integers(0, len(seeds), (cmp.N_BOOT, len(seeds)))
-    reason = cmp.too_few_seeds(len(seeds))
-    c_diff = cmp.from_boot(
+    draws = gen.integers(0, len(seeds), (N_BOOT, len(seeds)))
+    reason = too_few_seeds(len(seeds))
+    c_diff = from_boot(
         f"n={n_hi:g}", "n=2", "agreement", diff.mean(), diff[draws].mean(axis=1), len(seeds), reason
     )
-    c_top = cmp.from_boot(
+    c_top = from_boot(
         f"n={n_hi:g}", "", "agreement", top.mean(), top[draws].mean(axis=1), len(seeds), reason
     )
     lo_d, hi_d = c_diff.interval()
@@ -286,16 +291,16 @@ def claim_high_power_tends_to_table(
         f"n=2: {diff.mean():+.1%} (95% CI {lo_d:+.1%} to {hi_d:+.1%}), {len(seeds)} seeds; " + curve
     )
     if reason is not None:
-        return Claim(text, cmp.NOT_JUDGED, f"{reason}. {numbers}")
+        return Claim(text, NOT_JUDGED, f"{reason}. {numbers}")
     if hi_d < 0:
-        return Claim(text, cmp.CONTRADICTED, f"the agreement falls as n grows. {numbers}")
+        return Claim(text, CONTRADICTED, f"the agreement falls as n grows. {numbers}")
     if lo_d > 0 and lo_t >= AGREEMENT_FLOOR:
         return Claim(
             text,
-            cmp.REPRODUCED,
+            REPRODUCED,
             f"the agreement rises and stays above {AGREEMENT_FLOOR:.0%}. {numbers}",
         )
-    return Claim(text, cmp.NOT_SHOWN, f"the intervals do not show it. {numbers}")
+    return Claim(text, NOT_SHOWN, f"the intervals do not show it. {numbers}")
 
 
 def claim_low_power_degrades(groups: list[ConditionGroup], arenas: list, main: str) -> Claim | None:
@@ -318,39 +323,37 @@ def claim_low_power_degrades(groups: list[ConditionGroup], arenas: list, main: s
     if not (low and ref):
         return None
     (n_lo, g_lo), (n_ref, g_ref) = low[0], ref[0]
-    c = cmp.compare(cmp.sample_of(g_lo), cmp.sample_of(g_ref), _cap(g_lo, g_ref), rng=RNG_SEED)
-    verdict = cmp.judge([c], -1)
+    c = compare(sample_of(g_lo), sample_of(g_ref), _cap(g_lo, g_ref), rng=RNG_SEED)
+    verdict = judge([c], -1)
     return _claim(
         "n below 1 degrades",
         verdict,
-        [f"n={n_lo:g} {fmt(c.rmst_a)} vs n={n_ref:g} {fmt(c.rmst_b)}: {cmp.comparison_text(c)}"],
+        [f"n={n_lo:g} {fmt(c.rmst_a)} vs n={n_ref:g} {fmt(c.rmst_b)}: {comparison_text(c)}"],
     )
 
 
 def _in_range(text: str, g: ConditionGroup, low: float, high: float, unit_note: str) -> Claim:
     """A claim that a condition's restricted mean lies in ``[low, high)``: reproduced
     when its interval does, contradicted when the interval lies wholly outside."""
-    s = cmp.sample_of(g)
-    reason = cmp.seeds_reason(s)
+    s = sample_of(g)
+    reason = seeds_reason(s)
     try:
-        (est,), (boot,) = cmp.bootstrap_rmst([[s]], _cap(g), rng=RNG_SEED)
+        (est,), (boot,) = bootstrap_rmst([[s]], _cap(g), rng=RNG_SEED)
     except ValueError as exc:
-        return Claim(text, cmp.NOT_JUDGED, str(exc))
-    c = cmp.from_boot(s.label, "", "steps", est[0], boot[:, 0], s.n_seeds, runs=s.n_runs)
+        return Claim(text, NOT_JUDGED, str(exc))
+    c = from_boot(s.label, "", "steps", est[0], boot[:, 0], s.n_seeds, runs=s.n_runs)
     lo, hi = c.interval()
     lo, hi = max(lo, 0.0), min(hi, float(_cap(g) or hi))  # a restricted mean lies in [0, cap]
     numbers = f"{fmt(est[0])} steps (95% CI {fmt(lo)} to {fmt(hi)}; {unit_note})"
     if reason is not None:
-        return Claim(text, cmp.NOT_JUDGED, f"{reason}. {numbers}")
+        return Claim(text, NOT_JUDGED, f"{reason}. {numbers}")
     if lo >= low and hi < high:
-        return Claim(
-            text, cmp.REPRODUCED, f"the interval lies in {fmt(low)}-{fmt(high)}. {numbers}"
-        )
+        return Claim(text, REPRODUCED, f"the interval lies in {fmt(low)}-{fmt(high)}. {numbers}")
     if hi < low or lo >= high:
         return Claim(
-            text, cmp.CONTRADICTED, f"the interval lies outside {fmt(low)}-{fmt(high)}. {numbers}"
+            text, CONTRADICTED, f"the interval lies outside {fmt(low)}-{fmt(high)}. {numbers}"
         )
-    return Claim(text, cmp.NOT_SHOWN, f"the interval straddles {fmt(low)}-{fmt(high)}. {numbers}")
+    return Claim(text, NOT_SHOWN, f"the interval straddles {fmt(low)}-{fmt(high)}. {numbers}")
 
 
 def claim_nn_hundreds(groups: list[ConditionGroup], arenas: list, main: str) -> Claim | None:
@@ -437,7 +440,7 @@ def near_corner_fraction(arena, xy: np.ndarray, dist_m: float = 0.1) -> tuple[np
     return d < dist_m, base
 
 
-def _corner_member(arena, table: ConditionGroup) -> tuple[cmp.Comparison, float, float] | None:
+def _corner_member(arena, table: ConditionGroup) -> tuple[Comparison, float, float] | None:
     """Near-corner share minus 1.5 x the uniform share, bootstrapped over seeds and
     contacts."""
     flags = {}
@@ -451,13 +454,13 @@ def _corner_member(arena, table: ConditionGroup) -> tuple[cmp.Comparison, float,
     frac = float(pooled.mean())
     gen = np.random.default_rng(RNG_SEED)
     keys = list(flags)
-    boot = np.empty(cmp.N_BOOT)
-    for i in range(cmp.N_BOOT):
+    boot = np.empty(N_BOOT)
+    for i in range(N_BOOT):
         drawn = [flags[keys[j]] for j in gen.integers(0, len(keys), len(keys))]
         boot[i] = np.mean(np.concatenate([f[gen.integers(0, len(f), len(f))] for f in drawn]))
-    n_seeds = sum(1 for s in flags if s != cmp.NO_SEED)
-    reason = cmp.too_few_seeds(n_seeds)
-    c = cmp.from_boot(
+    n_seeds = sum(1 for s in flags if s != NO_SEED)
+    reason = too_few_seeds(n_seeds)
+    c = from_boot(
         "near-corner share",
         "1.5 x uniform",
         "contacts",
@@ -491,14 +494,14 @@ def claim_collisions_at_corners(groups: list[ConditionGroup], arenas: list, main
         if got is not None:
             members.append(got[0])
             found.append((arena.name, *got))
-    verdict = cmp.judge(members, +1)
+    verdict = judge(members, +1)
     parts = []
     for (name, c, frac, base), level in zip(found, verdict.levels, strict=True):
         lo, hi = c.interval(level)
         parts.append(
             f"{name}: {frac:.0%} of Q-table contacts within 10 cm of a corner, "
             f"{frac / base:.1f}x the {base:.0%} of wall length there (share minus 1.5x: "
-            f"{c.estimate:+.2f}, {cmp.level_text(level)} CI {lo:+.2f} to {hi:+.2f}, "
+            f"{c.estimate:+.2f}, {level_text(level)} CI {lo:+.2f} to {hi:+.2f}, "
             f"{c.seeds} seeds)"
         )
     return _claim(
@@ -527,16 +530,16 @@ def claim_other_arenas_no_worse(
         None without LWR n = 2 in the main arena and another.
     """
     ref = lwr_group(groups, main, main, 2.0)
-    members: list[cmp.Comparison] = []
+    members: list[Comparison] = []
     nulls: list[float] = []
     names: list[str] = []
     for arena in arenas[1:]:
         g = lwr_group(groups, arena.name, main, 2.0)
         if g is None or ref is None:
             continue
-        c = cmp.compare(
-            replace(cmp.sample_of(g), label=arena.name),
-            replace(cmp.sample_of(ref), label=main),
+        c = compare(
+            replace(sample_of(g), label=arena.name),
+            replace(sample_of(ref), label=main),
             _cap(g, ref),
             rng=RNG_SEED,
             paired=False,
@@ -547,10 +550,10 @@ def claim_other_arenas_no_worse(
         names.append(arena.name)
     if not members:
         return None
-    verdict = cmp.judge(members, +1, null=nulls, against=nulls)
+    verdict = judge(members, +1, null=nulls, against=nulls)
     parts = [
         f"{n}: {fmt(c.rmst_a)} vs {main}: {fmt(c.rmst_b)}, "
-        f"{cmp.comparison_text(c, '', lv, reason=False)}"
+        f"{comparison_text(c, '', lv, reason=False)}"
         for n, c, lv in zip(names, members, verdict.levels, strict=True)
     ]
     return _claim(
@@ -618,7 +621,7 @@ def verdict_of(oks: list[bool | None]) -> str:
     switch points): ``reproduced`` if every part holds, ``not shown`` if some part
     fails, ``not judged`` when nothing could be judged or some part could not."""
     if any(ok is False for ok in oks):
-        return cmp.NOT_SHOWN
+        return NOT_SHOWN
     if oks and all(ok is True for ok in oks):
-        return cmp.REPRODUCED
-    return cmp.NOT_JUDGED
+        return REPRODUCED
+    return NOT_JUDGED

@@ -169,7 +169,10 @@ def contrast_lines(
     list of str
         Markdown lines (empty without contrasts).
     """
-    from qlwr.analysis import compare as cmp
+    from qlwr.analysis.compare import gain_contrasts
+    from qlwr.analysis.samples import sample_of
+    from qlwr.analysis.text import level_text
+    from qlwr.analysis.verdicts import holm_levels
 
     contrasts = design.get("contrasts") or {}
     if not contrasts:
@@ -179,15 +182,15 @@ def contrast_lines(
     for name in dict.fromkeys(c for w in contrasts.values() for c in w):
         table, lwr = _table_and_lwr(cell_groups(groups, name), first, first)
         if table is not None and lwr is not None:
-            cells[name] = (cmp.sample_of(lwr), cmp.sample_of(table))
+            cells[name] = (sample_of(lwr), sample_of(table))
     tau = float(design["shared"].get("max_steps") or 0) or None
     if not cells or tau is None:
         found = []
     else:
-        found = cmp.gain_contrasts(cells, contrasts, tau, rng=seed)
+        found = gain_contrasts(cells, contrasts, tau, rng=seed)
     by_name = {c.a: c for c in found}
     judged = [c for c in found if c.reason is None]
-    levels, rejected = cmp.holm_levels([c.p_value for c in judged])
+    levels, rejected = holm_levels([c.p_value for c in judged])
     holm = {c.a: (lv, r) for c, lv, r in zip(judged, levels, rejected, strict=True)}
     rows = []
     for name, weights in contrasts.items():
@@ -205,7 +208,7 @@ def contrast_lines(
         lo, hi = c.interval(level)
         shown = ("shown > 0" if c.estimate > 0 else "shown < 0") if rej else "not shown"
         rows.append(
-            f"| {name} | {terms} | {_number(c.estimate, True)} ({cmp.level_text(level)} CI "
+            f"| {name} | {terms} | {_number(c.estimate, True)} ({level_text(level)} CI "
             f"{_number(lo, True)} to {_number(hi, True)}, {c.seeds} seeds) | {shown} |"
         )
     return [

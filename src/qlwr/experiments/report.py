@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from qlwr.analysis import compare as cmp
+from qlwr.analysis.rules import CEILING_CENSORED, MIN_SEEDS
+from qlwr.analysis.verdicts import CONTRADICTED, NOT_JUDGED, NOT_SHOWN, REPRODUCED
 from qlwr.experiments import figures
 from qlwr.experiments.claims import (
     evaluate_claims,
@@ -111,12 +112,12 @@ def _header_section(d: ReportDraft) -> list[str]:
         "replacement, then start poses within each drawn seed (the same poses for both "
         "controllers of a comparison). Beside each difference, a hazard ratio from a Cox "
         "model with the seed as cluster (below 1: fewer collisions). A claim is "
-        f"**{cmp.REPRODUCED}** when every interval of its family (Holm-corrected, e.g. "
-        f"across arenas) excludes no effect in the thesis' direction, **{cmp.CONTRADICTED}"
-        f"** when one excludes it the other way, **{cmp.NOT_SHOWN}** otherwise, and **"
-        f"{cmp.NOT_JUDGED}** when the data cannot support a verdict: fewer than "
-        f"{cmp.MIN_SEEDS} seeds, or the better condition reaching the cap in more than "
-        f"{cmp.CEILING_CENSORED:.0%} of its runs (a ceiling: the difference is the cap's). "
+        f"**{REPRODUCED}** when every interval of its family (Holm-corrected, e.g. "
+        f"across arenas) excludes no effect in the thesis' direction, **{CONTRADICTED}"
+        f"** when one excludes it the other way, **{NOT_SHOWN}** otherwise, and **"
+        f"{NOT_JUDGED}** when the data cannot support a verdict: fewer than "
+        f"{MIN_SEEDS} seeds, or the better condition reaching the cap in more than "
+        f"{CEILING_CENSORED:.0%} of its runs (a ceiling: the difference is the cap's). "
         "The per-arena tables' differences are descriptive and not corrected for their "
         "number. A controller that stops moving never collides, so read the times "
         "together with the stalls, the recovery and coverage table (stuck windows, area "

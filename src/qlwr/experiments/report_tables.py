@@ -9,8 +9,10 @@ from typing import Any
 
 import numpy as np
 
-from qlwr.analysis import compare as cmp
 from qlwr.analysis import stats
+from qlwr.analysis.compare import compare
+from qlwr.analysis.samples import sample_of
+from qlwr.analysis.text import comparison_text
 from qlwr.experiments.claims import (
     RNG_SEED,
     Claim,
@@ -27,7 +29,7 @@ from qlwr.study.acceptance import accepted
 def _arena_table(groups, arena: str, train_arena: str, rng) -> tuple[list[str], list[dict]]:
     rows_out: list[dict] = []
     table = one(groups, controller="table", arena=arena, train_arena=train_arena)
-    table_sample = None if table is None else cmp.sample_of(table)
+    table_sample = None if table is None else sample_of(table)
     chosen = [g for g in groups if g.arena == arena and g.experiment != "recovery"]
     chosen = [g for g in chosen if g.train_arena in (None, train_arena)]
     order = {"random": 0, "forward": 1, "table": 2, "nn": 3, "knn": 4, "kernel": 5, "lwr": 6}
@@ -49,8 +51,8 @@ def _arena_table(groups, arena: str, train_arena: str, rng) -> tuple[list[str], 
         s = summarize_group(g, rng)
         test = ""
         if table is not None and g is not table:
-            c = cmp.compare(cmp.sample_of(g), table_sample, rng=RNG_SEED, cox=False)
-            test = cmp.comparison_text(c)
+            c = compare(sample_of(g), table_sample, rng=RNG_SEED, cox=False)
+            test = comparison_text(c)
         lines.append(
             f"| {s['label']} | {s['n']} | {s['seeds']} | {fmt(s['mean'])} | "
             f"{fmt(s['lo'])} to {fmt(s['hi'])} | {fmt(s['median'])} | "

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from qlwr.analysis.compare import STALL_EXTENT_M
+from qlwr.analysis.samples import STALL_EXTENT_M
 from qlwr.experiments.store import ResultsStore
 
 

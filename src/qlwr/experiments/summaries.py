@@ -6,8 +6,10 @@ from typing import Any
 
 import numpy as np
 
-from qlwr.analysis import compare as cmp
 from qlwr.analysis import stats
+from qlwr.analysis.bootstrap import bootstrap_rmst
+from qlwr.analysis.compare import from_boot
+from qlwr.analysis.samples import sample_of
 from qlwr.experiments.results import ConditionGroup
 
 
@@ -18,9 +20,9 @@ def summarize_group(g: ConditionGroup, rng) -> dict[str, Any]:
     by_seed = [s for s in g.steps_by_seed() if len(s)]
     est = lo = hi = float("nan")
     if len(steps):
-        s = cmp.sample_of(g)
-        (rmst,), (boot,) = cmp.bootstrap_rmst([[s]], float(steps.max()), rng=rng)
-        c = cmp.from_boot(s.label, "", "steps", rmst[0], boot[:, 0], s.n_seeds, runs=s.n_runs)
+        s = sample_of(g)
+        (rmst,), (boot,) = bootstrap_rmst([[s]], float(steps.max()), rng=rng)
+        c = from_boot(s.label, "", "steps", rmst[0], boot[:, 0], s.n_seeds, runs=s.n_runs)
         est, (lo, hi) = c.estimate, c.interval()
         lo, hi = max(lo, 0.0), min(hi, float(steps.max()))  # a restricted mean lies in [0, cap]
     summary = stats.summarize(steps, cens) if len(steps) else {}

@@ -25,7 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from qlwr.analysis import compare as cmp
+from qlwr.analysis.compare import compare
+from qlwr.analysis.rules import ALPHA, MIN_SEEDS
+from qlwr.analysis.samples import Sample
 from qlwr.presets import Preset, load_preset
 from qlwr.study.acceptance import AcceptanceBudget, measure
 
@@ -79,7 +81,7 @@ def measure_variant(runs: list[Any], budget: AcceptanceBudget) -> dict[str, Any]
     for measure_name in ("steps", "metres"):
         lw = np.concatenate([getattr(a.lwr_runs, measure_name) for a in accs])
         tb = np.concatenate([getattr(a.table_runs, measure_name) for a in accs])
-        c = cmp.compare(
+        c = compare(
             _sample("LWR n=2", [a.lwr_runs for a in accs], measure_name),
             _sample("Q-table", [a.table_runs for a in accs], measure_name),
             float(budget.max_steps) if measure_name == "steps" else None,
@@ -99,14 +101,14 @@ def measure_variant(runs: list[Any], budget: AcceptanceBudget) -> dict[str, Any]
     return out
 
 
-def _sample(label: str, per_seed: list[Any], measure_name: str) -> cmp.Sample:
+def _sample(label: str, per_seed: list[Any], measure_name: str) -> Sample:
     """First-collision runs of one controller, one entry per training seed."""
     seeds = {}
     for seed, runs in enumerate(per_seed):
         t = np.asarray(getattr(runs, measure_name), dtype=np.float64)
         seeds[seed] = (np.arange(len(t)), t, ~np.asarray(runs.censored, dtype=bool))
     cens = np.concatenate([np.asarray(r.censored, dtype=bool) for r in per_seed])
-    return cmp.Sample(label, seeds, float(cens.mean()) if len(cens) else math.nan)
+    return Sample(label, seeds, float(cens.mean()) if len(cens) else math.nan)
 
 
 def lwr_wins(result: dict[str, Any], measure_name: str, p_adjusted: float | None = None) -> str:
@@ -125,13 +127,13 @@ def lwr_wins(result: dict[str, Any], measure_name: str, p_adjusted: float | None
     if "difference" not in r:
         # Measured before the seed-level rules: only the number of seeds can be judged.
         seeds = int(result.get("seeds", 0))
-        if seeds < cmp.MIN_SEEDS:
-            return f"not judged ({seeds} seeds; at least {cmp.MIN_SEEDS} needed)"
+        if seeds < MIN_SEEDS:
+            return f"not judged ({seeds} seeds; at least {MIN_SEEDS} needed)"
         return "not judged (no seed-level result recorded; measure again)"
     if r.get("reason"):
         return f"not judged ({r['reason']})"
     p = r["p_value"] if p_adjusted is None else p_adjusted
-    if p < cmp.ALPHA:
+    if p < ALPHA:
         return "yes" if r["difference"] > 0 else "no (table better)"
     return "not shown"
 

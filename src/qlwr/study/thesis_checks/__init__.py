@@ -16,7 +16,7 @@ Each study is a :class:`~qlwr.study.thesis_checks._study.Study` in its own modul
 (:mod:`~qlwr.study.thesis_checks._tables`), runs each study and writes
 ``OUT/<name>.json``; :func:`summary_lines` renders their verdicts. The training seed
 is the unit of replication throughout, and every verdict comes from
-:func:`qlwr.analysis.compare.judge` with its reason and interval.
+:func:`qlwr.analysis.verdicts.judge` with its reason and interval.
 """
 
 from __future__ import annotations

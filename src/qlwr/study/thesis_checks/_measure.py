@@ -2,10 +2,10 @@
 
 * :func:`first_collisions`: a controller's runs to the first collision from the
   arena's shared start poses, one entry per training seed, cached on disk;
-* :func:`sample`: those runs as a :class:`~qlwr.analysis.compare.Sample`;
+* :func:`sample`: those runs as a :class:`~qlwr.analysis.samples.Sample`;
 * :func:`seed_mean`: a per-seed statistic's mean over seeds with its clustered
   bootstrap, as a :class:`~qlwr.analysis.compare.Comparison` that
-  :func:`~qlwr.analysis.compare.judge` reads;
+  :func:`~qlwr.analysis.verdicts.judge` reads;
 * :func:`member_record`, :func:`verdict_record`: the plain data a study's JSON keeps.
 """
 
@@ -20,7 +20,11 @@ from typing import Any
 import numpy as np
 
 from qlwr._files import atomic_write_text
-from qlwr.analysis import compare as cmp
+from qlwr.analysis.bootstrap import N_BOOT, bootstrap_rmst
+from qlwr.analysis.compare import Comparison, from_boot
+from qlwr.analysis.rules import too_few_seeds
+from qlwr.analysis.samples import NO_SEED, Sample
+from qlwr.analysis.verdicts import judge
 from qlwr.control.evaluate import first_collision_runs, start_poses
 from qlwr.study.thesis_checks._budget import CheckBudget
 
@@ -90,9 +94,9 @@ def first_collisions(
 
 
 def stalled(r: dict[str, list]) -> np.ndarray:
-    """The stall rule of :func:`qlwr.analysis.compare.sample_of`: censored, and the
+    """The stall rule of :func:`qlwr.analysis.samples.sample_of`: censored, and the
     last 2,000 steps within one body diameter."""
-    from qlwr.analysis.compare import STALL_EXTENT_M
+    from qlwr.analysis.samples import STALL_EXTENT_M
     from qlwr.control.evaluate import stalled_runs
 
     tail = np.array([np.nan if x is None else x for x in r["tail_extent_m"]], dtype=float)
@@ -104,12 +108,12 @@ def sample(
     runs: Sequence[dict[str, list]],
     seeded: bool = True,
     stalls_as_failures: bool = False,
-) -> cmp.Sample:
-    """Per-seed runs as a :class:`~qlwr.analysis.compare.Sample` (steps, censored at
+) -> Sample:
+    """Per-seed runs as a :class:`~qlwr.analysis.samples.Sample` (steps, censored at
     the cap); ``seeded=False`` for a controller without a training seed (random).
 
     With ``stalls_as_failures`` a stalled run (:func:`stalled`) fails at the start of
-    its last 2,000 steps, as in :func:`qlwr.analysis.compare.sample_of`.
+    its last 2,000 steps, as in :func:`qlwr.analysis.samples.sample_of`.
     """
     from qlwr.control.evaluate import STUCK_WINDOW_STEPS
 
@@ -122,10 +126,10 @@ def sample(
             stall = stalled(r)
             t[stall] = np.maximum(t[stall] - STUCK_WINDOW_STEPS, 0.0)
             event = event | stall
-        seeds[s if seeded else cmp.NO_SEED] = (np.arange(len(t)), t, event)
+        seeds[s if seeded else NO_SEED] = (np.arange(len(t)), t, event)
         n_cens += int((~event).sum())
         n_all += len(t)
-    return cmp.Sample(label, seeds, n_cens / n_all if n_all else math.nan)
+    return Sample(label, seeds, n_cens / n_all if n_all else math.nan)
 
 
 def seed_mean(
@@ -134,14 +138,14 @@ def seed_mean(
     measure: str,
     values: Sequence[float],
     minus: Sequence[float] | None = None,
-    n_boot: int = cmp.N_BOOT,
-) -> cmp.Comparison:
+    n_boot: int = N_BOOT,
+) -> Comparison:
     """The mean over training seeds of a per-seed statistic (minus another
     condition's mean over its own seeds), with a bootstrap over the seeds.
 
     The interval is the estimate +- t(k - 1) x the bootstrap standard error (with the
     factor k / (k - 1)), k the fewer seeds of the two, as for every comparison in
-    :mod:`qlwr.analysis.compare`; fewer than :data:`~qlwr.analysis.compare.MIN_SEEDS`
+    :mod:`qlwr.analysis.compare`; fewer than :data:`~qlwr.analysis.rules.MIN_SEEDS`
     seeds, or a statistic missing for some seed, is not judged.
     """
     x = np.asarray(values, dtype=np.float64)
@@ -152,16 +156,16 @@ def seed_mean(
         missing = missing or not len(y) or not np.isfinite(y).all()
     k = len(x) if y is None else min(len(x), len(y))
     if missing:
-        why = cmp.too_few_seeds(k) or "a seed has no value (e.g. no collision to rank)"
-        return cmp.from_boot(a, b, measure, math.nan, np.zeros(0), k, why)
+        why = too_few_seeds(k) or "a seed has no value (e.g. no collision to rank)"
+        return from_boot(a, b, measure, math.nan, np.zeros(0), k, why)
     est = float(x.mean() - (0.0 if y is None else y.mean()))
     boot = x[gen.integers(0, len(x), (n_boot, len(x)))].mean(axis=1)
     if y is not None:
         boot = boot - y[gen.integers(0, len(y), (n_boot, len(y)))].mean(axis=1)
-    return cmp.from_boot(a, b, measure, est, boot, k, cmp.too_few_seeds(k))
+    return from_boot(a, b, measure, est, boot, k, too_few_seeds(k))
 
 
-def member_record(c: cmp.Comparison, level: float, claim: str = "") -> dict[str, Any]:
+def member_record(c: Comparison, level: float, claim: str = "") -> dict[str, Any]:
     """One member of a verdict's family as plain data."""
     lo, hi = c.interval(level) if math.isfinite(c.estimate) else (math.nan, math.nan)
 
@@ -194,14 +198,14 @@ def member_record(c: cmp.Comparison, level: float, claim: str = "") -> dict[str,
 
 
 def verdict_record(
-    members: Sequence[cmp.Comparison],
+    members: Sequence[Comparison],
     claims: Sequence[str],
     direction: int = 1,
     null: float | Sequence[float] = 0.0,
     against: float | Sequence[float] | None = None,
 ) -> dict[str, Any]:
-    """The verdict on a family (:func:`~qlwr.analysis.compare.judge`) with its members."""
-    v = cmp.judge(members, direction, null=null, against=against)
+    """The verdict on a family (:func:`~qlwr.analysis.verdicts.judge`) with its members."""
+    v = judge(members, direction, null=null, against=against)
     return {
         "verdict": v.verdict,
         "reason": v.reason,
@@ -211,10 +215,10 @@ def verdict_record(
     }
 
 
-def rmst_of(s: cmp.Sample, tau: float) -> dict[str, Any]:
+def rmst_of(s: Sample, tau: float) -> dict[str, Any]:
     """A condition's own restricted mean with its seed-clustered interval."""
-    (est,), (boot,) = cmp.bootstrap_rmst([[s]], tau, rng=BOOT_SEED)
-    c = cmp.from_boot(s.label, "", "steps", est[0], boot[:, 0], s.n_seeds, runs=s.n_runs)
+    (est,), (boot,) = bootstrap_rmst([[s]], tau, rng=BOOT_SEED)
+    c = from_boot(s.label, "", "steps", est[0], boot[:, 0], s.n_seeds, runs=s.n_runs)
     lo, hi = c.interval()
     return {
         "label": s.label,

@@ -13,7 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from qlwr.analysis import compare as cmp
+from qlwr.analysis.compare import compare, gain_contrasts
+from qlwr.analysis.rules import ALPHA
+from qlwr.analysis.samples import Sample
 from qlwr.control import TableController
 from qlwr.study.thesis_checks import _measure as ms
 from qlwr.study.thesis_checks._study import Context, Study
@@ -25,11 +27,11 @@ CONDITIONS = {"default": "default (back-up +1)", "negative-backup": "negative ba
 
 def curve_samples(
     ctx: Context, stalls_as_failures: bool = False
-) -> tuple[dict[int, dict[str, cmp.Sample]], dict[int, dict[str, float]]]:
+) -> tuple[dict[int, dict[str, Sample]], dict[int, dict[str, float]]]:
     """The tables' runs at every point of the curve (with stalled runs scored as failures
     if asked): ``{updates: {condition: Sample}}``, and the share of stalled runs
     ``{updates: {condition: share}}``."""
-    out: dict[int, dict[str, cmp.Sample]] = {}
+    out: dict[int, dict[str, Sample]] = {}
     stalls: dict[int, dict[str, float]] = {}
     for updates in ctx.budget.curve:
         out[updates], stalls[updates] = {}, {}
@@ -49,7 +51,7 @@ def curve_samples(
 
 
 def judge_curve(
-    early: tuple[cmp.Sample, cmp.Sample], late: tuple[cmp.Sample, cmp.Sample], tau: float
+    early: tuple[Sample, Sample], late: tuple[Sample, Sample], tau: float
 ) -> dict[str, Any]:
     """The verdict from the first and last points of the curve.
 
@@ -68,8 +70,8 @@ def judge_curve(
         claimed above 0 (Holm across the two).
     """
     members = [
-        cmp.compare(early[0], early[1], tau, rng=ms.BOOT_SEED),
-        cmp.compare(late[1], late[0], tau, rng=ms.BOOT_SEED),
+        compare(early[0], early[1], tau, rng=ms.BOOT_SEED),
+        compare(late[1], late[0], tau, rng=ms.BOOT_SEED),
     ]
     return ms.verdict_record(
         members,
@@ -92,7 +94,7 @@ def run(ctx: Context) -> dict[str, Any]:
         (samples[last][neg], samples[last][dflt]),
         tau,
     )
-    gain = cmp.gain_contrasts(
+    gain = gain_contrasts(
         {
             neg: (samples[last][neg], samples[first][neg]),
             dflt: (samples[last][dflt], samples[first][dflt]),
@@ -103,13 +105,13 @@ def run(ctx: Context) -> dict[str, Any]:
     )[0]
     points = []
     for u in curve:
-        c = cmp.compare(samples[u][neg], samples[u][dflt], tau, rng=ms.BOOT_SEED)
+        c = compare(samples[u][neg], samples[u][dflt], tau, rng=ms.BOOT_SEED)
         points.append(
             {
                 "updates": u,
                 "negative": ms.rmst_of(samples[u][neg], tau),
                 "default": ms.rmst_of(samples[u][dflt], tau),
-                "difference": ms.member_record(c, 1.0 - cmp.ALPHA, "negative - default"),
+                "difference": ms.member_record(c, 1.0 - ALPHA, "negative - default"),
             }
         )
     failing, stall_share = curve_samples(ctx, stalls_as_failures=True)
@@ -125,7 +127,7 @@ def run(ctx: Context) -> dict[str, Any]:
         "stalls_as_failures": {k: stalls_verdict[k] for k in ("verdict", "reason", "members")},
         "backup_reward": NEGATIVE_BACKUP_REWARD,
         "curve": points,
-        "gain_contrast": ms.member_record(gain, 1.0 - cmp.ALPHA, "gain(negative) - gain(default)"),
+        "gain_contrast": ms.member_record(gain, 1.0 - ALPHA, "gain(negative) - gain(default)"),
     }
     _figure(ctx, points)
     return result

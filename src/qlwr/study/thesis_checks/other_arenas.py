@@ -12,7 +12,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from qlwr.analysis import compare as cmp
+from qlwr.analysis.compare import compare
+from qlwr.analysis.samples import Sample
 from qlwr.control import TableController
 from qlwr.sim import World
 from qlwr.study.thesis_checks import _measure as ms
@@ -25,7 +26,7 @@ MARGIN = 0.10
 """Non-inferiority margin: a share of the native tables' restricted mean."""
 
 
-def table_runs(ctx: Context, trained: str, arena: str) -> cmp.Sample:
+def table_runs(ctx: Context, trained: str, arena: str) -> Sample:
     """The greedy tables learned in ``trained``, run in ``arena``."""
     runs = tables("default", trained, ctx.budget, ctx.runs, ctx.log)
     got = ms.first_collisions(
@@ -38,12 +39,12 @@ def table_runs(ctx: Context, trained: str, arena: str) -> cmp.Sample:
     return ms.sample(f"{trained} table", got)
 
 
-def judge_transfer(pairs: dict[str, tuple[cmp.Sample, cmp.Sample]], tau: float) -> dict[str, Any]:
+def judge_transfer(pairs: dict[str, tuple[Sample, Sample]], tau: float) -> dict[str, Any]:
     """The verdict over the arenas: ``{arena: (transferred, native)}``, the difference
     transferred - native claimed above ``-MARGIN x native`` (Holm across arenas)."""
     members, nulls, claims = [], [], []
     for arena, (moved, native) in pairs.items():
-        c = cmp.compare(moved, native, tau, rng=ms.BOOT_SEED)
+        c = compare(moved, native, tau, rng=ms.BOOT_SEED)
         members.append(c)
         nulls.append(-MARGIN * c.rmst_b if c.rmst_b == c.rmst_b else 0.0)
         claims.append(f"{arena}: {MAIN}'s table no worse than {arena}'s by {MARGIN:.0%}")

@@ -20,7 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from qlwr.analysis import compare as cmp
+from qlwr.analysis.compare import compare
+from qlwr.analysis.samples import Sample
 from qlwr.control import LWRController, NNController, RandomController, TableController
 from qlwr.study.agreement import greedy_actions, visited_observations
 from qlwr.study.thesis_checks import _measure as ms
@@ -50,7 +51,7 @@ def fit_measures(run: Any, size: str, seed: int, budget: Any) -> tuple[Any, dict
 
 
 def judge_network(
-    agreement_samples: list[float], network: cmp.Sample, table: cmp.Sample, tau: float
+    agreement_samples: list[float], network: Sample, table: Sample, tau: float
 ) -> dict[str, Any]:
     """The verdict: the network reproduces the samples' greedy actions (seed mean minus
     :data:`FIT_AGREEMENT` above 0) and goes less far than the table (table - network >
@@ -61,7 +62,7 @@ def judge_network(
         "agreement",
         [a - FIT_AGREEMENT for a in agreement_samples],
     )
-    worse = cmp.compare(table, network, tau, rng=ms.BOOT_SEED)
+    worse = compare(table, network, tau, rng=ms.BOOT_SEED)
     return ms.verdict_record(
         [fit, worse],
         [
@@ -142,7 +143,7 @@ def run(ctx: Context) -> dict[str, Any]:
     )
     vs = {
         f"{a}_vs_{c}": ms.member_record(
-            cmp.compare(samples[a], samples[c], tau, rng=ms.BOOT_SEED, paired=c != "random"),
+            compare(samples[a], samples[c], tau, rng=ms.BOOT_SEED, paired=c != "random"),
             0.95,
             f"{a} - {c}",
         )

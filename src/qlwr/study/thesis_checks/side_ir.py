@@ -16,7 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from qlwr.analysis import compare as cmp
+from qlwr.analysis.compare import compare
+from qlwr.analysis.rules import ALPHA
 from qlwr.control import TableController
 from qlwr.study.thesis_checks import _measure as ms
 from qlwr.study.thesis_checks._study import Context, Study
@@ -62,17 +63,17 @@ def run(ctx: Context) -> dict[str, Any]:
         samples[cond + "/stalls"] = ms.sample(label, got, stalls_as_failures=True)
         stalled[cond] = float(np.mean(np.concatenate([ms.stalled(r) for r in got])))
     tau = float(ctx.budget.cap)
-    perf = cmp.compare(samples[WITH], samples[WITHOUT], tau, rng=ms.BOOT_SEED)
-    perf_stalls = cmp.compare(
+    perf = compare(samples[WITH], samples[WITHOUT], tau, rng=ms.BOOT_SEED)
+    perf_stalls = compare(
         samples[WITH + "/stalls"], samples[WITHOUT + "/stalls"], tau, rng=ms.BOOT_SEED
     )
     result["measured"] = {
         "per_seed": {c: stats[c] for c in stats},
         "states": {c: int(runs[c][0].q.shape[0]) for c in runs},
-        "relative_chatter": ms.member_record(relative, 1.0 - cmp.ALPHA, "relative chatter"),
-        "first_collision": ms.member_record(perf, 1.0 - cmp.ALPHA, "default - no side IR"),
+        "relative_chatter": ms.member_record(relative, 1.0 - ALPHA, "relative chatter"),
+        "first_collision": ms.member_record(perf, 1.0 - ALPHA, "default - no side IR"),
         "first_collision_stalls_failing": ms.member_record(
-            perf_stalls, 1.0 - cmp.ALPHA, "default - no side IR, stalls as failures"
+            perf_stalls, 1.0 - ALPHA, "default - no side IR, stalls as failures"
         ),
         "stalled": stalled,
     }
