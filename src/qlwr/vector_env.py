@@ -31,6 +31,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from qlwr.learn.rewards import R_COLLISION, reward_vector
+from qlwr.sim import robot_at
 from qlwr.sim.arena import Arena
 from qlwr.sim.placement import place, step_all
 from qlwr.sim.rng import make_state
@@ -158,7 +159,7 @@ class TJProVectorEnv(VectorEnv):
         self.robots.rng[i] = make_state(int(rng.integers(2**63)))
         if pose is None:
             pose = self.arena.sample_free_poses(rng, 1, self.world.robot.radius_m)[0]
-        place(self.world, _row(self.robots, i), pose, name="options['pose']")
+        place(self.world, robot_at(self.robots, i), pose, name="options['pose']")
 
     @property
     def arena(self) -> Arena:
@@ -219,10 +220,3 @@ class TJProVectorEnv(VectorEnv):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-def _row(robots, i: int):
-    """Robot ``i`` of a batch as a single robot's state (views into its rows)."""
-    from qlwr.sim.packed import RobotState
-
-    return RobotState(robots.pose[i], robots.rng[i], robots.obs[i], robots.scratch[i])
