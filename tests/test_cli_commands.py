@@ -42,6 +42,11 @@ def test_bench_json(capsys):
     assert main(["bench", "--only", "nope"]) == 2
 
 
+def test_bench_thorough_goes_with_hashes(capsys):
+    assert main(["bench", "--thorough"]) == 2
+    assert "--thorough goes with --hashes" in capsys.readouterr().err
+
+
 def test_warmup_compiles(capsys):
     assert main(["warmup"]) == 0
     assert capsys.readouterr().out.strip()

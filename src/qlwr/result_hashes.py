@@ -1,7 +1,8 @@
 """Hashes of results, to show that a change of code left them bit-identical.
 
-``qlwr bench --hashes`` prints, for the ``default`` and ``thesis-literal`` presets in
-arena1, the SHA-256 (first 16 hex digits) of what a short fixed run produces:
+``qlwr bench --hashes`` (:func:`result_hashes`, about a minute) prints, for the
+``default`` and ``thesis-literal`` presets in arena1 (or ``--arena``), the SHA-256 (first 16 hex
+digits) of what a short fixed run produces:
 
 * ``train``: the Q-table, visit counts and counters after 300,000 Q-learning updates;
 * ``first_collision``: the steps and metres of 40 first-collision runs (cap 5,000) of
@@ -9,6 +10,21 @@ arena1, the SHA-256 (first 16 hex digits) of what a short fixed run produces:
 * ``recovery``: the coverage, collisions and stuck windows of a 50,000-step recovery
   run of each controller;
 * ``batch``: the poses and observations of 64 robots after 500 random steps.
+
+``qlwr bench --hashes --thorough`` (:func:`thorough_hashes`, several minutes) is the
+check of a refactoring; it adds, for the same presets (in arena1):
+
+* ``train``: for every tabular method, the Q-table after 200,000 updates trained in
+  one go and resumed from a checkpoint at 100,000 (``resumed`` is ``same`` when the
+  two agree), the configuration's ``to_dict`` (canonical JSON) and the checkpoint's
+  arrays;
+* ``control``: over the Q-learning table, the first-collision runs of 20 start poses
+  and a recovery run of the table, LWR, k-NN and kernel controllers, each built from
+  a spec string and from a protocol payload (``spec_payload`` is ``same`` when the
+  two builds agree), and of a random controller;
+* ``committed``: the loaded tables and configurations of the first three committed
+  run folders of ``docs/results/thesis-scale/runs/primary-200M``, when the command
+  runs from a checkout that holds them.
 
 A kernel change that keeps the arithmetic keeps every hash; running the command on
 two checkouts and comparing the output is the check. The hashes depend on the
@@ -19,10 +35,26 @@ between checkouts on one machine, not against numbers from elsewhere.
 from __future__ import annotations
 
 import hashlib
+import json
+import tempfile
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 PRESETS = ("default", "thesis-literal")
+THOROUGH_STEPS = 200_000
+"""Updates of every run that :func:`thorough_hashes` trains."""
+THOROUGH_METHODS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("qlearning", {}),
+    ("sarsa-lambda", {}),
+    ("online-lwr", {"online": {"mode": "control"}}),
+    ("online-lwr", {"online": {"mode": "target"}}),
+    ("iterated-vq", {}),
+)
+"""The tabular methods (and variants) that :func:`thorough_hashes` trains."""
+COMMITTED_RUNS = Path(__file__).resolve().parents[2] / "docs/results/thesis-scale/runs/primary-200M"
+"""Committed run folders whose loading :func:`thorough_hashes` checks (in a checkout)."""
 
 
 def _digest(*arrays: np.ndarray) -> str:
@@ -33,6 +65,10 @@ def _digest(*arrays: np.ndarray) -> str:
         h.update(str(a.shape).encode())
         h.update(a.tobytes())
     return h.hexdigest()[:16]
+
+
+def _digest_json(obj: Any) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def result_hashes(presets: tuple[str, ...] = PRESETS, arena: str = "arena1") -> dict[str, str]:
@@ -85,3 +121,99 @@ def result_hashes(presets: tuple[str, ...] = PRESETS, arena: str = "arena1") -> 
         batch.run_random(500)
         out[f"{name}/batch"] = _digest(batch.poses, batch.obs)
     return out
+
+
+def thorough_hashes(
+    presets: tuple[str, ...] = PRESETS, committed: Path | None = COMMITTED_RUNS
+) -> dict[str, str]:
+    """The thorough hashes (see the module docstring), keyed ``<preset>/<part>/...``
+    and ``committed/<run>/...``.
+
+    Parameters
+    ----------
+    presets
+        Presets to run.
+    committed
+        Folder of committed run folders to load; skipped when None or missing.
+    """
+    out: dict[str, str] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for preset in presets:
+            runs = _train_hashes(preset, Path(tmp), out)
+            _controller_hashes(preset, runs["arena1__qlearning__seed0"], out)
+    if committed is not None and committed.is_dir():
+        _committed_hashes(committed, out)
+    return out
+
+
+def _train_hashes(preset: str, tmp: Path, out: dict[str, str]) -> dict[str, Path]:
+    from qlwr.learn.checkpoint import load_npz
+    from qlwr.learn.trainer import TrainConfig, Trainer, load_run
+
+    runs = {}
+    for method, changes in THOROUGH_METHODS:
+        # Built through to_dict/from_dict, the API that a refactoring keeps.
+        data = TrainConfig.from_preset(
+            preset, steps=THOROUGH_STEPS, seed=0, history_every=50_000, checkpoint_every=100_000
+        ).to_dict()
+        cfg = TrainConfig.from_dict({**data, "method": method, **changes})
+        key = f"{preset}/train/{cfg.run_name}"
+        d = tmp / key.replace("/", "_")
+        Trainer(cfg, d).run()
+        run = load_run(d)
+        arrays, _ = load_npz(d / "checkpoint.npz", kind="checkpoint")
+        half = tmp / (key.replace("/", "_") + "_resumed")
+        Trainer(cfg, half).run(until=THOROUGH_STEPS // 2)
+        resumed = Trainer.from_checkpoint(half).run()
+        out[f"{key}/q"] = _digest(run.q)
+        out[f"{key}/q_last"] = _digest(run.q_last)
+        out[f"{key}/config"] = _digest_json(cfg.to_dict())
+        out[f"{key}/checkpoint"] = _digest(*(arrays[k] for k in sorted(arrays)))
+        out[f"{key}/resumed"] = _same(np.array_equal(resumed.q, run.q))
+        runs[cfg.run_name] = d
+    return runs
+
+
+def _controller_hashes(preset: str, d: Path, out: dict[str, str]) -> None:
+    from qlwr.control import first_collision_runs, load_controller, recovery_run, start_poses
+    from qlwr.experiments.factory import controller_from_payload
+    from qlwr.learn.trainer import load_run
+
+    world = load_run(d).config.world()
+    poses = start_poses(world.arena, 20, seed=0)
+    builds = {
+        "table": (f"table:{d}", {"controller": "table"}),
+        "lwr": (f"lwr:{d}?power=2", {"controller": "lwr", "power": 2.0, "degree": 0}),
+        "knn": (f"knn:{d}?k=5", {"controller": "knn", "k": 5}),
+        "kernel": (f"kernel:{d}?bandwidth=10", {"controller": "kernel", "bandwidth": 10.0}),
+    }
+    for kind, (spec, payload) in builds.items():
+        a = load_controller(spec)
+        b = controller_from_payload({**payload, "run_dir": str(d)})
+        fc = first_collision_runs(world, a, poses, max_steps=5_000)
+        rec = recovery_run(world, a, tuple(poses[0]), 20_000)
+        key = f"{preset}/control/{kind}"
+        out[f"{key}/first_collision"] = _digest(fc.steps, fc.metres)
+        out[f"{key}/recovery"] = _digest(rec.coverage, rec.collision_xy, rec.window_extent_m)
+        out[f"{key}/spec_payload"] = _same(
+            all(np.array_equal(x, y) for x, y in zip(a.kernel_spec(), b.kernel_spec(), strict=True))
+        )
+    rand = first_collision_runs(world, load_controller("random?seed=3"), poses, max_steps=5_000)
+    out[f"{preset}/control/random/first_collision"] = _digest(rand.steps)
+
+
+def _committed_hashes(folder: Path, out: dict[str, str]) -> None:
+    from qlwr.learn.trainer import Trainer, load_run
+
+    for d in sorted(folder.glob("*"))[:3]:
+        run = load_run(d)
+        t = Trainer.from_checkpoint(d)
+        key = f"committed/{d.name}"
+        out[f"{key}/q"] = _digest(run.q)
+        out[f"{key}/config"] = _digest_json(run.config.to_dict())
+        out[f"{key}/checkpoint_config"] = _digest_json(t.config.to_dict())
+        out[f"{key}/step"] = str(t.step)
+
+
+def _same(equal: bool) -> str:
+    return "same" if equal else "DIFFERENT"

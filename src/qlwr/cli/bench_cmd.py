@@ -40,12 +40,20 @@ def add_parser(sub) -> argparse.ArgumentParser:
         action="store_true",
         help="print hashes of short fixed runs, to compare two checkouts' results",
     )
+    p.add_argument(
+        "--thorough",
+        action="store_true",
+        help="with --hashes: also every tabular method, resumed runs, controllers built "
+        "two ways and committed runs (minutes; the check of a refactoring)",
+    )
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     if not args.scale > 0 or args.scale > 100:
         raise ValueError(f"--scale: expected a number in (0, 100], got {args.scale}")
+    if args.thorough and not args.hashes:
+        raise ValueError("--thorough goes with --hashes")
     if args.hashes:
         return _hashes(args)
     if args.profile:
@@ -73,10 +81,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _hashes(args: argparse.Namespace) -> int:
-    from qlwr.result_hashes import PRESETS, result_hashes
+    from qlwr.result_hashes import PRESETS, result_hashes, thorough_hashes
 
     presets = (args.preset,) if args.preset else PRESETS
     hashes = result_hashes(presets, args.arena)
+    if args.thorough:
+        hashes.update(thorough_hashes(presets))
     if args.json:
         print(json.dumps(hashes, indent=2))
     else:
