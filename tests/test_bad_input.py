@@ -64,7 +64,7 @@ def damaged_export(path: Path) -> None:
     import tempfile
 
     from qlwr.experiments.export import write_export
-    from qlwr.experiments.store import Condition
+    from qlwr.experiments.store_schema import Condition
 
     with tempfile.TemporaryDirectory() as tmp:
         store_path = Path(tmp) / STORE_FILE

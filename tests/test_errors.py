@@ -10,7 +10,7 @@ import pytest
 
 from qlwr.control.io import ControllerFileError
 from qlwr.experiments.runner import ChunkError, SweepAborted
-from qlwr.experiments.store import StoreError
+from qlwr.experiments.store_schema import StoreError
 from qlwr.learn.checkpoint import CheckpointError
 from qlwr.presets import PresetError
 from qlwr.sim.arena import ArenaError, load_arena

@@ -38,7 +38,8 @@ from qlwr.experiments.runner import (
     run_sweep,
     start_seed,
 )
-from qlwr.experiments.store import Condition, ResultsStore, StoreError
+from qlwr.experiments.store import ResultsStore
+from qlwr.experiments.store_schema import Condition, StoreError
 
 TESTS_DIR = Path(__file__).resolve().parent
 SWEEP = "toy__random__s0__test"

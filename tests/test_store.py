@@ -13,13 +13,13 @@ from typing import Any
 import numpy as np
 import pytest
 
-from qlwr.experiments.store import (
+from qlwr.experiments.store import ResultsStore
+from qlwr.experiments.store_schema import (
     APPLICATION_ID,
     EXPORT_COLUMNS,
     RUN_COLUMNS,
     SCHEMA_VERSION,
     Condition,
-    ResultsStore,
     StoreError,
 )
 

@@ -113,7 +113,7 @@ def _check_exports(args: argparse.Namespace, source: Path) -> None:
     that is not an export of its kind."""
     from qlwr._files import check_output
     from qlwr.experiments.export import is_export
-    from qlwr.experiments.store import is_csv_export
+    from qlwr.experiments.store_schema import is_csv_export
 
     if args.csv:
         check_output(

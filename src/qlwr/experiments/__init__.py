@@ -17,8 +17,8 @@ from typing import Any
 
 _EXPORTS = {
     "ResultsStore": "store",
-    "StoreError": "store",
-    "Condition": "store",
+    "StoreError": "store_schema",
+    "Condition": "store_schema",
     "Chunk": "runner",
     "ChunkResult": "runner",
     "ChunkError": "runner",

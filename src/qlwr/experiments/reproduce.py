@@ -21,6 +21,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from qlwr._json import canonical_json, config_differences
 from qlwr._provenance import now_utc
 from qlwr._workers import FolderLock
 from qlwr.experiments.extended import DQN_STEPS
@@ -33,7 +34,8 @@ from qlwr.experiments.protocol import (
 )
 from qlwr.experiments.runner import ProgressPrinter, SweepSummary, code_version, run_sweep
 from qlwr.experiments.saved_results import RUN_FILE
-from qlwr.experiments.store import ResultsStore, StoreError, canonical_json, config_differences
+from qlwr.experiments.store import ResultsStore
+from qlwr.experiments.store_schema import StoreError
 
 SWEEP_ID = "reproduce"
 STORE_FILE = "results.sqlite"

@@ -21,6 +21,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from qlwr._json import canonical_json, config_differences
 from qlwr._workers import LOCK_FILE, FolderLock
 from qlwr.experiments.design import Cell, Design
 from qlwr.experiments.design_report import CELLS_DIR
@@ -48,7 +49,7 @@ from qlwr.experiments.reproduce import (
     train_stage,
 )
 from qlwr.experiments.runner import code_version
-from qlwr.experiments.store import ResultsStore, canonical_json, config_differences
+from qlwr.experiments.store import ResultsStore
 
 RUNS_DIR = "runs"
 """``OUT/runs/<cell>/``: each cell's run folders."""

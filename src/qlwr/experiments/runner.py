@@ -50,7 +50,8 @@ from qlwr.experiments.chunks import (
     start_seed,
 )
 from qlwr.experiments.progress import Progress, ProgressPrinter, SweepSummary
-from qlwr.experiments.store import ResultsStore, StoreError
+from qlwr.experiments.store import ResultsStore
+from qlwr.experiments.store_schema import StoreError
 
 MP_START_METHOD = "spawn"
 """Start method of the local worker processes. Not ``fork``: a forked child inherits

@@ -46,7 +46,6 @@ from qlwr.experiments.store_rows import (
     _runs_array,
     _short,
     _where,
-    runs_array,
 )
 from qlwr.experiments.store_schema import (
     _SCHEMA,
@@ -54,16 +53,11 @@ from qlwr.experiments.store_schema import (
     _TABLES,
     APPLICATION_ID,
     CONDITION_COLUMNS,
-    EXPORT_COLUMNS,
-    ROW_OPTIONAL,
-    ROW_REQUIRED,
     RUN_COLUMNS,
     SCHEMA_VERSION,
     SWEEP_STATUSES,
     Condition,
     StoreError,
-    export_digest,
-    is_csv_export,
 )
 
 # --------------------------------------------------------------------------------------
@@ -767,22 +761,4 @@ def iter_condition_runs(
         yield cond, cast(np.ndarray, store.runs(sweep_id, cond["condition_id"]))
 
 
-__all__ = [
-    "APPLICATION_ID",
-    "CONDITION_COLUMNS",
-    "EXPORT_COLUMNS",
-    "ROW_OPTIONAL",
-    "ROW_REQUIRED",
-    "RUN_COLUMNS",
-    "SCHEMA_VERSION",
-    "SWEEP_STATUSES",
-    "Condition",
-    "ResultsStore",
-    "StoreError",
-    "canonical_json",
-    "config_differences",
-    "export_digest",
-    "is_csv_export",
-    "iter_condition_runs",
-    "runs_array",
-]
+__all__ = ["ResultsStore", "iter_condition_runs"]
