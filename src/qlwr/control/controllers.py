@@ -35,6 +35,9 @@ from qlwr.control.policy import (
     REG_LWR,
     REG_NW,
     ControllerSpec,
+    Network,
+    Regression,
+    SamplePoints,
 )
 from qlwr.learn.quantize import Quantizer
 from qlwr.learn.run_folder import QTABLE_FILE, TrainResult, load_run
@@ -235,16 +238,16 @@ _ESTIMATOR_KINDS: dict[type, str] = {
 def _regression_spec(est: Any, kind: str, qz: Quantizer) -> ControllerSpec:
     a = est.export_arrays()
     gc = int(a["group_column"])
-    common = {
-        "X": a["X"],
-        "Y": a["y"],
-        "offsets": a["group_offsets"],
-        "groups": a["groups"],
-        "X_fallback": a["X_fallback"],
-        "group_col": gc,
-        "mean": a["mean"],
-        "scale": a["scale"],
-    }
+    samples = SamplePoints(
+        X=a["X"],
+        Y=a["y"],
+        offsets=a["group_offsets"],
+        groups=a["groups"],
+        X_fallback=a["X_fallback"],
+        group_col=gc,
+        mean=a["mean"],
+        scale=a["scale"],
+    )
     if kind == "lwr":
         kernel = str(a["kernel"])
         kid = KERNEL_IDS[kernel]
@@ -253,22 +256,27 @@ def _regression_spec(est: Any, kind: str, qz: Quantizer) -> ControllerSpec:
             param = float(a["power"])
         else:
             param = -1.0 if np.isnan(bandwidth) else bandwidth
-        extra = {
-            "reg": REG_LWR,
-            "k": int(a["n_neighbors"]),
-            "kernel_id": kid,
-            "param": param,
-            "degree": int(a["degree"]),
-            "ridge": float(a["ridge"]),
-        }
+        regression = Regression(
+            reg=REG_LWR,
+            k=int(a["n_neighbors"]),
+            kernel_id=kid,
+            param=param,
+            degree=int(a["degree"]),
+            ridge=float(a["ridge"]),
+        )
     elif kind == "knn":
-        extra = {"reg": REG_KNN, "k": int(a["n_neighbors"])}
+        regression = Regression(reg=REG_KNN, k=int(a["n_neighbors"]))
     else:
         kernel = str(a["kernel"])
         param = float(a["bandwidth"]) if kernel == "gaussian" else float(a["power"])
-        extra = {"reg": REG_NW, "kernel_id": KERNEL_IDS[kernel], "param": param}
+        regression = Regression(reg=REG_NW, kernel_id=KERNEL_IDS[kernel], param=param)
     return ControllerSpec.make(
-        KIND_REGRESSION, qz.table, qz.bump_each, N_ACTIONS, **common, **extra
+        KIND_REGRESSION,
+        qz.table,
+        qz.bump_each,
+        N_ACTIONS,
+        samples=samples,
+        regression=regression,
     )
 
 
@@ -281,13 +289,15 @@ def _mlp_spec(est: MLPApproximator, qz: Quantizer) -> ControllerSpec:
         qz.table,
         qz.bump_each,
         N_ACTIONS,
-        mean=est.x_mean_,
-        scale=est.x_scale_,
-        mlp_sizes=np.array(sizes),
-        mlp_w=flat,
-        activation=ACTIVATION_IDS[est.activation],
-        y_mean=est.y_mean_,
-        y_scale=est.y_scale_,
+        network=Network(
+            sizes=np.array(sizes),
+            weights=flat,
+            activation=ACTIVATION_IDS[est.activation],
+            mean=est.x_mean_,
+            scale=est.x_scale_,
+            y_mean=est.y_mean_,
+            y_scale=est.y_scale_,
+        ),
     )
 
 

@@ -58,6 +58,7 @@ distances and weights, or the two activation buffers of the network, then (from
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from itertools import pairwise
 from typing import NamedTuple
 
@@ -330,6 +331,67 @@ def _f64(a, ndim: int) -> np.ndarray:
     return arr
 
 
+@dataclass(frozen=True)
+class SamplePoints:
+    """The sample points a regression controller (``KIND_REGRESSION``) predicts from,
+    as :meth:`qlwr.approx.LWRRegressor.export_arrays` gives them."""
+
+    X: np.ndarray | None = None
+    """Inputs, ``(n, n_ir + 1)``: IR readings, then the bump code."""
+    Y: np.ndarray | None = None
+    """Q-values, ``(n, n_actions)``."""
+    offsets: np.ndarray | None = None
+    """Start of each group's rows in ``X``, and the end (default: one group)."""
+    groups: np.ndarray | None = None
+    """Each group's value of column ``group_col``."""
+    X_fallback: np.ndarray | None = None
+    """Points searched when a query's group has none (default: ``X``)."""
+    group_col: int = -1
+    """Column with infinite feature weighting (the bump code), -1 for none."""
+    mean: np.ndarray | None = None
+    """Feature offsets of the distance (default: zeros)."""
+    scale: np.ndarray | None = None
+    """Feature scales of the distance (default: ones)."""
+
+
+@dataclass(frozen=True)
+class Regression:
+    """How a regression controller predicts from its :class:`SamplePoints`."""
+
+    reg: int = REG_LWR
+    """``REG_LWR``, ``REG_KNN`` or ``REG_NW``."""
+    k: int = 1
+    """Neighbours."""
+    kernel_id: int = 0
+    """Weighting kernel (``qlwr.approx.weights.KERNEL_IDS``)."""
+    param: float = 0.0
+    """The kernel's power or bandwidth."""
+    degree: int = 0
+    """0: weighted mean; 1: local linear fit."""
+    ridge: float = 0.0
+    """Ridge of the local linear fit."""
+
+
+@dataclass(frozen=True)
+class Network:
+    """The layers of a network controller (``KIND_MLP``)."""
+
+    sizes: np.ndarray | None = None
+    """Units per layer, inputs first."""
+    weights: np.ndarray | None = None
+    """Each layer's weights then biases, flattened."""
+    activation: int = ACT_IDENTITY
+    """Hidden-layer activation (``ACTIVATION_IDS``)."""
+    mean: np.ndarray | None = None
+    """Input standardisation: offsets."""
+    scale: np.ndarray | None = None
+    """Input standardisation: scales."""
+    y_mean: np.ndarray | None = None
+    """Output standardisation: offsets."""
+    y_scale: np.ndarray | None = None
+    """Output standardisation: scales."""
+
+
 class ControllerSpec(NamedTuple):
     """A controller as the arrays :func:`_policy_action` reads, passed as one value.
 
@@ -363,34 +425,43 @@ class ControllerSpec(NamedTuple):
         n_actions: int = 4,
         *,
         q: np.ndarray | None = None,
-        X: np.ndarray | None = None,
-        Y: np.ndarray | None = None,
-        offsets: np.ndarray | None = None,
-        groups: np.ndarray | None = None,
-        X_fallback: np.ndarray | None = None,
-        group_col: int = -1,
-        mean: np.ndarray | None = None,
-        scale: np.ndarray | None = None,
-        k: int = 1,
-        reg: int = REG_LWR,
-        kernel_id: int = 0,
-        param: float = 0.0,
-        degree: int = 0,
-        ridge: float = 0.0,
-        mlp_sizes: np.ndarray | None = None,
-        mlp_w: np.ndarray | None = None,
-        activation: int = ACT_IDENTITY,
-        y_mean: np.ndarray | None = None,
-        y_scale: np.ndarray | None = None,
         points: np.ndarray | None = None,
+        samples: SamplePoints | None = None,
+        regression: Regression | None = None,
+        network: Network | None = None,
     ) -> ControllerSpec:
         """Pack a controller; see the module docstring for what each kind reads.
+
+        Parameters
+        ----------
+        kind
+            A ``KIND_*`` constant.
+        thresholds, bump_each
+            The quantiser's thresholds (one row per IR sensor) and bump mode.
+        n_actions
+            Number of actions.
+        q, points
+            A table controller's Q-table and, for a nearest-centroid quantiser, its
+            states' points (one per row of ``q``).
+        samples, regression
+            A regression controller's sample points and method.
+        network
+            A network controller's layers.
 
         Raises
         ------
         ValueError
             If an array has the wrong shape for the kind.
         """
+        smp = SamplePoints() if samples is None else samples
+        reg = Regression() if regression is None else regression
+        net = Network() if network is None else network
+        X, Y, offsets, groups = smp.X, smp.Y, smp.offsets, smp.groups
+        X_fallback, group_col = smp.X_fallback, smp.group_col
+        mean, scale = (net.mean, net.scale) if kind == KIND_MLP else (smp.mean, smp.scale)
+        mlp_sizes, mlp_w, activation = net.sizes, net.weights, net.activation
+        y_mean, y_scale = net.y_mean, net.y_scale
+        k = reg.k
         thr = _f64(thresholds, 2)
         n_ir = thr.shape[0]
         d = n_ir + 1
@@ -443,11 +514,11 @@ class ControllerSpec(NamedTuple):
         cparams[C_BUMP_EACH] = 1.0 if bump_each else 0.0
         cparams[C_GROUP_COL] = group_col
         cparams[C_K] = k
-        cparams[C_REG] = reg
-        cparams[C_KERNEL] = kernel_id
-        cparams[C_PARAM] = param
-        cparams[C_DEGREE] = degree
-        cparams[C_RIDGE] = ridge
+        cparams[C_REG] = reg.reg
+        cparams[C_KERNEL] = reg.kernel_id
+        cparams[C_PARAM] = reg.param
+        cparams[C_DEGREE] = reg.degree
+        cparams[C_RIDGE] = reg.ridge
         cparams[C_ACTIVATION] = activation
         cparams[C_D2] = n_actions + d + 2 * max(k, hidden)
         n_d2 = X_arr.shape[0] if kind == KIND_REGRESSION else 0
