@@ -17,9 +17,12 @@ class Trail:
         return self._n
 
     def clear(self) -> None:
+        """Forget every position."""
         self._n = 0
 
     def extend(self, xy: np.ndarray) -> None:
+        """Append positions ``(N, 2)`` (or one ``(2,)``), dropping the oldest beyond
+        ``capacity``."""
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)[-self.capacity :]
         if self._n + len(xy) > len(self._buf):
             keep = self.capacity - len(xy)
