@@ -9,6 +9,7 @@ import hashlib
 import json
 import os
 import shutil
+import sqlite3
 import subprocess
 import sys
 import time
@@ -357,6 +358,24 @@ def test_the_report_lists_the_recorded_deviations(tiny, tmp_path):
     section = report.split("## Deviations from the preregistration\n\n")[1]
     assert section.startswith("- Cell `big` was cut to 1 seed.\n")
     assert "None recorded" not in report
+
+
+def test_a_cell_still_being_evaluated_is_left_out_of_the_report(tiny, tmp_path):
+    out = tmp_path / "copy"
+    shutil.copytree(tiny["out"], out, ignore=shutil.ignore_patterns("*.lock"))
+    with contextlib.closing(sqlite3.connect(out / "results.sqlite")) as conn, conn:
+        (cid,) = conn.execute(
+            "SELECT condition_id FROM conditions WHERE controller = 'lwr' "
+            "AND json_extract(params_json, '$.cell') = 'big' LIMIT 1"
+        ).fetchone()
+        conn.execute("DELETE FROM runs WHERE condition_id = ? AND run_index >= 2", (cid,))
+    assert main(["report", str(out), "--out", str(tmp_path / "again")]) == 0
+    report = (tmp_path / "again" / "report.md").read_text()
+    sections = report.split("\n## Cell ")
+    assert [s.split("`")[1] for s in sections[1:]] == ["small", "lit"]
+    assert "Evaluation in progress" in sections[0] and "`big` (" in sections[0]
+    across = sections[0].split("## Across cells: LWR n = 2 against the table")[1]
+    assert "| big |" not in across and "| small |" in across
 
 
 def test_run_json_records_the_cells(tiny):

@@ -15,7 +15,9 @@ import re
 from pathlib import Path
 from typing import Any
 
-from qlwr.experiments.results import ConditionGroup, load_groups
+import numpy as np
+
+from qlwr.experiments.results import ConditionGroup, build_groups
 from qlwr.experiments.store import ResultsStore
 
 CELLS_DIR = "cells"
@@ -276,6 +278,49 @@ def demote(text: str, cell: str) -> list[str]:
     return out
 
 
+def evaluation_progress(
+    conds: list[dict[str, Any]],
+    runs: np.ndarray,
+    metrics: dict[str, dict[str, float | None]],
+    runs_per_condition: int,
+) -> dict[str, tuple[int, int]]:
+    """How far each cell's evaluation has come: ``{cell: (complete, conditions)}``.
+
+    A first-collision condition is complete with all its ``runs_per_condition`` runs
+    stored, a recovery condition with its measurements. The shared conditions (random
+    and always-forward, tagged with no cell) count in every cell, since every cell's
+    section uses them.
+
+    Parameters
+    ----------
+    conds, runs, metrics
+        The sweep's conditions, runs and measurements, as the store returns them.
+    runs_per_condition
+        The design's ``runs``.
+
+    Returns
+    -------
+    dict
+        For every cell with conditions in the store.
+    """
+    ids, counts = np.unique(runs["condition_id"], return_counts=True)
+    n_runs = dict(zip(ids.tolist(), counts.tolist(), strict=True))
+
+    def complete(c: dict[str, Any]) -> bool:
+        if c["params"].get("experiment") == "recovery":
+            return bool(metrics.get(c["condition_id"]))
+        return n_runs.get(c["condition_id"], 0) >= runs_per_condition
+
+    shared = [complete(c) for c in conds if "cell" not in c["params"]]
+    out: dict[str, tuple[int, int]] = {}
+    for c in conds:
+        cell = c["params"].get("cell")
+        if cell is not None:
+            done, total = out.get(cell, (sum(shared), len(shared)))
+            out[cell] = (done + complete(c), total + 1)
+    return out
+
+
 def deviation_lines(folder: Path) -> list[str]:
     """The report's section of departures from the preregistration.
 
@@ -304,7 +349,11 @@ def write_design_report(store_path: str | Path, out_dir: str | Path | None = Non
     out_dir
         Where to write (default: the store's folder, whose ``cells/<cell>/`` give the
         cells' figures, notes and mechanism results and ``run.json`` the design's notes).
-        A cell with no conditions in the store yet is listed as not evaluated.
+        A cell with no conditions in the store yet is listed as not evaluated, and a
+        cell whose evaluation is not complete (:func:`evaluation_progress`) as in
+        progress: its results are left out of every table until all its runs are in,
+        as the preregistration says ("nothing is analysed before its cell's evaluation
+        is complete").
 
     Returns
     -------
@@ -325,10 +374,21 @@ def write_design_report(store_path: str | Path, out_dir: str | Path | None = Non
     out = Path(out_dir) if out_dir is not None else store_path.parent
     with ResultsStore(store_path, readonly=True) as store:
         sweep = store.sweep(SWEEP_ID)
-        groups = load_groups(store, SWEEP_ID)
+        conds, runs, metrics = (
+            store.conditions(SWEEP_ID),
+            store.runs(SWEEP_ID),
+            store.metrics(SWEEP_ID),
+        )
     if not is_design_sweep(sweep):
         raise ValueError(f"{store_path}: sweep {SWEEP_ID!r} is not a design's")
     design = sweep["config"]["design"]
+    progress = evaluation_progress(conds, runs, metrics, int(design["shared"]["runs"]))
+    shown = {cell for cell, (done, total) in progress.items() if done == total}
+    groups = [
+        g
+        for g in build_groups(conds, runs, metrics)
+        if "cell" not in g.params or g.params["cell"] in shown
+    ]
     context = _saved_context(store_path.parent)
     names = list(design["shared"]["arenas"])
     arenas = [load_arena(a) for a in names]
@@ -355,9 +415,20 @@ def write_design_report(store_path: str | Path, out_dir: str | Path | None = Non
     contrasts = contrast_lines(groups, design)
     if contrasts:
         lines += ["", *contrasts]
-    waiting = [n for n in design["order"] if not any(g.params.get("cell") == n for g in groups)]
-    if waiting:
-        lines += ["", f"Not evaluated yet: {', '.join(f'`{n}`' for n in waiting)}."]
+    running = [n for n in design["order"] if n in progress and n not in shown]
+    if running:
+        lines += [
+            "",
+            "Evaluation in progress, so not shown until it is complete (the "
+            "preregistration: nothing is analysed before its cell's evaluation is "
+            "complete): "
+            + ", ".join(f"`{n}` ({progress[n][0]} of {progress[n][1]} conditions)" for n in running)
+            + ".",
+        ]
+    waiting = [n for n in design["order"] if n not in shown]
+    not_started = [n for n in waiting if n not in progress]
+    if not_started:
+        lines += ["", f"Not evaluated yet: {', '.join(f'`{n}`' for n in not_started)}."]
     for name in design["order"]:
         if name in waiting:
             continue
@@ -378,6 +449,7 @@ def write_design_report(store_path: str | Path, out_dir: str | Path | None = Non
         )
         cell_report = render_report(inputs, target)
         lines += ["", *demote(cell_report.read_text(encoding="utf-8"), name)]
+    out.mkdir(parents=True, exist_ok=True)  # also when no cell has a section yet
     report = out / "report.md"
     report.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return report
