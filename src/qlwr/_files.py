@@ -32,7 +32,9 @@ Output targets
 :func:`check_output` is asked before a command writes a file the user named: it
 refuses a target that is one of the command's inputs (after resolving symlinks) or an
 existing file of another kind, so that an export or a screenshot never replaces a
-store, a Q-table or a run record.
+store, a Q-table or a run record. :func:`output_path` gives every output the user
+names the path the system will write, with ``..`` taken as written where the folder
+before it does not exist, so that ``--out a/../b`` writes ``b`` and creates no ``a``.
 """
 
 from __future__ import annotations
@@ -176,6 +178,48 @@ def atomic_output(
     _fsync_dir(path.parent)
 
 
+def output_path(path: os.PathLike[str] | str) -> Path:
+    """The path an output named ``path`` lands at, found without creating anything.
+
+    A ``..`` after a folder that exists means that folder's parent, as the system
+    reads it (after a symlink, the parent of the symlink's target); a ``..`` after a
+    folder that does not exist cancels it, as written, instead of making the writer
+    create a folder that is not part of the output. A path without ``..`` is returned
+    as given.
+
+    Parameters
+    ----------
+    path
+        The output file or folder, as the user named it.
+
+    Returns
+    -------
+    Path
+        Free of ``..`` after any folder still to be created; relative when ``path``
+        is.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> root = tempfile.mkdtemp()
+    >>> out = output_path(os.path.join(root, "a", "..", "b"))
+    >>> out == Path(root).resolve() / "b", os.path.exists(os.path.join(root, "a"))
+    (True, False)
+    >>> str(output_path(os.path.join("runs", "seed0"))) == os.path.join("runs", "seed0")
+    True
+    """
+    given = Path(path)
+    if ".." not in given.parts:
+        return given
+    resolved = given.resolve()  # realpath: symlinks that exist, the rest as written
+    if given.is_absolute():
+        return resolved
+    try:
+        return Path(os.path.relpath(resolved))
+    except ValueError:  # another drive (Windows)
+        return resolved
+
+
 def _same_file(a: Path, b: Path) -> bool:
     if a.resolve() == b.resolve():
         return True
@@ -215,7 +259,7 @@ def check_output(
     Returns
     -------
     Path
-        ``path``, as a :class:`~pathlib.Path`.
+        ``path`` as :func:`output_path` finds it: write there.
 
     Raises
     ------
@@ -235,7 +279,7 @@ def check_output(
     ...     print("refused:", str(exc).split(": ")[1])
     refused: is an input of this command; expected another file name (nothing was written)
     """
-    path = Path(path)
+    path = output_path(path)
     for given in inputs:
         if _same_file(path, Path(given)):
             raise ValueError(
@@ -539,6 +583,7 @@ __all__ = [
     "atomic_write_bytes",
     "atomic_write_text",
     "check_output",
+    "output_path",
     "read_npz",
     "seal",
     "write_npz",

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+
+from qlwr._files import output_path
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("arenas", help="list the shipped arenas or draw one to PNG")
     p.add_argument("arena", nargs="?", help="arena name or path to describe (default: list all)")
-    p.add_argument("--png", type=Path, help="write a picture of the arena (with a robot) here")
+    p.add_argument(
+        "--png", type=output_path, help="write a picture of the arena (with a robot) here"
+    )
     p.add_argument("--rays", action="store_true", help="draw a robot and its IR rays")
     p.add_argument("--seed", type=int, default=0, help="seed of the robot's random pose")
     return p

@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from qlwr._files import output_path
+
 
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser(
@@ -21,16 +23,16 @@ def add_parser(sub) -> argparse.ArgumentParser:
         metavar="SOURCE",
         help="results.sqlite, an export .parquet, or a folder holding one of them",
     )
-    p.add_argument("--out", type=Path, help="output folder (default: next to the source)")
+    p.add_argument("--out", type=output_path, help="output folder (default: next to the source)")
     p.add_argument(
         "--sweep",
         default=None,
         help="sweep id (default: a reproduction's own, else the only or latest one)",
     )
-    p.add_argument("--csv", type=Path, help="also export the runs to this CSV file")
+    p.add_argument("--csv", type=output_path, help="also export the runs to this CSV file")
     p.add_argument(
         "--parquet",
-        type=Path,
+        type=output_path,
         help="also export the sweep to this Parquet file, from which `qlwr report FILE` "
         "renders the same report (needs pip install qlwr[parquet])",
     )

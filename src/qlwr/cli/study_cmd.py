@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+
+from qlwr._files import output_path
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -22,7 +23,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "DIR/thesis-checks.md. Resumable: a study measured with the same budget is reused.",
     )
     p.add_argument("names", nargs="+", metavar="NAME", help="studies to run, or 'all'")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=output_path, required=True, help="output folder")
     p.add_argument("--seeds", type=int, default=d.seeds, help=f"tables per condition ({d.seeds})")
     p.add_argument(
         "--steps", type=parse_count, default=d.steps, help=f"updates per table ({d.steps:,})"

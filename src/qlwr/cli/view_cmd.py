@@ -7,6 +7,8 @@ import math
 import time
 from pathlib import Path
 
+from qlwr._files import output_path
+
 
 def add_parser(sub) -> argparse.ArgumentParser:
     """Add the ``view`` subcommand to ``sub``; return its parser."""
@@ -48,13 +50,15 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--no-rays", action="store_true", help="start with the IR rays hidden")
     p.add_argument("--heat", action="store_true", help="start with the coverage heat shown")
     p.add_argument(
-        "--out", type=Path, default=Path("."), help="folder for screenshots and recordings"
+        "--out", type=output_path, default=Path("."), help="folder for screenshots and recordings"
     )
     p.add_argument("--run", metavar="PATH", help="a trained run whose Q-values the panel shows")
-    p.add_argument("--record", type=Path, help="record to this .gif or .mp4 file")
+    p.add_argument("--record", type=output_path, help="record to this .gif or .mp4 file")
     p.add_argument("--headless", action="store_true", help="no window: run --steps and save")
     p.add_argument("--steps", type=int, help="steps of a --headless run (default: 1000)")
-    p.add_argument("--screenshot", type=Path, help="PNG of the last frame of a --headless run")
+    p.add_argument(
+        "--screenshot", type=output_path, help="PNG of the last frame of a --headless run"
+    )
     p.add_argument(
         "--frame-steps",
         type=int,
