@@ -51,6 +51,13 @@ def _check_nn(label: str, options: dict[str, Any]) -> None:
         raise ValueError(f"controller {label!r}: oversize_factor only applies with size=oversized")
 
 
+def _nn_payload(p: dict[str, Any]) -> dict[str, Any]:
+    """The network of a payload: its size, weights seeded with 0, and the solver's
+    iteration limit when the payload sets one (``max_iter``)."""
+    limit = {"max_iter": int(p["max_iter"])} if p.get("max_iter") is not None else {}
+    return {"size": p.get("size", "rule_of_thumb"), "random_state": 0, **limit}
+
+
 def _lwr_payload(p: dict[str, Any]) -> dict[str, Any]:
     kernel = p.get("kernel", "inverse_distance")
     return {
@@ -108,7 +115,7 @@ NN = ControllerKind(
     options=_from_run_options(
         NNController, "activation", "solver", "alpha", "max_iter", "tol", "oversize_factor"
     ),
-    from_payload=lambda p: {"size": p.get("size", "rule_of_thumb"), "random_state": 0},
+    from_payload=_nn_payload,
     check=_check_nn,
 )
 

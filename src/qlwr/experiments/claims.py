@@ -372,13 +372,21 @@ def claim_nn_hundreds(groups: list[ConditionGroup], arenas: list, main: str) -> 
     per_seed = ", ".join(
         f"seed {s}: {fmt(float(np.mean(r.steps)))}" for s, r in sorted(nn.seeds.items())
     )
-    return _in_range(
+    claim = _in_range(
         "the neural network manages hundreds of steps",
         nn,
         100,
         1000,
         f"{len(nn.seeds)} seeds; {per_seed}",
     )
+    bad = nn.unconverged_seeds()
+    if bad:
+        seeds = ", ".join(str(s) for s in bad)
+        claim.evidence += (
+            f". **NOT CONVERGED on seeds {seeds}**: those networks' fits stopped at their "
+            "iteration limit"
+        )
+    return claim
 
 
 def claim_random_thousands(groups: list[ConditionGroup], arenas: list, main: str) -> Claim | None:

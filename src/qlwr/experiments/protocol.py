@@ -492,8 +492,9 @@ def start_poses(
     return poses
 
 
-def work_first_collision(chunk: Chunk) -> list[dict[str, Any]]:
-    """Run a chunk of time-until-failure runs (a runner work function)."""
+def work_first_collision(chunk: Chunk) -> list[dict[str, Any]] | ChunkResult:
+    """Run a chunk of time-until-failure runs (a runner work function); the chunk of a
+    network's first runs also returns the fit's :func:`fit_metrics`."""
     from qlwr.control.evaluate import first_collision_runs
 
     p = chunk.payload
@@ -528,7 +529,32 @@ def work_first_collision(chunk: Chunk) -> list[dict[str, Any]]:
                 "tail_extent_m": None if not cens else float(res.tail_extent_m[j]),
             }
         )
-    return rows
+    # The network is fitted the same way in every chunk: the first one records the fit.
+    fit = fit_metrics(controller) if chunk.first_run == 0 else {}
+    return ChunkResult(runs=rows, metrics=fit) if fit else rows
+
+
+def fit_metrics(controller: Any) -> dict[str, float]:
+    """What the fit of a controller's approximator leaves to report.
+
+    Parameters
+    ----------
+    controller
+        A built controller.
+
+    Returns
+    -------
+    dict
+        For a network fitted here (:class:`~qlwr.approx.MLPApproximator` with
+        ``converged_``): :data:`~qlwr.experiments.results.FIT_CONVERGED` (1 or 0) and
+        :data:`~qlwr.experiments.results.FIT_ITERATIONS`; empty otherwise.
+    """
+    from qlwr.experiments.results import FIT_CONVERGED, FIT_ITERATIONS
+
+    est = getattr(controller, "estimator", None)
+    if getattr(est, "converged_", None) is None:
+        return {}
+    return {FIT_CONVERGED: float(bool(est.converged_)), FIT_ITERATIONS: float(est.n_iter_)}
 
 
 def work_recovery(chunk: Chunk) -> ChunkResult:

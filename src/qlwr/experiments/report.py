@@ -29,6 +29,7 @@ from qlwr.experiments.report_tables import (
     _thesis_checks_lines,
     acceptance_rows,
     mechanism_claim,
+    network_fit_lines,
 )
 from qlwr.experiments.results import ConditionGroup
 from qlwr.study.acceptance import MAX_STALLED, MAX_STUCK, MIN_COVERAGE
@@ -176,6 +177,24 @@ def _arena_sections(d: ReportDraft) -> list[str]:
     return lines
 
 
+def _network_fits_section(d: ReportDraft) -> list[str]:
+    """Whether each network's fit converged (thesis 4.3, 5.4), when networks ran."""
+    lines = network_fit_lines(d.inputs.groups)
+    if not lines:
+        return []
+    return [
+        "",
+        "## The networks' fits",
+        "",
+        "One network per size and Q-table, fitted by L-BFGS to the table's sample points; "
+        "a fit converged when the solver met its tolerance before its iteration limit. "
+        "not recorded: the store holds no record of the fit (its first chunk of runs is "
+        "missing, or it was written by an older version).",
+        "",
+        *lines,
+    ]
+
+
 def _survival_groups(groups: list[ConditionGroup], main: str) -> list[ConditionGroup]:
     """The main arena's controllers whose survival curves the report draws."""
     surv = [
@@ -300,6 +319,7 @@ SECTIONS: tuple[Callable[[ReportDraft], list[str]], ...] = (
     _header_section,
     _claims_section,
     _arena_sections,
+    _network_fits_section,
     _survival_and_collision_figures,
     _acceptance_section,
     _mechanism_section,

@@ -19,7 +19,7 @@ from qlwr.experiments.claims import (
     one,
     verdict_of,
 )
-from qlwr.experiments.results import STALL_EXTENT_M, ConditionGroup, find
+from qlwr.experiments.results import FIT_ITERATIONS, STALL_EXTENT_M, ConditionGroup, find
 from qlwr.experiments.summaries import recovery_mean, summarize_group
 from qlwr.study.acceptance import accepted
 
@@ -51,13 +51,57 @@ def _arena_table(groups, arena: str, train_arena: str, rng) -> tuple[list[str], 
         if table is not None and g is not table:
             c = cmp.compare(cmp.sample_of(g), table_sample, rng=RNG_SEED, cox=False)
             test = cmp.comparison_text(c)
+        label = f"**{s['label']}**" if g.unconverged_seeds() else s["label"]
         lines.append(
-            f"| {s['label']} | {s['n']} | {s['seeds']} | {fmt(s['mean'])} | "
+            f"| {label} | {s['n']} | {s['seeds']} | {fmt(s['mean'])} | "
             f"{fmt(s['lo'])} to {fmt(s['hi'])} | {fmt(s['median'])} | "
             f"{s['censored']:.0%} | {_pct(s['stalled'])} | {fmt(s['metres'])} | {test} |"
         )
         rows_out.append({**s, "group": g})
     return lines, rows_out
+
+
+def network_fit_lines(groups: list[ConditionGroup]) -> list[str]:
+    """Per network and training seed, whether its fit converged (empty without networks).
+
+    One network is fitted per size and table; the conditions that evaluate it in
+    several arenas each record the fit, and a fit that did not converge in any of them
+    counts as not converged.
+    """
+    fits: dict[tuple[str, str, int], list[bool | None]] = {}
+    iterations: dict[tuple[str, str, int], set[int]] = {}
+    for g in groups:
+        for seed, ok in g.fit_converged().items():
+            key = (str(g.params.get("size")), str(g.train_arena), seed)
+            fits.setdefault(key, []).append(ok)
+            n_iter = g.metrics.get(seed, {}).get(FIT_ITERATIONS)
+            if n_iter is not None:
+                iterations.setdefault(key, set()).add(int(n_iter))
+    if not fits:
+        return []
+    lines = [
+        "| network | tables learned in | seed | fit converged | solver iterations |",
+        "| --- | --- | ---: | --- | ---: |",
+    ]
+    bad = 0
+    for (size, train_arena, seed), values in sorted(fits.items()):
+        known = [v for v in values if v is not None]
+        if not known:
+            verdict = "not recorded"
+        elif all(known):
+            verdict = "yes"
+        else:
+            verdict, bad = "**NO: stopped at its iteration limit**", bad + 1
+        its = ", ".join(f"{n:,}" for n in sorted(iterations.get((size, train_arena, seed), ())))
+        lines.append(f"| NN ({size}) | {train_arena} | {seed} | {verdict} | {its or 'n/a'} |")
+    if bad:
+        lines += [
+            "",
+            f"**{bad} of {len(fits)} network fits did not converge**: the solver stopped at "
+            "its iteration limit, so these networks' rows (marked NOT CONVERGED) measure an "
+            "unfinished fit, not what a network of that size can do.",
+        ]
+    return lines
 
 
 def _pct(x: float) -> str:

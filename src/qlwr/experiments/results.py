@@ -11,6 +11,13 @@ import numpy as np
 from qlwr.analysis.compare import STALL_EXTENT_M
 from qlwr.experiments.store import ResultsStore
 
+FIT_CONVERGED = "fit_converged"
+"""Metric of a condition whose controller fits a network: 1 when the solver met its
+tolerance, 0 when it stopped at its iteration limit (written with the condition's
+first chunk of runs, :func:`qlwr.experiments.protocol.work_first_collision`)."""
+FIT_ITERATIONS = "fit_iterations"
+"""Metric beside :data:`FIT_CONVERGED`: the solver iterations the fit ran."""
+
 
 @dataclass
 class SeedRuns:
@@ -47,12 +54,39 @@ class ConditionGroup:
                 return f"LWR gaussian h={self.params.get('bandwidth')}"
             return f"LWR n={self.power:g} deg {self.degree}"
         if c == "nn":
+            bad = self.unconverged_seeds()
+            if bad:
+                seeds = ", ".join(str(s) for s in bad)
+                return f"NN ({self.params.get('size')}; NOT CONVERGED, seeds {seeds})"
             return f"NN ({self.params.get('size')})"
         if c == "knn":
             return f"k-NN (k={self.params.get('k')})"
         if c == "kernel":
             return f"kernel regression (h={self.params.get('bandwidth')})"
         return {"table": "Q-table", "random": "random", "forward": "always forward"}.get(c, c)
+
+    def fit_converged(self) -> dict[int, bool | None]:
+        """Per training seed, whether the fit of its network converged.
+
+        Returns
+        -------
+        dict
+            ``{seed: True | False | None}`` over the seeds with runs or metrics
+            (None: the store does not record the fit, e.g. its first chunk of runs is
+            missing); empty for a controller that fits no network.
+        """
+        if self.controller != "nn":
+            return {}
+        seeds = sorted(set(self.seeds) | set(self.metrics))
+        out: dict[int, bool | None] = {}
+        for seed in seeds:
+            value = self.metrics.get(seed, {}).get(FIT_CONVERGED)
+            out[seed] = None if value is None else bool(value)
+        return out
+
+    def unconverged_seeds(self) -> list[int]:
+        """The training seeds whose network's fit did not converge."""
+        return [s for s, ok in self.fit_converged().items() if ok is False]
 
     @property
     def experiment(self) -> str:

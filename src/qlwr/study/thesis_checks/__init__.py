@@ -127,7 +127,10 @@ def summary_lines(results: dict[str, dict[str, Any]]) -> list[str]:
     ]
     for name, r in results.items():
         members = "; ".join(member_text(m) for m in r["members"])
-        lines.append(f"| {name} | {r['section']} | {r['verdict']} | {r['reason']} | {members} |")
+        study = STUDIES.get(name)
+        warned = study.warnings(r) if study is not None and study.warnings is not None else []
+        verdict = r["verdict"] + "".join(f" (**{w}**)" for w in warned)
+        lines.append(f"| {name} | {r['section']} | {verdict} | {r['reason']} | {members} |")
     return lines
 
 

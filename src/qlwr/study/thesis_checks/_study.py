@@ -50,3 +50,6 @@ class Study:
     run: Callable[[Context], dict[str, Any]]
     """Measures and judges; returns ``measured`` (plain data) plus the ``verdict``,
     ``reason`` and ``members`` of :func:`~qlwr.study.thesis_checks._measure.verdict_record`."""
+    warnings: Callable[[dict[str, Any]], list[str]] | None = None
+    """What a reader of the verdict must know from a stored result (e.g. a fit that
+    did not converge), shown beside the verdict; None: nothing to say."""

@@ -158,6 +158,31 @@ def run(ctx: Context) -> dict[str, Any]:
     return result
 
 
+def fit_warnings(result: dict[str, Any]) -> list[str]:
+    """Per network size, whether its fits converged on every table of a stored result.
+
+    Examples
+    --------
+    >>> fit_warnings({"measured": {"per_seed": [
+    ...     {"seed": 0, "oversized": {"converged": False}, "rule_of_thumb": {"converged": True}},
+    ...     {"seed": 1, "oversized": {"converged": True}, "rule_of_thumb": {"converged": True}},
+    ... ]}})
+    ['oversized network: NOT CONVERGED on seed 0 (converged on 1 of 2)']
+    """
+    per_seed = result.get("measured", {}).get("per_seed", [])
+    out = []
+    for size, label in SIZES.items():
+        fits = [(row["seed"], row[size].get("converged")) for row in per_seed if size in row]
+        bad = [str(seed) for seed, ok in fits if ok is False]
+        if bad:
+            seeds = ", ".join(bad)
+            out.append(
+                f"{label}: NOT CONVERGED on seed{'s' if len(bad) > 1 else ''} {seeds} "
+                f"(converged on {len(fits) - len(bad)} of {len(fits)})"
+            )
+    return out
+
+
 STUDY = Study(
     name="oversized-nn",
     section="5.4",
@@ -181,4 +206,5 @@ STUDY = Study(
         "the rule-of-thumb network; the network against a random controller."
     ),
     run=run,
+    warnings=fit_warnings,
 )
