@@ -26,6 +26,34 @@ def _legend(ax: Any, **kwargs: Any) -> None:
         ax.legend(**kwargs)
 
 
+def _say_left_out(ax: Any, left_out: Sequence[str]) -> None:
+    """Name, inside the axes, the series a figure could not draw and why (a sweep
+    stopped part-way holds conditions without runs), or that it drew nothing."""
+    if not left_out:
+        return
+    drawn = bool(ax.lines or ax.collections or ax.patches)
+    text = textwrap.fill("not drawn: " + "; ".join(left_out), 70 if drawn else 50)
+    if not drawn:
+        text = "nothing to draw yet\n" + text
+    ax.text(
+        0.5 if not drawn else 0.01,
+        0.5 if not drawn else 0.01,
+        text,
+        transform=ax.transAxes,
+        ha="center" if not drawn else "left",
+        va="center" if not drawn else "bottom",
+        fontsize=9 if not drawn else 6,
+        color="0.25",
+    )
+
+
+def _log_scale(ax: Any, axis: str, positive: Sequence[float]) -> None:
+    """A log scale on ``axis`` ("x" or "y") when the data drawn has a positive value;
+    otherwise the linear axis stays (matplotlib cannot log-scale nothing)."""
+    if any(np.isfinite(v) and v > 0 for v in positive):
+        (ax.set_xscale if axis == "x" else ax.set_yscale)("log")
+
+
 def fig_arenas(arenas: Sequence, path: os.PathLike) -> Path:
     """Figs 4-1, 4-6, 4-7: the arenas."""
     plt = _plt()
@@ -70,6 +98,11 @@ def _mean_ci(group: ConditionGroup, rng) -> tuple[float, float, float]:
     return stats.bootstrap_ci(by_seed, n_boot=1000, rng=rng)
 
 
+def _why_not(g: ConditionGroup, mean: float) -> str:
+    """Why a group's mean is not on a log axis: it has no runs, or it is 0."""
+    return f"{g.label} (no runs)" if not np.isfinite(mean) else f"{g.label} (mean {mean:g} steps)"
+
+
 def fig_power(
     groups: list[ConditionGroup], arena: str, train_arena: str, path: os.PathLike
 ) -> Path:
@@ -77,6 +110,8 @@ def fig_power(
     plt = _plt()
     rng = np.random.default_rng(0)
     fig, ax = plt.subplots(figsize=(7, 4.5))
+    drawn: list[float] = []
+    left_out: list[str] = []
     for degree, colour in ((0, "C0"), (1, "C1")):
         lwr = [
             g
@@ -84,12 +119,15 @@ def fig_power(
             if g.degree == degree and g.kernel == "inverse_distance" and g.experiment != "recovery"
         ]
         lwr.sort(key=lambda g: g.power)
-        if not lwr:
+        ci = np.array([_mean_ci(g, rng) for g in lwr]).reshape(-1, 3)
+        ok = np.isfinite(ci[:, 0]) & (ci[:, 0] > 0)
+        left_out += [_why_not(g, m) for g, m, k in zip(lwr, ci[:, 0], ok, strict=True) if not k]
+        if not ok.any():
             continue
-        ns = np.array([g.power for g in lwr])
-        ci = np.array([_mean_ci(g, rng) for g in lwr])
-        ax.plot(ns, ci[:, 0], "o-", color=colour, label=f"LWR degree {degree}")
-        ax.fill_between(ns, ci[:, 1], ci[:, 2], color=colour, alpha=0.2)
+        ns = np.array([g.power for g in lwr])[ok]
+        ax.plot(ns, ci[ok, 0], "o-", color=colour, label=f"LWR degree {degree}")
+        ax.fill_between(ns, ci[ok, 1], ci[ok, 2], color=colour, alpha=0.2)
+        drawn += ci[ok, 0].tolist()
     styles = {"table": ("k", "--"), "random": ("C2", ":"), "nn": ("C3", "-.")}
     for controller, (colour, ls) in styles.items():
         for g in find(groups, controller=controller, arena=arena):
@@ -100,11 +138,16 @@ def fig_power(
             if controller == "nn" and g.params.get("size") != "rule_of_thumb":
                 continue
             m, lo, hi = _mean_ci(g, rng)
+            if not (np.isfinite(m) and m > 0):
+                left_out.append(_why_not(g, m))
+                continue
             ax.axhline(m, color=colour, ls=ls, label=g.label)
             ax.axhspan(lo, hi, color=colour, alpha=0.08)
+            drawn.append(m)
     ax.set_xlabel("weighting power n  (w = 1 / d^n)")
     ax.set_ylabel("mean steps to first collision")
-    ax.set_yscale("log")
+    _log_scale(ax, "y", drawn)
+    _say_left_out(ax, left_out)
     ax.set_title(f"{arena}, Q-tables learned in {train_arena}")
     _legend(ax, fontsize=8)
     fig.tight_layout()
@@ -127,15 +170,22 @@ def fig_arena_comparison(rows: list[dict], path: os.PathLike) -> Path:
     labels = list(dict.fromkeys(r["label"] for r in rows))
     width = 0.8 / max(1, len(labels))
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    left_out: list[str] = []
     for j, label in enumerate(labels):
+        labelled = False
         for i, arena in enumerate(arenas):
             r = [x for x in rows if x["arena"] == arena and x["label"] == label]
             if not r:
                 continue
-            _bar_with_ci(ax, i + j * width, r[0], width, f"C{j}", label if i == 0 else None)
+            if not np.isfinite(r[0]["mean"]):
+                left_out.append(f"{label} in {arena} (no runs)")
+                continue
+            _bar_with_ci(ax, i + j * width, r[0], width, f"C{j}", None if labelled else label)
+            labelled = True
     ax.set_xticks(np.arange(len(arenas)) + width * (len(labels) - 1) / 2, arenas)
     ax.set_ylabel("mean steps to first collision (95% CI)")
     _legend(ax, fontsize=8)
+    _say_left_out(ax, left_out)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -147,14 +197,18 @@ def fig_collisions(arena, points: dict[str, np.ndarray], path: os.PathLike) -> P
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5.4, 5))
     draw_arena(ax, arena)
+    left_out = []
     for j, (label, xy) in enumerate(points.items()):
         if len(xy):
             ax.scatter(xy[:, 0], xy[:, 1], s=6, color=f"C{j + 3}", alpha=0.6, label=label)
+        else:
+            left_out.append(f"{label} (no collision recorded)")
     corners = arena.corner_angles()
     acute = corners[corners[:, 2] < 45]
     if len(acute):
         ax.scatter(acute[:, 0], acute[:, 1], marker="x", color="k", s=30, label="acute corners")
     _legend(ax, fontsize=7, loc="upper right")
+    _say_left_out(ax, left_out)
     ax.set_title(f"first-collision positions, {arena.name}")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -167,21 +221,32 @@ def fig_survival(
 ) -> Path:
     """Kaplan-Meier survival to the first collision, one curve per group, over
     ``measure``: ``"steps"`` (the thesis' time) or ``"metres"`` travelled (a robot
-    turning in place survives forever in steps, not in metres)."""
+    turning in place survives forever in steps, not in metres).
+
+    Each curve starts at 1 at the axis' left end (1 step or 1 cm) and ends at the
+    group's longest run (a group whose runs are all censored is a flat line at 1); a
+    group without runs is named in the figure as not drawn."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.5))
+    # The log axis starts at 1 step or 1 cm: a run that collided at once shows there.
+    floor = 1.0 if measure == "steps" else 0.01
+    drawn: list[float] = []
+    left_out = []
     for j, g in enumerate(groups):
         x, cens = g.all_steps() if measure == "steps" else g.all_metres()
         keep = np.isfinite(x)
-        x, cens = x[keep], cens[keep]
-        if measure == "metres":
-            x = np.maximum(x, 0.01)  # a run that never moved shows at 1 cm on the log axis
+        x, cens = np.maximum(x[keep], floor), cens[keep]
         if not len(x):
+            left_out.append(f"{g.label} (no runs)")
             continue
         t, s, lo, hi = stats.kaplan_meier(x, cens)
+        t = np.concatenate([[floor], t, [x.max()]])
+        s, lo, hi = (np.concatenate([[1.0], a, [a[-1] if len(a) else 1.0]]) for a in (s, lo, hi))
         ax.step(t, s, where="post", color=f"C{j}", label=g.label)
         ax.fill_between(t, lo, hi, step="post", color=f"C{j}", alpha=0.12)
-    ax.set_xscale("log")
+        drawn += t.tolist()
+    _log_scale(ax, "x", drawn)
+    _say_left_out(ax, left_out)
     ax.set_xlabel(measure)
     ax.set_ylabel("fraction of runs without a collision")
     ax.set_ylim(0, 1.02)
@@ -270,10 +335,14 @@ def fig_methods(result: dict, path: os.PathLike) -> Path:
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
     width = 0.8 / max(1, len(controllers))
     labelled: set[str] = set()
+    left_out: list[str] = []
     for j, ctrl in enumerate(controllers):
         for i, method in enumerate(methods):
             r = next((x for x in rows if (x["method"], x["controller"]) == (method, ctrl)), None)
-            if r is None or not np.isfinite(r["mean"]):
+            if r is None:
+                continue
+            if not np.isfinite(r["mean"]):
+                left_out.append(f"{method}, {ctrl} (no runs)")
                 continue
             _bar_with_ci(ax, i + j * width, r, width, f"C{j}", None if ctrl in labelled else ctrl)
             labelled.add(ctrl)
@@ -283,6 +352,7 @@ def fig_methods(result: dict, path: os.PathLike) -> Path:
     ax.set_title("learning methods, the same protocol", fontsize=10)
     if labelled:
         _legend(ax, fontsize=8)
+    _say_left_out(ax, left_out)
     if episodes:
         ax = axes[0, 1]
         for k, method in enumerate(dict.fromkeys(r["method"] for r in episodes)):
