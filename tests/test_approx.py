@@ -747,3 +747,13 @@ def test_an_unconverged_network_is_recorded_not_warned():
     line = 2.0 * X[:, 0] + 1.0
     easy = MLPApproximator(1, activation="identity", random_state=0, max_iter=5000).fit(X, line)
     assert easy.converged_ is True and easy.n_iter_ < 5000
+
+
+def test_the_iteration_limit_of_a_fit_is_bounded_before_work():
+    from qlwr.approx.mlp import MAX_ITERATIONS
+
+    rng = np.random.default_rng(0)
+    X, y = rng.uniform(0, 255, size=(50, 5)), rng.normal(size=(50, 4))
+    with pytest.raises(ValueError, match=r"max_iter: expected an integer in \[1, 100,000\]"):
+        MLPApproximator(max_iter=MAX_ITERATIONS + 1).fit(X, y)
+    assert MLPApproximator(random_state=0, max_iter=2).fit(X, y).n_iter_ == 2

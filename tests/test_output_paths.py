@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from qlwr._files import check_output, output_path
-from qlwr.cli import build_parser, main
+from qlwr.cli import build_parser, main, output_arg
 
 OUTPUT_OPTIONS = {"--out", "--csv", "--parquet", "--json", "--best", "--study", "--png"}
 OUTPUT_OPTIONS |= {"--record", "--screenshot"}
@@ -49,10 +49,10 @@ def _output_actions() -> list[tuple[str, argparse.Action]]:
     return found
 
 
-def test_every_output_option_goes_through_output_path():
+def test_every_output_option_goes_through_output_arg():
     found = _output_actions()
     assert len(found) >= 15
-    wrong = [f"{n} {a.option_strings[0]}" for n, a in found if a.type is not output_path]
+    wrong = [f"{n} {a.option_strings[0]}" for n, a in found if a.type is not output_arg]
     assert not wrong
 
 
@@ -71,3 +71,16 @@ def test_commands_write_into_b_and_create_no_a(argv, tmp_path, monkeypatch):
     assert not (tmp_path / "a").exists()
     assert (tmp_path / "b").is_dir() and os.listdir(tmp_path / "b")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["b"]
+
+
+def test_an_empty_output_name_is_refused_not_read_as_the_current_folder(
+    tmp_path, monkeypatch, capsys
+):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exc:
+        main(["train", "--steps", "10k", "--out", ""])
+    assert exc.value.code == 2
+    assert "argument --out: expected a file or folder name, got an empty string" in (
+        capsys.readouterr().err
+    )
+    assert list(tmp_path.iterdir()) == []

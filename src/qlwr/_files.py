@@ -296,6 +296,44 @@ def check_output(
     return path
 
 
+_PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def _is_png(path: Path) -> bool:
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(len(_PNG_MAGIC)) == _PNG_MAGIC
+    except OSError:
+        return False
+
+
+def check_png(path: os.PathLike[str] | str, *, option: str) -> Path:
+    """Refuse a PNG target whose name does not end in ``.png`` or that names another file.
+
+    Parameters
+    ----------
+    path
+        Where the image would go.
+    option
+        How error messages name it (``"--png"``, ``"--screenshot"``).
+
+    Returns
+    -------
+    Path
+        The path to write (:func:`check_output`).
+
+    Raises
+    ------
+    ValueError
+        If ``path`` does not end in ``.png``, is a folder, or is an existing file that
+        is not a PNG image (a Q-table, a run record, ...); nothing is written.
+    """
+    path = output_path(path)
+    if path.suffix.lower() != ".png":
+        raise ValueError(f"{option} {path}: expected a file name ending in .png")
+    return check_output(path, option=option, kind="a PNG image", is_kind=_is_png)
+
+
 def atomic_write_bytes(path: os.PathLike[str] | str, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically (see :func:`atomic_output`).
 
@@ -583,6 +621,7 @@ __all__ = [
     "atomic_write_bytes",
     "atomic_write_text",
     "check_output",
+    "check_png",
     "output_path",
     "read_npz",
     "seal",

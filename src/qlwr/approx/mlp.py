@@ -36,6 +36,10 @@ MAX_WEIGHTS = 1_000_000
 """The most weights (biases included) a network may have: L-BFGS keeps some twenty
 copies of them, and the thesis' networks have a few hundred."""
 
+MAX_ITERATIONS = 100_000
+"""The most solver iterations a fit may be given: the thesis' networks converge in a
+few hundred, and a fit that cannot would otherwise run for hours before failing."""
+
 _ACTIVATIONS = ("identity", "logistic", "tanh", "relu")
 
 
@@ -87,7 +91,7 @@ class MLPApproximator(RegressorMixin, BaseEstimator):
     alpha : float, default=1e-4
         L2 penalty.
     max_iter : int, default=1000
-        Maximum solver iterations.
+        Maximum solver iterations, at most :data:`MAX_ITERATIONS`.
     tol : float, default=1e-4
         Solver tolerance.
     oversize_factor : float, default=1.5
@@ -212,6 +216,12 @@ class MLPApproximator(RegressorMixin, BaseEstimator):
             raise ValueError(
                 f"activation must be one of {list(_ACTIVATIONS)}, got {self.activation!r}"
             )
+        limit = self.max_iter
+        if isinstance(limit, numbers.Integral) and not isinstance(limit, bool):
+            if limit > MAX_ITERATIONS:
+                raise ValueError(
+                    f"max_iter: expected an integer in [1, {MAX_ITERATIONS:,}], got {limit:,}"
+                )
         X, y = validate_data(self, X, y, multi_output=True, y_numeric=True, dtype=np.float64)
         n, d = X.shape
         Y = np.asarray(y, dtype=np.float64).reshape(n, -1)

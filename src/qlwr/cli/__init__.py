@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from pathlib import Path
 
 COMMANDS = (
     "demo",
@@ -32,6 +33,27 @@ def check_lowest(args: argparse.Namespace, lowest: dict[str, int]) -> None:
         if value is not None and value < low:
             flag = "--" + name.replace("_", "-")
             raise ValueError(f"{flag}: expected an integer >= {low:,}, got {value:,}")
+
+
+def output_arg(text: str) -> Path:
+    """The argparse type of an option that names an output file or folder: the path
+    :func:`qlwr._files.output_path` finds (``a/../b`` is ``b``); an empty name is refused
+    (it would mean the current folder)."""
+    from qlwr._files import output_path
+
+    if not text:
+        raise argparse.ArgumentTypeError("expected a file or folder name, got an empty string")
+    return output_path(text)
+
+
+def check_out_folder(args: argparse.Namespace) -> None:
+    """Refuse an ``--out`` folder that is an existing file, before any work."""
+    out = getattr(args, "out", None)
+    if isinstance(out, Path) and out.exists() and not out.is_dir():
+        raise ValueError(
+            f"--out {out}: an existing file, not a folder; expected a folder name (nothing "
+            "was written)"
+        )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -68,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        check_out_folder(args)
         return int(args._run(args) or 0)
     except KeyboardInterrupt:
         print("\ninterrupted", file=sys.stderr)

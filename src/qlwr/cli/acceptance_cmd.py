@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from qlwr._files import output_path
+from qlwr.cli import output_arg
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -24,7 +24,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "--arena", action="append", metavar="A", help="arenas (default: arena1 arena2 arena3)"
     )
     p.add_argument("--recovery-steps", type=int, default=300_000, help="steps per recovery run")
-    p.add_argument("--json", type=output_path, metavar="FILE", help="write the measures to FILE")
+    p.add_argument("--json", type=output_arg, metavar="FILE", help="write the measures to FILE")
     return p
 
 

@@ -6,12 +6,12 @@ import argparse
 import time
 from pathlib import Path
 
-from qlwr._files import output_path
+from qlwr.cli import output_arg
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="a short simulator run: sensor readings, steps/s, a PNG")
-    p.add_argument("--out", type=output_path, default=Path("demo-output"), help="output folder")
+    p.add_argument("--out", type=output_arg, default=Path("demo-output"), help="output folder")
     p.add_argument("--arena", default="arena1", help="arena name or path")
     p.add_argument("--steps", type=int, default=2_000_000, help="random steps to time")
     p.add_argument("--seed", type=int, default=0)

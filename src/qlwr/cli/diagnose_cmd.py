@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from qlwr._files import output_path
+from qlwr.cli import output_arg
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -27,7 +27,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--runs", type=int, default=64, help="start poses (default 64)")
     p.add_argument("--steps", type=int, default=6000, help="steps per run (default 6000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the start poses and noise")
-    p.add_argument("--out", type=output_path, help="output folder (default RUN_DIR/diagnose)")
+    p.add_argument("--out", type=output_arg, help="output folder (default RUN_DIR/diagnose)")
     return p
 
 

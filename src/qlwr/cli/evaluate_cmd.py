@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from qlwr._files import output_path
+from qlwr.cli import output_arg
 
 try:
     import tomllib
@@ -28,7 +28,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         help="run an evaluation sweep (TOML experiment file or flags) into a results store",
     )
     p.add_argument("experiment", nargs="?", type=Path, help="TOML experiment file")
-    p.add_argument("--out", type=output_path, required=True, help="output folder")
+    p.add_argument("--out", type=output_arg, required=True, help="output folder")
     p.add_argument("--arenas", type=lambda s: tuple(s.split(",")), help="e.g. arena1,arena2")
     p.add_argument("--seeds", type=_ints, help="training seeds, e.g. 0,1,2")
     p.add_argument("--train-steps", type=int, help="Q-learning updates per table")

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from qlwr._files import output_path
+from qlwr.cli import output_arg
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -23,16 +23,16 @@ def add_parser(sub) -> argparse.ArgumentParser:
         metavar="SOURCE",
         help="results.sqlite, an export .parquet, or a folder holding one of them",
     )
-    p.add_argument("--out", type=output_path, help="output folder (default: next to the source)")
+    p.add_argument("--out", type=output_arg, help="output folder (default: next to the source)")
     p.add_argument(
         "--sweep",
         default=None,
         help="sweep id (default: a reproduction's own, else the only or latest one)",
     )
-    p.add_argument("--csv", type=output_path, help="also export the runs to this CSV file")
+    p.add_argument("--csv", type=output_arg, help="also export the runs to this CSV file")
     p.add_argument(
         "--parquet",
-        type=output_path,
+        type=output_arg,
         help="also export the sweep to this Parquet file, from which `qlwr report FILE` "
         "renders the same report (needs pip install qlwr[parquet])",
     )

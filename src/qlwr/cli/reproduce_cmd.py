@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from qlwr._files import output_path
+from qlwr.cli import output_arg
 from qlwr.cli.train_cmd import parse_count
 
 
@@ -18,7 +18,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "collision in every arena, measure recovery and coverage, and write "
         "DIR/results.sqlite, DIR/report.md and DIR/figures/*.png.",
     )
-    p.add_argument("--out", type=output_path, default=Path("reproduction"), help="output folder")
+    p.add_argument("--out", type=output_arg, default=Path("reproduction"), help="output folder")
     p.add_argument(
         "--design",
         type=Path,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from qlwr._files import output_path
+from qlwr.cli import output_arg
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -19,7 +19,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "against the table in steps and metres to the first collision. Resumable; writes "
         "DIR/sensitivity.json and DIR/sensitivity.md.",
     )
-    p.add_argument("--out", type=output_path, required=True, help="output folder")
+    p.add_argument("--out", type=output_arg, required=True, help="output folder")
     p.add_argument("--steps", type=parse_count, default=20_000_000, help="updates per table")
     p.add_argument("--seeds", type=int, default=2, help="training seeds per variant (2)")
     p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")

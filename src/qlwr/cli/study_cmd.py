@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from qlwr._files import output_path
+from qlwr.cli import output_arg
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -23,7 +23,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "DIR/thesis-checks.md. Resumable: a study measured with the same budget is reused.",
     )
     p.add_argument("names", nargs="+", metavar="NAME", help="studies to run, or 'all'")
-    p.add_argument("--out", type=output_path, required=True, help="output folder")
+    p.add_argument("--out", type=output_arg, required=True, help="output folder")
     p.add_argument("--seeds", type=int, default=d.seeds, help=f"tables per condition ({d.seeds})")
     p.add_argument(
         "--steps", type=parse_count, default=d.steps, help=f"updates per table ({d.steps:,})"

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from qlwr._counts import parse_count
-from qlwr._files import output_path
+from qlwr.cli import output_arg
 from qlwr.learn.methods import get_method, methods
 
 DEFAULT_ARENA = "arena1"
@@ -35,7 +35,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "collisions.npz, convergence.png and checkpoint.npz into --out.",
     )
     p.add_argument(
-        "--out", type=output_path, required=True, help="run folder (parent folder with --seeds)"
+        "--out", type=output_arg, required=True, help="run folder (parent folder with --seeds)"
     )
     p.add_argument("--arena", default=None, help=f"arena name or path (default {DEFAULT_ARENA})")
     p.add_argument(

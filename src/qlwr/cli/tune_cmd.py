@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from qlwr._files import output_path
+from qlwr.cli import output_arg
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -21,7 +21,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "The study is kept in an SQLite file: rerun the command to add trials, or run it "
         "from several shells at once to share the search.",
     )
-    p.add_argument("--study", type=output_path, required=True, help="the study's SQLite file")
+    p.add_argument("--study", type=output_arg, required=True, help="the study's SQLite file")
     p.add_argument("--trials", type=int, default=20, help="trials to add (default 20)")
     p.add_argument(
         "--train-steps", type=parse_count, default=10_000_000, help="updates per trial (10M)"
@@ -34,7 +34,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         help="preset the unsearched settings come from (default thesis-literal)",
     )
     p.add_argument(
-        "--best", type=output_path, metavar="FILE", help="write the best trial as a preset"
+        "--best", type=output_arg, metavar="FILE", help="write the best trial as a preset"
     )
     return p
 

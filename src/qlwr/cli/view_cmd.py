@@ -7,7 +7,7 @@ import math
 import time
 from pathlib import Path
 
-from qlwr._files import output_path
+from qlwr.cli import output_arg
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -50,14 +50,14 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--no-rays", action="store_true", help="start with the IR rays hidden")
     p.add_argument("--heat", action="store_true", help="start with the coverage heat shown")
     p.add_argument(
-        "--out", type=output_path, default=Path("."), help="folder for screenshots and recordings"
+        "--out", type=output_arg, default=Path("."), help="folder for screenshots and recordings"
     )
     p.add_argument("--run", metavar="PATH", help="a trained run whose Q-values the panel shows")
-    p.add_argument("--record", type=output_path, help="record to this .gif or .mp4 file")
+    p.add_argument("--record", type=output_arg, help="record to this .gif or .mp4 file")
     p.add_argument("--headless", action="store_true", help="no window: run --steps and save")
     p.add_argument("--steps", type=int, help="steps of a --headless run (default: 1000)")
     p.add_argument(
-        "--screenshot", type=output_path, help="PNG of the last frame of a --headless run"
+        "--screenshot", type=output_arg, help="PNG of the last frame of a --headless run"
     )
     p.add_argument(
         "--frame-steps",

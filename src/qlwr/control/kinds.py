@@ -47,8 +47,16 @@ def _check_seed(label: str, options: dict[str, Any]) -> None:
 
 
 def _check_nn(label: str, options: dict[str, Any]) -> None:
+    from qlwr.approx.mlp import MAX_ITERATIONS
+
     if "oversize_factor" in options and options.get("size") != "oversized":
         raise ValueError(f"controller {label!r}: oversize_factor only applies with size=oversized")
+    limit = options.get("max_iter")
+    if isinstance(limit, int) and not isinstance(limit, bool) and limit > MAX_ITERATIONS:
+        raise ValueError(
+            f"controller {label!r}: max_iter: expected an integer in [1, {MAX_ITERATIONS:,}], "
+            f"got {limit:,}"
+        )
 
 
 def _nn_payload(p: dict[str, Any]) -> dict[str, Any]:

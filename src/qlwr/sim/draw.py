@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from qlwr._files import atomic_output, check_png
 from qlwr.sim.world import World
 
 BACKGROUND = (250, 250, 246)
@@ -268,8 +269,9 @@ class Renderer:
             self.clock.tick(fps)
 
     def save_png(self, path: str | os.PathLike) -> None:
-        """Save the latest frame as a PNG file."""
-        self.pg.image.save(self.surface, os.fspath(path))
+        """Save the latest frame as a PNG file, written whole or not at all."""
+        with atomic_output(path, "wb") as fh:
+            self.pg.image.save(self.surface, fh, "png")
 
     def close(self) -> None:
         """Close the window, if one was opened."""
@@ -280,9 +282,11 @@ class Renderer:
 
 def draw_png(world: World, path: str | os.PathLike, rays: bool = True, seed: int = 0) -> Path:
     """Draw ``world``'s arena with its robot at a random free pose (drawn from
-    ``seed``) and, with ``rays``, the IR rays of that pose, to the PNG ``path``."""
+    ``seed``) and, with ``rays``, the IR rays of that pose, to the PNG ``path`` (which
+    must end in ``.png`` and may only replace a PNG image, :func:`qlwr._files.check_png`)."""
     from qlwr.sim.simulator import Simulator
 
+    path = check_png(path, option="path")
     sim = Simulator(world, seed=seed)
     renderer = Renderer(sim.world)
     renderer.draw(sim.robot.pose, sim.rays() if rays else None, sim.robot.obs)

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from qlwr._files import atomic_output, check_output
+from qlwr._files import atomic_output, check_png
 from qlwr.control.base import Controller, QValueSource
 from qlwr.sim.arena import list_arenas
 from qlwr.sim.draw import Renderer, coverage_overlay, import_pygame, surface_array
@@ -124,17 +124,6 @@ def _nearest_speed_index(speed: float) -> int:
     return min(range(len(finite)), key=lambda k: abs(math.log(finite[k] / speed)))
 
 
-_PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-
-
-def _is_png(path: Path) -> bool:
-    try:
-        with open(path, "rb") as fh:
-            return fh.read(len(_PNG_MAGIC)) == _PNG_MAGIC
-    except OSError:
-        return False
-
-
 def check_screenshot(path: str | os.PathLike, option: str = "--screenshot") -> Path:
     """Refuse a screenshot name that does not end in ``.png`` or names another file.
 
@@ -156,10 +145,7 @@ def check_screenshot(path: str | os.PathLike, option: str = "--screenshot") -> P
         If ``path`` does not end in ``.png``, is a folder, or is an existing file that
         is not a PNG image (a Q-table, a run record, ...); nothing is written.
     """
-    path = Path(path)
-    if path.suffix.lower() != ".png":
-        raise ValueError(f"{option} {path}: expected a file name ending in .png")
-    return check_output(path, option=option, kind="a PNG image", is_kind=_is_png)
+    return check_png(path, option=option)
 
 
 class ViewerApp:

@@ -103,7 +103,9 @@ def make_controller(spec: str, seed: int | None = None) -> Controller:
         controller = loader(spec)
     except (OSError, KeyError, ValueError) as exc:
         hint = f" (needs {_NEEDS[spec]}: run `qlwr train` first)" if spec in _NEEDS else ""
-        raise ValueError(f"controller {spec!r}: {exc}{hint}") from exc
+        named = f"controller {spec!r}: "
+        text = str(exc) if str(exc).startswith(named) else f"{named}{exc}"  # named once
+        raise ValueError(f"{text}{hint}") from exc
     if not callable(controller):
         raise ValueError(
             f"controller {spec!r}: qlwr.control.load_controller returned "
