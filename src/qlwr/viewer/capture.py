@@ -9,21 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
-from qlwr._files import atomic_output, check_output
+from qlwr._files import atomic_output, check_png
 from qlwr.viewer.recorder import Recorder, ffmpeg_available, next_free_path
 
 RECORD_FPS = 15  # frames per second of recordings made from the window
-
-_PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-
-
-def _is_png(path: Path) -> bool:
-    try:
-        with open(path, "rb") as fh:
-            return fh.read(len(_PNG_MAGIC)) == _PNG_MAGIC
-    except OSError:
-        return False
-
 
 def check_screenshot(path: str | os.PathLike, option: str = "--screenshot") -> Path:
     """Refuse a screenshot name that does not end in ``.png`` or names another file.
@@ -46,10 +35,7 @@ def check_screenshot(path: str | os.PathLike, option: str = "--screenshot") -> P
         If ``path`` does not end in ``.png``, is a folder, or is an existing file that
         is not a PNG image (a Q-table, a run record, ...); nothing is written.
     """
-    path = Path(path)
-    if path.suffix.lower() != ".png":
-        raise ValueError(f"{option} {path}: expected a file name ending in .png")
-    return check_output(path, option=option, kind="a PNG image", is_kind=_is_png)
+    return check_png(path, option=option)
 
 
 class CaptureMixin:
