@@ -23,7 +23,6 @@ from qlwr.baselines.dqn import (
     MODEL_FILE,
     RUN_FILE,
     DQNController,
-    make_env,
     scale_observation,
     train_dqn,
 )
@@ -243,12 +242,57 @@ def test_dqn_specs_are_checked_before_loading(tmp_path: Path) -> None:
         load_controller(f"dqn:{other}")
 
 
-def test_training_env_scales_and_truncates() -> None:
-    env = make_env("default", "arena1", episode_steps=5)
+@pytest.mark.deep
+def test_training_env_scales_and_truncates(sb3: Any) -> None:
+    from qlwr.baselines.sb3_vec_env import training_env
+
+    env = training_env(2, episode_steps=5)
     assert env.observation_space.low.min() == 0.0 and env.observation_space.high.max() == 1.0
-    obs, _ = env.reset(seed=0)
-    raw = env.unwrapped._robot.obs
+    env.seed(0)
+    obs = env.reset()
+    raw = env.venv.venv.venv.robots.obs
     np.testing.assert_array_equal(obs, scale_observation(raw, np.float32([255] * 4 + [1] * 4)))
-    truncated = [env.step(0)[3] for _ in range(5)]
-    assert truncated == [False] * 4 + [True]
-    assert all(0.0 <= v <= 1.0 for v in obs)
+    dones = []
+    for _ in range(5):
+        obs, _, done, infos = env.step(np.zeros(2, dtype=np.int64))
+        dones.append(bool(done[0]))
+    assert dones == [False] * 4 + [True]
+    assert (0.0 <= infos[0]["terminal_observation"]).all()
+    assert (infos[0]["terminal_observation"] <= 1.0).all() and "episode" in infos[0]
+    assert (0.0 <= obs).all() and (obs <= 1.0).all()
+
+
+@pytest.mark.deep
+def test_vector_env_run_equals_the_single_env_run(tiny_run: Path, tmp_path: Path) -> None:
+    """One robot on the vector env trains exactly the network that the single env
+    qlwr/TJPro-v0 under a TimeLimit in SB3's DummyVecEnv trains (the baseline's
+    first setup, whose results docs/baselines.md gives)."""
+    import gymnasium as gym
+    from stable_baselines3 import DQN
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from qlwr.baselines import _sb3
+    from qlwr.baselines.dqn import HYPERPARAMETERS
+
+    high = np.float32([255] * 4 + [1] * 4)
+
+    def single() -> gym.Env:
+        env = gym.make("qlwr/TJPro-v0", arena="arena1", preset="default")
+        env = gym.wrappers.TransformObservation(
+            env,
+            lambda o: scale_observation(o, high),
+            gym.spaces.Box(0.0, 1.0, shape=(8,), dtype=np.float32),
+        )
+        return Monitor(gym.wrappers.TimeLimit(env, max_episode_steps=EPISODE_STEPS))
+
+    hp = {**HYPERPARAMETERS, **TINY}
+    hp.pop("n_envs")
+    model = _sb3.new_model(DQN, DummyVecEnv([single]), hp, seed=0)
+    model.set_logger(_sb3.silent_logger())
+    with _sb3.torch_threads(1):
+        model.learn(STEPS)
+    want = _weights(tiny_run)
+    got = {k: v.numpy() for k, v in model.policy.state_dict().items()}
+    for name in want:
+        np.testing.assert_array_equal(got[name], want[name], err_msg=name)

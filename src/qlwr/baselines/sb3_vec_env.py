@@ -13,11 +13,14 @@ Needs the optional extra ``qlwr[deep]`` (Stable-Baselines3).
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecMonitor
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvWrapper
 
 from qlwr.vector_env import TJProVectorEnv
 
@@ -111,3 +114,89 @@ class TJProSB3VecEnv(VecEnv):
     def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
         """No sub-env is wrapped (the episode limit is the adapter's own)."""
         return [False] * len(self._get_indices(indices))
+
+
+class _Picklable:
+    """A VecEnvWrapper that pickles (checkpoints hold the training env): SB3's wrappers
+    keep their class's members, which hold a ``mappingproxy``; they are rebuilt."""
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state.pop("class_attributes", None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self.class_attributes = dict(inspect.getmembers(self.__class__))
+
+
+class _VecMonitor(_Picklable, VecMonitor):
+    """SB3's ``VecMonitor`` (episode returns and lengths), picklable."""
+
+
+class ScaledVecEnv(_Picklable, VecEnvWrapper):
+    """Observations divided by the space's upper bounds (float32), so they lie in [0, 1].
+
+    The terminal observations passed in ``info`` are scaled alike. Unscaled, the IR
+    inputs would be up to 255 times the switches', and one learning rate could not
+    suit the first layer's weights of both.
+
+    Parameters
+    ----------
+    venv
+        A VecEnv with a ``Box`` observation space of finite, positive upper bounds.
+    """
+
+    def __init__(self, venv: VecEnv) -> None:
+        space = venv.observation_space
+        if not isinstance(space, spaces.Box) or not np.all(
+            np.isfinite(space.high) & (space.high > 0)
+        ):
+            raise ValueError(
+                f"observation space: expected a Box with finite positive bounds, got {space}"
+            )
+        self.high = np.asarray(space.high, dtype=np.float32)
+        """The bounds the observations are divided by."""
+        scaled = spaces.Box(0.0, 1.0, shape=space.shape, dtype=np.float32)
+        super().__init__(venv, observation_space=scaled)
+
+    def _scale(self, obs: Any) -> np.ndarray:
+        return np.asarray(obs, dtype=np.float32) / self.high
+
+    def reset(self) -> np.ndarray:
+        """Reset the wrapped env; scaled observations."""
+        return self._scale(self.venv.reset())
+
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        """Step the wrapped env; scaled observations (terminal ones too)."""
+        obs, rewards, dones, infos = self.venv.step_wait()
+        for info in infos:
+            if "terminal_observation" in info:
+                info["terminal_observation"] = self._scale(info["terminal_observation"])
+        return self._scale(obs), rewards, dones, infos
+
+
+def training_env(
+    num_envs: int, episode_steps: int, preset: Any = "default", arena: str = "arena1"
+) -> VecEnv:
+    """The deep baselines' training env: ``num_envs`` robots on the native vector env,
+    scaled observations, episodes of ``episode_steps`` steps, SB3's episode statistics.
+
+    Parameters
+    ----------
+    num_envs
+        Robots stepped together (an integer >= 1).
+    episode_steps
+        Steps per episode (a truncation: each robot restarts from a random free pose).
+    preset
+        Preset name, file or :class:`~qlwr.presets.Preset`.
+    arena
+        Shipped arena name or arena file.
+
+    Returns
+    -------
+    VecEnv
+        ``VecMonitor(ScaledVecEnv(TJProSB3VecEnv(...)))``, picklable.
+    """
+    env = TJProSB3VecEnv(num_envs, max_episode_steps=episode_steps, preset=preset, arena=arena)
+    return _VecMonitor(ScaledVecEnv(env))

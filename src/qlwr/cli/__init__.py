@@ -17,6 +17,7 @@ COMMANDS = (
     "acceptance",
     "sensitivity",
     "study",
+    "curves",
     "report",
     "view",
     "arenas",

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from qlwr.cli.curves_cmd import add_curve_options, parse_budgets
 from qlwr.cli.train_cmd import parse_count
 
 
@@ -62,6 +63,15 @@ def add_parser(sub) -> argparse.ArgumentParser:
         help="with --extended: env steps per DQN seed (default 200k; 0 leaves DQN out)",
     )
     p.add_argument(
+        "--curves",
+        type=parse_budgets,
+        default=None,
+        metavar="N,...",
+        help="with --extended: also the learning curves at these env-step budgets (e.g. "
+        "1e5,1e6,1e7,4e7), on the protocol's seeds, poses and cap (see qlwr curves)",
+    )
+    add_curve_options(p)
+    p.add_argument(
         "--preset",
         default=None,
         metavar="NAME|PATH",
@@ -94,6 +104,16 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--cells: only applies with --design")
     if args.dqn_steps is not None and not args.extended:
         raise ValueError("--dqn-steps: only applies with --extended")
+    for flag, value in (("--curves", args.curves), ("--limits", args.limits)):
+        if value is not None and not args.extended:
+            raise ValueError(f"{flag}: only applies with --extended")
+    if args.limits is not None and args.curves is None:
+        raise ValueError("--limits: only applies with --curves")
+    curves = None
+    if args.curves is not None:
+        from qlwr.cli.curves_cmd import plan_from
+
+        curves = plan_from(args.curves, args.limits)
     cfg = ProtocolConfig.quick() if args.quick else ProtocolConfig()
     preset = args.preset or DEFAULT_PRESET
     load_preset(preset)  # a bad name or file is refused before any work starts
@@ -107,6 +127,7 @@ def run(args: argparse.Namespace) -> int:
         command=getattr(args, "command_line", None),
         extended=args.extended,
         dqn_steps=DQN_STEPS if args.dqn_steps is None else args.dqn_steps,
+        curves=curves,
     )
     print(f"report: {report}", file=sys.stderr)
     print(report)
@@ -126,6 +147,7 @@ def _design(args: argparse.Namespace) -> int:
             ("--sensitivity", args.sensitivity),
             ("--extended", args.extended),
             ("--dqn-steps", args.dqn_steps),
+            ("--curves", args.curves),
         )
         if value
     ]

@@ -8,7 +8,8 @@ options. :func:`build_controller` builds any of them; a spec string
 (:func:`qlwr.experiments.factory.controller_from_payload`) both end there.
 
 The built-in kinds of :mod:`qlwr.control` are declared in :mod:`qlwr.control.kinds`;
-the DQN baseline's in :mod:`qlwr.baselines.dqn_kind`, found by its entry-point string
+the deep baselines' in :mod:`qlwr.baselines.dqn_kind` and
+:mod:`qlwr.baselines.ppo_kind`, found by their entry-point strings
 so that :mod:`qlwr.control` never imports :mod:`qlwr.baselines`. Another package
 adds a kind with :func:`register_controller_kind`.
 """
@@ -61,6 +62,7 @@ _REGISTRY: dict[str, ControllerKind | str] = {
     "knn": "qlwr.control.kinds:KNN",
     "nn": "qlwr.control.kinds:NN",
     "dqn": "qlwr.baselines.dqn_kind:KIND",
+    "ppo": "qlwr.baselines.ppo_kind:KIND",
 }
 """Name -> kind, or the entry-point string that loads it, in the order error messages list."""
 

@@ -189,9 +189,13 @@ def extended_stage(
     log: Callable[[str], None],
     progress: Any = None,
     dqn_steps: int = DQN_STEPS,
+    curves: Any = None,
 ) -> None:
     """Train the extra tables (and the DQN baseline, ``dqn_steps`` env steps per seed; 0
-    or a missing ``qlwr[deep]`` skips it) and run their sweeps into the store."""
+    or a missing ``qlwr[deep]`` skips it) and run their sweeps into the store; with
+    ``curves`` (a :class:`~qlwr.experiments.curves.CurvesPlan`) also the learning curves
+    at equal experience (:func:`qlwr.experiments.curves.curves_stage`), whose result
+    goes into ``extended.json`` under ``"curves"``."""
     from qlwr.experiments.protocol import work_first_collision, work_recovery
     from qlwr.experiments.runner import run_sweep
     from qlwr.experiments.store import ResultsStore
@@ -225,6 +229,12 @@ def extended_stage(
     summaries.update({f"{label}|{seed}": _dqn_summary(d) for (label, seed), d in dqn_dirs.items()})
     result = extended_result(store_path, summaries)
     result["dqn_note"] = dqn_note
+    if curves is not None:
+        from qlwr.experiments.curves import curves_stage
+
+        result["curves"] = curves_stage(
+            store_path, cfg, curves, runs_dir / "curves", executor, code, log, progress
+        )
     atomic_write_text(store_path.parent / EXTENDED_FILE, json.dumps(result, indent=1) + "\n")
 
 
@@ -433,7 +443,9 @@ def extended_section(
         figs["learning methods beyond the thesis, and iterated VQ per episode"] = (
             figures.fig_methods(result, fig_dir / "extended_methods.png").name
         )
-    return ["", *extended_lines(result)]
+    from qlwr.experiments.curves import curves_section
+
+    return ["", *extended_lines(result), *curves_section(result.get("curves"), figs, fig_dir)]
 
 
 def _pct(x: float) -> str:

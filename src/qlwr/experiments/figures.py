@@ -338,3 +338,57 @@ def fig_methods(result: dict, path: os.PathLike) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def fig_curves(result: dict, path: os.PathLike) -> Path:
+    """Learning curves at equal experience (:mod:`qlwr.experiments.curves`): per
+    controller, the restricted mean steps to the first collision and the collisions
+    per 10,000 steps in recovery runs against env steps, with 95% CIs."""
+    plt = _plt()
+    rows = result["rows"]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+    curves = list(dict.fromkeys((r["method"], r["controller"]) for r in rows))
+    budgets = sorted({r["budget"] for r in rows})
+    # Curves of one budget sit side by side: a small offset in log space keeps the
+    # error bars apart.
+    spread = 0.06 * np.linspace(-1, 1, len(curves)) if len(curves) > 1 else np.zeros(1)
+    for k, (method, controller) in enumerate(curves):
+        mine = sorted(
+            (r for r in rows if (r["method"], r["controller"]) == (method, controller)),
+            key=lambda r: r["budget"],
+        )
+        x = np.array([r["budget"] for r in mine], dtype=float) * 10 ** spread[k]
+        style = {
+            "color": f"C{k % 10}",
+            "marker": "o" if controller != "LWR n=2" else "s",
+            "ls": "-" if controller != "LWR n=2" else "--",
+            "capsize": 3,
+            "label": f"{method}, {controller}",
+        }
+        for ax, key, lo, hi in (
+            (axes[0], "mean", "lo", "hi"),
+            (axes[1], "collisions_per_10k", "collisions_lo", "collisions_hi"),
+        ):
+            y = np.array([r[key] for r in mine], dtype=float)
+            err = np.array(
+                [
+                    [r[key] - r[lo] if np.isfinite(r[lo]) else 0.0 for r in mine],
+                    [r[hi] - r[key] if np.isfinite(r[hi]) else 0.0 for r in mine],
+                ]
+            )
+            ax.errorbar(x, y, yerr=np.maximum(err, 0.0), **style)
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_xticks(budgets, [f"{b:.0e}".replace("e+0", "e") for b in budgets])
+        ax.set_xlabel("env steps of experience (updates of a table, transitions of a network)")
+    axes[0].set_ylabel("restricted mean steps to first collision (95% CI)")
+    axes[0].set_ylim(bottom=0)
+    axes[0].set_title("further is better", fontsize=10)
+    axes[1].set_yscale("symlog", linthresh=1.0)
+    axes[1].set_ylabel("collisions per 10,000 steps, recovery runs (95% CI)")
+    axes[1].set_title("fewer is better", fontsize=10)
+    _legend(axes[0], fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

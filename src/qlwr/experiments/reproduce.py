@@ -213,6 +213,7 @@ def reproduce(
     command: Sequence[str] | None = None,
     extended: bool = False,
     dqn_steps: int = DQN_STEPS,
+    curves: Any = None,
 ) -> Path:
     """Run the whole reproduction into ``out_dir``; return the report's path.
 
@@ -222,7 +223,9 @@ def reproduce(
     a stage trains and evaluates the methods beyond the thesis
     (:mod:`qlwr.experiments.extended`) and the report gains their comparison;
     ``dqn_steps`` is the DQN baseline's budget of env steps per seed (0, or a missing
-    ``qlwr[deep]``, leaves it out).
+    ``qlwr[deep]``, leaves it out), and ``curves`` (a
+    :class:`~qlwr.experiments.curves.CurvesPlan`) adds the learning curves at equal
+    experience to that stage (:mod:`qlwr.experiments.curves`).
 
     ``command`` is recorded in ``out_dir/run.json`` as the command that ran (default:
     ``sys.argv``).
@@ -249,7 +252,9 @@ def reproduce(
     # One reproduction per folder at a time; the OS frees the lock if this one dies.
     with FolderLock(out, "qlwr reproduce"):
         record = RunRecord(out, cfg, list(sys.argv if command is None else command), cluster)
-        return _reproduce(out, cfg, cluster, resume, log, sensitivity, record, extended, dqn_steps)
+        return _reproduce(
+            out, cfg, cluster, resume, log, sensitivity, record, extended, dqn_steps, curves
+        )
 
 
 def refuse_other_protocol(store_path: Path, cfg: ProtocolConfig) -> None:
@@ -312,6 +317,7 @@ def _reproduce(
     record: RunRecord,
     extended: bool = False,
     dqn_steps: int = DQN_STEPS,
+    curves: Any = None,
 ) -> Path:
     from qlwr.experiments.report import write_report
     from qlwr.experiments.reproduce_figures import write_run_figures
@@ -351,6 +357,7 @@ def _reproduce(
                 log,
                 _labelled_progress("extended methods' runs"),
                 dqn_steps,
+                curves,
             )
     with _stage(record, "report", log):
         log("writing the report ...")

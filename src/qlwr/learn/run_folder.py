@@ -27,6 +27,8 @@ CHECKPOINT_FILE = "checkpoint.npz"
 QTABLE_FILE = "qtable.npz"
 HISTORY_FILE = "history.csv"
 RUN_FILE = "run.json"
+SNAPSHOT_DIR = "snapshots"
+"""Where a run keeps its snapshots: ``snapshots/STEPS/``, each a run folder of its own."""
 COVERAGE_FILE = "coverage.npz"
 COLLISIONS_FILE = "collisions.npz"
 SAMPLES_FILE = "samples.npz"
@@ -226,6 +228,12 @@ def load_run(run_dir: os.PathLike[str] | str) -> TrainResult:
     )
 
 
+def snapshot_dir(run_dir: os.PathLike[str] | str, steps: int) -> Path:
+    """The folder of a run's snapshot after ``steps`` steps: a run folder of its own,
+    as the run's outputs would have been had it stopped there."""
+    return Path(run_dir) / SNAPSHOT_DIR / str(int(steps))
+
+
 __all__ = [
     "CHECKPOINT_FILE",
     "COLLISIONS_FILE",
@@ -236,8 +244,10 @@ __all__ = [
     "QTABLE_FILE",
     "RUN_FILE",
     "SAMPLES_FILE",
+    "SNAPSHOT_DIR",
     "History",
     "TrainResult",
     "load_run",
     "read_run_record",
+    "snapshot_dir",
 ]

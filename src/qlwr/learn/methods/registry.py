@@ -7,7 +7,7 @@ compares methods iterates :func:`methods`; it never branches on a method's name.
 
 The built-in methods are named here by entry-point strings (``"module:ATTRIBUTE"``,
 as ``gymnasium.register`` takes them), so this module imports none of them: online
-LWR builds on :mod:`qlwr.control` and DQN on the optional extra ``qlwr[deep]``, both
+LWR builds on :mod:`qlwr.control` and DQN and PPO on the optional extra ``qlwr[deep]``, both
 above :mod:`qlwr.learn`. A method's declaration module stays light (no numba, no
 PyTorch): the command line reads every method's options when it starts. Another
 package adds a method with :func:`register_method` in the process that uses it, or
@@ -142,6 +142,7 @@ _REGISTRY: dict[str, Method | str] = {
     "online-lwr": "qlwr.extended.online_lwr_method:METHOD",
     "iterated-vq": "qlwr.learn.methods.iterated_vq:METHOD",
     "dqn": "qlwr.baselines.dqn_method:METHOD",
+    "ppo": "qlwr.baselines.ppo_method:METHOD",
 }
 _entry_points_read = False
 
