@@ -50,7 +50,17 @@ def spin():
 
 
 def test_builtin_kinds_in_order():
-    assert kind_names() == ("random", "forward", "table", "lwr", "kernel", "knn", "nn", "dqn")
+    assert kind_names() == (
+        "random",
+        "forward",
+        "table",
+        "lwr",
+        "kernel",
+        "knn",
+        "nn",
+        "dqn",
+        "ppo",
+    )
     assert get_controller_kind("dqn").own_runs == "model.zip"
 
 

@@ -63,9 +63,16 @@ def _config(**changes) -> TrainConfig:
 
 
 def test_builtin_methods_in_order():
-    assert method_names() == ("qlearning", "sarsa-lambda", "online-lwr", "iterated-vq", "dqn")
+    assert method_names() == (
+        "qlearning",
+        "sarsa-lambda",
+        "online-lwr",
+        "iterated-vq",
+        "dqn",
+        "ppo",
+    )
     assert method_names(tabular=True) == method_names()[:4]
-    assert [m.name for m in methods(tabular=False)] == ["dqn"]
+    assert [m.name for m in methods(tabular=False)] == ["dqn", "ppo"]
     assert get_method("sarsa-lambda").key == "sarsa"
 
 
