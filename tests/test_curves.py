@@ -24,17 +24,17 @@ NO_DEEP = {"dqn": 1, "ppo": 1}  # below every budget: the deep baselines sit out
 
 
 def _cfg(**kw: Any) -> ProtocolConfig:
-    return ProtocolConfig(
-        arenas=("arena1",),
-        seeds=(0, 1, 2),
-        train_steps=3_000,
-        train_in_each_arena=False,
-        runs=4,
-        max_steps=1_500,
-        chunk_size=4,
-        recovery_steps=2_000,
-        **kw,
-    )
+    base: dict[str, Any] = {
+        "arenas": ("arena1",),
+        "seeds": (0, 1, 2),
+        "train_steps": 3_000,
+        "train_in_each_arena": False,
+        "runs": 4,
+        "max_steps": 1_500,
+        "chunk_size": 4,
+        "recovery_steps": 2_000,
+    }
+    return ProtocolConfig(**{**base, **kw})
 
 
 def test_plan_refuses_bad_budgets_and_limits() -> None:

@@ -348,6 +348,7 @@ def fig_curves(result: dict, path: os.PathLike) -> Path:
     rows = result["rows"]
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
     curves = list(dict.fromkeys((r["method"], r["controller"]) for r in rows))
+    methods = list(dict.fromkeys(r["method"] for r in rows))
     budgets = sorted({r["budget"] for r in rows})
     # Curves of one budget sit side by side: a small offset in log space keeps the
     # error bars apart.
@@ -359,7 +360,7 @@ def fig_curves(result: dict, path: os.PathLike) -> Path:
         )
         x = np.array([r["budget"] for r in mine], dtype=float) * 10 ** spread[k]
         style = {
-            "color": f"C{k % 10}",
+            "color": f"C{methods.index(method) % 10}",
             "marker": "o" if controller != "LWR n=2" else "s",
             "ls": "-" if controller != "LWR n=2" else "--",
             "capsize": 3,
@@ -379,12 +380,14 @@ def fig_curves(result: dict, path: os.PathLike) -> Path:
             ax.errorbar(x, y, yerr=np.maximum(err, 0.0), **style)
     for ax in axes:
         ax.set_xscale("log")
+        ax.minorticks_off()
         ax.set_xticks(budgets, [f"{b:.0e}".replace("e+0", "e") for b in budgets])
         ax.set_xlabel("env steps of experience (updates of a table, transitions of a network)")
     axes[0].set_ylabel("restricted mean steps to first collision (95% CI)")
     axes[0].set_ylim(bottom=0)
     axes[0].set_title("further is better", fontsize=10)
     axes[1].set_yscale("symlog", linthresh=1.0)
+    axes[1].set_ylim(bottom=0)
     axes[1].set_ylabel("collisions per 10,000 steps, recovery runs (95% CI)")
     axes[1].set_title("fewer is better", fontsize=10)
     _legend(axes[0], fontsize=7)
