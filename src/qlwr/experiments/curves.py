@@ -26,7 +26,7 @@ import json
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -412,7 +412,7 @@ def _winner(budget: int, groups: Sequence[Any], gen: np.random.Generator) -> dic
     def name(g: Any) -> str:
         return f"{g.params['method']}, {CONTROLLER_LABELS.get(g.controller, g.controller)}"
 
-    samples = [(name(g), cmp.sample_of(g)) for g in groups]
+    samples = [(name(g), replace(cmp.sample_of(g), label=name(g))) for g in groups]
     samples = [(n, s) for n, s in samples if s.n_runs]
     if not samples:
         return {"budget": budget, "best": None, "verdict": cmp.NOT_JUDGED, "reason": "no runs"}
