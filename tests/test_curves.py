@@ -119,3 +119,46 @@ def test_deep_baselines_join_the_curves(tmp_path: Path) -> None:
     training = {t["method"]: t for t in result["training"]}
     assert training["PPO"]["steps"] == 4_096  # one rollout of 16 robots x 256 steps
     assert training["DQN"]["steps"] == 1_000
+
+
+def _row(budget: int, method: str, controller: str, mean: float) -> dict[str, Any]:
+    return {
+        "budget": budget,
+        "method": method,
+        "controller": controller,
+        "seeds": 5,
+        "n": 50,
+        "mean": mean,
+        "lo": mean - 100,
+        "hi": mean + 100,
+        "median": mean,
+        "censored": 0.1,
+        "stalled": 0.0,
+        "collisions_per_10k": 3.0,
+        "collisions_lo": 1.0,
+        "collisions_hi": 5.0,
+    }
+
+
+def test_the_reproduction_report_gains_the_curves(tmp_path: Path) -> None:
+    from qlwr.experiments.extended import extended_section
+
+    curves = {
+        "budgets": [1_000, 10_000],
+        "rows": [_row(b, "Q-learning", "table", 100.0 * b**0.5) for b in (1_000, 10_000)],
+        "winners": [
+            {"budget": 1_000, "best": "Q-learning, table", "verdict": "reproduced", "reason": "r"},
+            {"budget": 10_000, "best": None, "verdict": "not judged", "reason": "no runs"},
+        ],
+        "training": [],
+    }
+    figs: dict[str, str] = {}
+    lines = extended_section({"rows": [], "curves": curves}, figs, tmp_path)
+    text = "\n".join(lines)
+    assert "## Learning curves at equal experience" in text
+    assert "**Q-learning, table** goes furthest, ahead of every other controller" in text
+    assert "10,000 env steps: not judged (no runs)" in text
+    assert figs == {"learning curves at equal experience": FIGURE_FILE}
+    assert (tmp_path / FIGURE_FILE).stat().st_size > 0
+    without = extended_section({"rows": []}, {}, tmp_path)
+    assert not any("Learning curves" in line for line in without)
