@@ -111,3 +111,16 @@ def test_a_survival_figure_without_runs_says_so_and_one_with_runs_leaves_nothing
     figures.fig_survival([rnd], tmp_path / "a.png", "runs")
     figures.fig_survival([empty], tmp_path / "b.png", "no runs")
     assert left_out == [[], ["Q-table (no runs)"]]
+
+
+def test_an_arena_without_its_own_tables_gets_no_section_of_baselines_alone(tmp_path):
+    # The quick protocol learns its tables in arena1 only; arena2's own-table section
+    # would hold nothing but the random and always-forward rows already shown above it.
+    # (tests/test_reproduce.py checks that a protocol with such tables has the section.)
+    store = partial_store(tmp_path / "X", 10_000, 120, False)
+    assert main(["report", str(store), "--out", str(tmp_path / "out")]) == 0
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "## arena2, Q-tables learned in arena1" in report
+    assert "## arena3, Q-tables learned in arena1" in report
+    assert "## arena2, Q-tables learned in arena2" not in report
+    assert "## arena3, Q-tables learned in arena3" not in report

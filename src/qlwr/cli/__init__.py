@@ -18,6 +18,7 @@ COMMANDS = (
     "acceptance",
     "sensitivity",
     "study",
+    "curves",
     "report",
     "view",
     "arenas",

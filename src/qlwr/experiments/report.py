@@ -164,8 +164,9 @@ def _arena_sections(d: ReportDraft) -> list[str]:
     for arena in d.inputs.arena_names:
         for train_arena in dict.fromkeys([main, arena]):
             table_lines, rows = _arena_table(groups, arena, train_arena, d.rng)
-            if not rows:
-                continue
+            own = train_arena != main
+            if not rows or (own and all(r["group"].train_arena is None for r in rows)):
+                continue  # no tables learned in this arena: the baselines are shown above
             lines += ["", f"## {arena}, Q-tables learned in {train_arena}", "", *table_lines]
             comparison_rows += [
                 {**r, "arena": arena, "label": f"{r['label']} (learned in {train_arena})"}
