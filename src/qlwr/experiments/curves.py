@@ -35,10 +35,8 @@ import numpy as np
 from qlwr.experiments.protocol import (
     PlannedCondition,
     ProtocolConfig,
-    _condition,
+    main_arena_pair,
     plan_chunks,
-    recovery_payload,
-    table_payload,
 )
 
 SWEEP_ID = "curves"
@@ -229,20 +227,14 @@ def build_curve_conditions(cfg: ProtocolConfig, jobs: Sequence[CurveJob]) -> lis
     """Every snapshot's controllers, to the first collision and in a recovery run."""
     from qlwr.learn.run_folder import snapshot_dir
 
-    main = cfg.arenas[0]
     planned = []
     for job in jobs:
         for budget in job.budgets:
             run_dir = str(snapshot_dir(job.run_dir, budget))
+            tags = {"method": job.method.label, "budget": budget}
             for name in job.method.controllers:
                 params = LWR_PARAMS if name == "lwr" else {}
-                tagged = {**params, "method": job.method.label, "budget": budget}
-                cond = _condition(name, main, main, job.seed, tagged)
-                payload = table_payload(cfg, main, name, run_dir, params)
-                planned.append(PlannedCondition(cond, payload))
-                rec = _condition(name, main, main, job.seed, {**tagged, "experiment": "recovery"})
-                rec_payload = recovery_payload(cfg, main, name, run_dir, job.seed, params)
-                planned.append(PlannedCondition(rec, rec_payload, kind="recovery"))
+                planned += main_arena_pair(cfg, name, run_dir, job.seed, params, tags)
     return planned
 
 

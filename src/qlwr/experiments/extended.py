@@ -27,8 +27,8 @@ from qlwr.experiments.protocol import (
     PlannedCondition,
     ProtocolConfig,
     _condition,
+    main_arena_pair,
     plan_chunks,
-    recovery_payload,
     table_payload,
 )
 
@@ -156,12 +156,7 @@ def build_extended_conditions(
     for (label, seed), run_dir in sorted(dirs.items()):
         info = json.loads((Path(run_dir) / "run.json").read_text())
         if info["method"] == "dqn":
-            tagged = {"method": label}
-            payload = table_payload(cfg, main, "dqn", run_dir, {})
-            planned.append(PlannedCondition(_condition("dqn", main, main, seed, tagged), payload))
-            rec = _condition("dqn", main, main, seed, {**tagged, "experiment": "recovery"})
-            rec_payload = recovery_payload(cfg, main, "dqn", run_dir, seed, {})
-            planned.append(PlannedCondition(rec, rec_payload, kind="recovery"))
+            planned += main_arena_pair(cfg, "dqn", run_dir, seed, {}, {"method": label})
             continue
         config = TrainConfig.from_dict(info["config"])
         count = config.method_spec.episodes
@@ -170,13 +165,7 @@ def build_extended_conditions(
             payload = table_payload(cfg, main, "table", run_dir, {"episode": e})
             planned.append(PlannedCondition(cond, payload))
         for name, params in (("table", {}), ("lwr", {"power": 2.0, "degree": 0})):
-            tagged = {**params, "method": label}
-            cond = _condition(name, main, main, seed, tagged)
-            payload = table_payload(cfg, main, name, run_dir, params)
-            planned.append(PlannedCondition(cond, payload))
-            rec = _condition(name, main, main, seed, {**tagged, "experiment": "recovery"})
-            rec_payload = recovery_payload(cfg, main, name, run_dir, seed, params)
-            planned.append(PlannedCondition(rec, rec_payload, kind="recovery"))
+            planned += main_arena_pair(cfg, name, run_dir, seed, params, {"method": label})
     return planned
 
 

@@ -375,6 +375,36 @@ def recovery_payload(
     }
 
 
+def main_arena_pair(
+    cfg: ProtocolConfig,
+    name: str,
+    run_dir: str,
+    seed: int,
+    params: dict[str, Any],
+    tags: dict[str, Any],
+) -> list[PlannedCondition]:
+    """Controller ``name`` over the run in ``run_dir``, in the main arena: its
+    first-collision condition and its recovery condition.
+
+    Both conditions carry ``params`` (the controller's) and ``tags`` (what tells the
+    run apart: its method, budget...); the recovery one also ``experiment =
+    "recovery"``.
+    """
+    main = cfg.arenas[0]
+    tagged = {**params, **tags}
+    return [
+        PlannedCondition(
+            _condition(name, main, main, seed, tagged),
+            table_payload(cfg, main, name, run_dir, params),
+        ),
+        PlannedCondition(
+            _condition(name, main, main, seed, {**tagged, "experiment": "recovery"}),
+            recovery_payload(cfg, main, name, run_dir, seed, params),
+            kind="recovery",
+        ),
+    ]
+
+
 def build_conditions(
     cfg: ProtocolConfig, run_dirs: dict[tuple[str, int], str]
 ) -> list[PlannedCondition]:
