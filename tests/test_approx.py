@@ -242,7 +242,20 @@ def test_lwr_combine_matches_reference(problem, degree, seed):
     expected = ref.lwr_combine_batch(X, Y, Q, idx, dist, w, degree, 1e-6)
     K._lwr_combine_batch(X, Y, Q, idx, dist, w, degree, 1e-6, out)
     tol = 0.0 if degree == 0 else 1e-6
-    assert_allclose(out, expected, rtol=tol, atol=tol * (1 + np.abs(expected).max()))
+    if degree == 1:
+        # Where every weighted neighbour is one point, the centred covariance is zero
+        # in exact arithmetic and rounding noise in floating point, which the twins sum
+        # in different orders: the fitted slope is noise in both, so they are compared
+        # only where the weighted neighbours spread.
+        fit = [_spread(X[idx[i]][w[i] > 0]) for i in range(len(Q))]
+        out, expected = out[fit], expected[fit]
+    scale = 1 + np.abs(expected).max(initial=0.0)
+    assert_allclose(out, expected, rtol=tol, atol=tol * scale)
+
+
+def _spread(points: np.ndarray) -> bool:
+    """Whether the points are not all one point (a line can be fitted through them)."""
+    return len(points) > 1 and bool(np.ptp(points, axis=0).max() > 0)
 
 
 @SETTINGS
