@@ -225,6 +225,26 @@ def test_resume_is_bit_identical(tmp_path):
     assert_same_run(straight, resumed)
 
 
+def test_resuming_a_finished_run_changes_no_file(tmp_path):
+    cfg = small_config(steps=40_000)
+    Trainer(cfg, tmp_path / "run").run()
+    before = {f.name: f.read_bytes() for f in sorted((tmp_path / "run").iterdir())}
+    again = open_run(cfg, tmp_path / "run", resume=True)
+    assert again.step == 40_000
+    again.run()
+    after = {f.name: f.read_bytes() for f in sorted((tmp_path / "run").iterdir())}
+    assert after.keys() == before.keys()
+    assert [n for n in before if before[n] != after[n]] == []
+
+
+def test_a_finished_run_without_its_outputs_gets_them_on_resume(tmp_path):
+    cfg = small_config(steps=40_000)
+    Trainer(cfg, tmp_path / "run").run()
+    (tmp_path / "run" / "run.json").unlink()  # killed after the last checkpoint
+    open_run(cfg, tmp_path / "run", resume=True).run()
+    assert json.loads((tmp_path / "run" / "run.json").read_text())["summary"]["steps"] == 40_000
+
+
 def test_resume_from_periodic_checkpoint_and_extend(tmp_path):
     cfg = small_config(steps=40_000)
     first = Trainer(cfg, tmp_path / "run")

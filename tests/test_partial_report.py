@@ -124,3 +124,17 @@ def test_an_arena_without_its_own_tables_gets_no_section_of_baselines_alone(tmp_
     assert "## arena3, Q-tables learned in arena1" in report
     assert "## arena2, Q-tables learned in arena2" not in report
     assert "## arena3, Q-tables learned in arena3" not in report
+
+
+def test_the_acceptance_section_says_why_it_is_empty_only_without_recovery_runs():
+    from qlwr.experiments.report import _no_recovery_note
+
+    nan = float("nan")
+
+    def row(coverage: float) -> dict:
+        m = {"coverage": coverage, "stuck_fraction": 0.0, "stalled_fraction": 0.01}
+        return {"arena": "arena1", "table": dict(m), "lwr": dict(m)}
+
+    note = _no_recovery_note([row(nan), row(nan)])
+    assert any("No recovery runs" in line for line in note)
+    assert _no_recovery_note([row(nan), row(0.91)]) == []

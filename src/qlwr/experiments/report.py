@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -249,8 +250,22 @@ def _acceptance_section(d: ReportDraft) -> list[str]:
         f"in its recovery runs with at most {MAX_STUCK:.0%} stuck windows, and at most "
         f"{MAX_STALLED:.0%} of the first-collision runs of the table and of LWR stall "
         "(reach the cap while their last 2,000 steps stay within one body diameter).",
+        *_no_recovery_note(acc),
         "",
         *_acceptance_lines(acc),
+    ]
+
+
+def _no_recovery_note(rows: list[dict]) -> list[str]:
+    """Why the table has no coverage, stuck windows or verdict when no recovery run
+    was made (a design may leave them out of a cell)."""
+    if any(math.isfinite(r[k]["coverage"]) for r in rows for k in ("table", "lwr")):
+        return []
+    return [
+        "",
+        "No recovery runs were made here, so coverage, stuck windows, collisions per "
+        "10,000 steps and acceptance are not measured (n/a); only the stalled share of "
+        "the first-collision runs is.",
     ]
 
 

@@ -217,8 +217,12 @@ class Trainer:
                 progress(self._progress(target, run_step, run_t0))
         self._add_segment(started, start_step, t0)
         if self.out_dir is not None:
-            self.save_checkpoint()
-            if self.step == cfg.steps:
+            # A resume with nothing left to train leaves the folder as it was: its
+            # files keep the commit and times of the code that trained them.
+            ran = self.step > run_step
+            if ran:
+                self.save_checkpoint()
+            if self.step == cfg.steps and (ran or not (self.out_dir / RUN_FILE).exists()):
                 self.write_outputs(self.out_dir)
         return self.result()
 
