@@ -14,6 +14,7 @@ from qlwr.viewer.recorder import Recorder, ffmpeg_available, next_free_path
 
 RECORD_FPS = 15  # frames per second of recordings made from the window
 
+
 def check_screenshot(path: str | os.PathLike, option: str = "--screenshot") -> Path:
     """Refuse a screenshot name that does not end in ``.png`` or names another file.
 
