@@ -12,7 +12,7 @@ import pytest
 from qlwr.cli import main
 from qlwr.experiments.protocol import ProtocolConfig
 from qlwr.experiments.reproduce import STORE_FILE, SWEEP_ID
-from qlwr.experiments.store import ResultsStore
+from qlwr.sweeps.store import ResultsStore
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "bad-input.md"
 ROW = re.compile(r"^\| `(qlwr [^`]+)` \| `([^`]+)` \|$")
@@ -64,7 +64,7 @@ def damaged_export(path: Path) -> None:
     import tempfile
 
     from qlwr.experiments.export import write_export
-    from qlwr.experiments.store_schema import Condition
+    from qlwr.sweeps.store_schema import Condition
 
     with tempfile.TemporaryDirectory() as tmp:
         store_path = Path(tmp) / STORE_FILE

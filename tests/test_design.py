@@ -23,7 +23,7 @@ from qlwr.cli import main
 from qlwr.experiments.design import DesignError, load_design
 from qlwr.experiments.protocol import ProtocolConfig
 from qlwr.experiments.results import load_groups
-from qlwr.experiments.store import ResultsStore
+from qlwr.sweeps.store import ResultsStore
 
 REPO = Path(__file__).resolve().parents[1]
 CELL_PRESET = REPO / "docs/results/thesis-scale/design/cells/thesis-fans-thesis-rewards.toml"
@@ -237,7 +237,7 @@ def test_a_cell_maps_to_a_protocol_and_single_protocols_are_unchanged():
 def test_recovery_runs_are_averaged_over_start_poses():
     from qlwr.control.evaluate import recovery_run
     from qlwr.experiments.protocol import _world, start_poses, work_recovery
-    from qlwr.experiments.runner import Chunk, start_seed
+    from qlwr.sweeps.runner import Chunk, start_seed
 
     payload = {
         "arena": "arena1",

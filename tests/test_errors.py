@@ -9,12 +9,12 @@ from concurrent.futures import ProcessPoolExecutor
 import pytest
 
 from qlwr.control.io import ControllerFileError
-from qlwr.experiments.runner import ChunkError, SweepAborted
-from qlwr.experiments.store_schema import StoreError
 from qlwr.learn.checkpoint import CheckpointError
 from qlwr.presets import PresetError
 from qlwr.sim.arena import ArenaError, load_arena
 from qlwr.study.tune import StudyFileError
+from qlwr.sweeps.runner import ChunkError, SweepAborted
+from qlwr.sweeps.store_schema import StoreError
 
 ERRORS = [
     ArenaError("arena file x.toml", "wall.vertices", "too few", "at least 3 vertices"),

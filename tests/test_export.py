@@ -11,8 +11,8 @@ import pytest
 
 from qlwr.cli import main
 from qlwr.experiments.export import METADATA_KEY, is_export, read_export, write_export
-from qlwr.experiments.store import ResultsStore
-from qlwr.experiments.store_schema import RUN_COLUMNS, Condition
+from qlwr.sweeps.store import ResultsStore
+from qlwr.sweeps.store_schema import RUN_COLUMNS, Condition
 
 pytest.importorskip("pyarrow")
 

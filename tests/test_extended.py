@@ -9,7 +9,7 @@ import pytest
 from qlwr.experiments.extended import EXTENDED_FILE, SWEEP_ID, extended_lines, extra_methods
 from qlwr.experiments.protocol import ProtocolConfig
 from qlwr.experiments.reproduce import reproduce
-from qlwr.experiments.store import ResultsStore
+from qlwr.sweeps.store import ResultsStore
 
 TINY = ProtocolConfig(
     arenas=("arena1",),

@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from qlwr.experiments.reproduce import RUN_FILE, STORE_FILE, SWEEP_ID
-from qlwr.experiments.store import ResultsStore
-from qlwr.experiments.store_schema import StoreError
+from qlwr.sweeps.store import ResultsStore
+from qlwr.sweeps.store_schema import StoreError
 
 QLWR = [sys.executable, "-c", "import sys; from qlwr.cli import main; sys.exit(main())"]
 

@@ -6,12 +6,12 @@ from __future__ import annotations
 import pytest
 
 from qlwr.cli import main
-from qlwr.experiments.chunks import Chunk, ChunkResult
 from qlwr.experiments.protocol import ProtocolConfig, table_payload, work_first_collision
 from qlwr.experiments.report import write_report
 from qlwr.experiments.reproduce import STORE_FILE, SWEEP_ID
 from qlwr.experiments.results import FIT_CONVERGED, FIT_ITERATIONS
-from qlwr.experiments.store import Condition, ResultsStore
+from qlwr.sweeps.chunks import Chunk, ChunkResult
+from qlwr.sweeps.store import Condition, ResultsStore
 
 CFG = ProtocolConfig(arenas=("arena1",), seeds=(0, 1), runs=4, max_steps=300, chunk_size=2)
 NOT_CONVERGED = "NOT CONVERGED"

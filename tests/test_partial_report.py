@@ -13,7 +13,7 @@ from qlwr.experiments import figures
 from qlwr.experiments.protocol import ProtocolConfig, build_conditions, plan_chunks
 from qlwr.experiments.reproduce import STORE_FILE, SWEEP_ID
 from qlwr.experiments.results import ConditionGroup, load_groups
-from qlwr.experiments.store import ResultsStore
+from qlwr.sweeps.store import ResultsStore
 
 CFG = ProtocolConfig.quick()
 

@@ -12,7 +12,7 @@ from qlwr.analysis.verdicts import VERDICTS
 from qlwr.cli import main
 from qlwr.experiments.protocol import ProtocolConfig, build_conditions
 from qlwr.experiments.results import load_groups
-from qlwr.experiments.store import ResultsStore
+from qlwr.sweeps.store import ResultsStore
 
 TINY = """
 [protocol]
@@ -336,7 +336,7 @@ def test_coverage_figure_shows_the_heat_map(tmp_path):
 def test_a_store_of_another_protocol_is_refused_naming_each_field(tmp_path, capsys):
     from qlwr._json import config_differences
     from qlwr.experiments.reproduce import STORE_FILE, SWEEP_ID
-    from qlwr.experiments.store_schema import StoreError
+    from qlwr.sweeps.store_schema import StoreError
 
     stored = ProtocolConfig.quick().to_dict()
     with ResultsStore(tmp_path / STORE_FILE) as store:

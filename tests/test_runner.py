@@ -1,4 +1,4 @@
-"""Tests for qlwr.experiments.runner and .cluster: chunked sweeps on a local process
+"""Tests for qlwr.sweeps.runner and .cluster: chunked sweeps on a local process
 pool and on Dask, interrupted and resumed, with identical results everywhere.
 
 Dask schedulers, workers and dashboards are bound to 127.0.0.1 and torn down in
@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from qlwr.experiments.cluster import dashboard_link, dask_client, get_executor, parse_spec
-from qlwr.experiments.runner import (
+from qlwr.sweeps.cluster import dashboard_link, dask_client, get_executor, parse_spec
+from qlwr.sweeps.runner import (
     MP_START_METHOD,
     Chunk,
     ChunkError,
@@ -39,8 +39,8 @@ from qlwr.experiments.runner import (
     run_sweep,
     start_seed,
 )
-from qlwr.experiments.store import ResultsStore
-from qlwr.experiments.store_schema import Condition, StoreError
+from qlwr.sweeps.store import ResultsStore
+from qlwr.sweeps.store_schema import Condition, StoreError
 
 TESTS_DIR = Path(__file__).resolve().parent
 SWEEP = "toy__random__s0__test"
@@ -376,8 +376,8 @@ DRIVER = """
 import signal
 import sys
 import test_runner
-from qlwr.experiments.runner import ProgressPrinter, SweepInterrupted, run_sweep
-from qlwr.experiments.store import ResultsStore
+from qlwr.sweeps.runner import ProgressPrinter, SweepInterrupted, run_sweep
+from qlwr.sweeps.store import ResultsStore
 
 if __name__ == "__main__":
     # A terminal job starts with Python's Ctrl-C handler; a process started from a
@@ -598,7 +598,7 @@ def test_progress_eta_is_paced_by_the_chunks_after_the_first(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """The first chunk also pays for starting workers and compiling their kernels."""
-    from qlwr.experiments import runner
+    from qlwr.sweeps import runner
 
     clock = [0.0]
     monkeypatch.setattr(runner.time, "perf_counter", lambda: clock[0])

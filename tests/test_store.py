@@ -1,4 +1,4 @@
-"""Tests for qlwr.experiments.store: schema, transactional chunk writes, refusal of
+"""Tests for qlwr.sweeps.store: schema, transactional chunk writes, refusal of
 foreign files, exports and merging."""
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from qlwr.experiments.store import ResultsStore
-from qlwr.experiments.store_schema import (
+from qlwr.sweeps.store import ResultsStore
+from qlwr.sweeps.store_schema import (
     APPLICATION_ID,
     EXPORT_COLUMNS,
     RUN_COLUMNS,
@@ -440,7 +440,7 @@ def test_report_never_writes_to_the_store_it_reads(tmp_path, capsys):
 
 
 def test_a_store_on_read_only_media_is_read_without_side_files(tmp_path, monkeypatch):
-    from qlwr.experiments import store as store_module
+    from qlwr.sweeps import store as store_module
 
     path = tmp_path / "results.sqlite"
     with ResultsStore(path) as s:

@@ -250,7 +250,7 @@ def test_sensitivity_variants_and_a_small_run(tmp_path):
 def test_tune_opens_only_studies_or_new_files(tmp_path, capsys):
     import sqlite3
 
-    from qlwr.experiments.store import ResultsStore
+    from qlwr.sweeps.store import ResultsStore
 
     store = tmp_path / "results.sqlite"
     with ResultsStore(store) as s:

@@ -1,10 +1,10 @@
 """How far off the ETA of a sweep is after its first tenth, replayed from a results store.
 
-A sweep's ETA is paced by the chunks finished so far (``qlwr.experiments.runner``).
+A sweep's ETA is paced by the chunks finished so far (``qlwr.sweeps.runner``).
 This replays every first-collision sweep of a store on ``W`` workers, each chunk taking
 the time its runs were measured to take (the stored ``elapsed_s``), in two dispatch
 orders: the planned one (condition by condition) and
-:func:`qlwr.experiments.chunks.dispatch_order`. At the moment a tenth of the chunks is
+:func:`qlwr.sweeps.chunks.dispatch_order`. At the moment a tenth of the chunks is
 done it compares the ETA the runner would print with the time that was actually left.
 
 Run it with ``PYTHONPATH=src python tools/eta_replay.py STORE [--workers 2]``.
@@ -18,7 +18,7 @@ import sqlite3
 import sys
 from pathlib import Path
 
-from qlwr.experiments.chunks import Chunk, dispatch_order
+from qlwr.sweeps.chunks import Chunk, dispatch_order
 
 
 def replay(durations: list[float], workers: int) -> tuple[float, float]:

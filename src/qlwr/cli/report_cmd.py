@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     from qlwr.experiments.export import is_export, write_export
     from qlwr.experiments.report import write_report, write_report_from_export
     from qlwr.experiments.saved_results import saved_report_context
-    from qlwr.experiments.store import ResultsStore
+    from qlwr.sweeps.store import ResultsStore
 
     if not args.store.exists():
         raise FileNotFoundError(f"{args.store}: no such results store or export")
@@ -115,7 +115,7 @@ def _check_exports(args: argparse.Namespace, source: Path) -> None:
     that is not an export of its kind."""
     from qlwr._files import check_output
     from qlwr.experiments.export import is_export
-    from qlwr.experiments.store_schema import is_csv_export
+    from qlwr.sweeps.store_schema import is_csv_export
 
     if args.csv:
         check_output(

@@ -257,8 +257,8 @@ def curves_stage(
     from qlwr._files import atomic_write_text
     from qlwr.baselines import MissingExtraError, require_deep
     from qlwr.experiments.protocol import work_first_collision, work_recovery
-    from qlwr.experiments.runner import run_sweep
-    from qlwr.experiments.store import ResultsStore
+    from qlwr.sweeps.runner import run_sweep
+    from qlwr.sweeps.store import ResultsStore
 
     t0 = time.perf_counter()
     note = None
@@ -346,8 +346,8 @@ def curves_result(store_path: Path, jobs: Sequence[CurveJob] = (), rng: Any = 0)
     steps (seed-clustered 95% CI), collisions per 10,000 steps (seed-level 95% CI),
     and per budget what goes furthest, judged (see the module docstring)."""
     from qlwr.experiments.results import load_groups
-    from qlwr.experiments.store import ResultsStore
     from qlwr.experiments.summaries import summarize_group
+    from qlwr.sweeps.store import ResultsStore
 
     with ResultsStore(store_path, readonly=True) as store:
         groups = load_groups(store, SWEEP_ID)

@@ -48,7 +48,7 @@ def run_curves(
     """
     from qlwr._files import atomic_write_text
     from qlwr.experiments.reproduce import _labelled_progress, executor_for, refuse_without_resume
-    from qlwr.experiments.runner import code_version
+    from qlwr.sweeps.runner import code_version
 
     store_path = out / STORE_FILE
     refuse_without_resume(store_path, resume)

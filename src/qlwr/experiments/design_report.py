@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from qlwr.experiments.results import ConditionGroup, build_groups
-from qlwr.experiments.store import ResultsStore
+from qlwr.sweeps.store import ResultsStore
 
 CELLS_DIR = "cells"
 """``OUT/cells/<cell>/``: each cell's report, figures and mechanism results."""

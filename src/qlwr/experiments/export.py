@@ -3,7 +3,7 @@
 ``qlwr report STORE --parquet FILE`` writes it (:func:`write_export`); ``qlwr report
 FILE`` renders the report from it alone (:func:`read_export`,
 :func:`qlwr.experiments.report.write_report_from_export`). The file's rows are the
-runs joined with their conditions (:data:`qlwr.experiments.store_schema.EXPORT_COLUMNS`, any
+runs joined with their conditions (:data:`qlwr.sweeps.store_schema.EXPORT_COLUMNS`, any
 Parquet reader opens them); its schema metadata, under :data:`METADATA_KEY`, holds the
 rest of what the report is made of, as JSON:
 
@@ -45,9 +45,9 @@ from typing import Any
 
 import numpy as np
 
-from qlwr.experiments.store import ResultsStore
-from qlwr.experiments.store_rows import runs_array
-from qlwr.experiments.store_schema import RUN_COLUMNS, export_digest
+from qlwr.sweeps.store import ResultsStore
+from qlwr.sweeps.store_rows import runs_array
+from qlwr.sweeps.store_schema import RUN_COLUMNS, export_digest
 
 EXPORT_FORMAT = "qlwr sweep export"
 EXPORT_VERSION = 2
@@ -60,7 +60,7 @@ METADATA_KEY = "qlwr.sweep_export"
 
 CHECKSUM_KEY = "qlwr.sweep_export.sha256"
 """The key of the schema metadata that holds the SHA-256 of the export's JSON and rows
-(:func:`qlwr.experiments.store_schema.export_digest`), checked by :func:`read_export`."""
+(:func:`qlwr.sweeps.store_schema.export_digest`), checked by :func:`read_export`."""
 
 _PARQUET_MAGIC = b"PAR1"
 
@@ -150,7 +150,7 @@ class SweepExport:
     conditions: list[dict[str, Any]]
     metrics: dict[str, dict[str, float | None]]
     runs: np.ndarray
-    """The runs as :meth:`qlwr.experiments.store.ResultsStore.runs` returns them."""
+    """The runs as :meth:`qlwr.sweeps.store.ResultsStore.runs` returns them."""
     arenas: dict[str, str] = field(default_factory=dict)
     mechanism: dict[str, Any] | None = None
     sensitivity: dict[str, Any] | None = None

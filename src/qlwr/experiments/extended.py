@@ -186,8 +186,8 @@ def extended_stage(
     at equal experience (:func:`qlwr.experiments.curves.curves_stage`), whose result
     goes into ``extended.json`` under ``"curves"``."""
     from qlwr.experiments.protocol import work_first_collision, work_recovery
-    from qlwr.experiments.runner import run_sweep
-    from qlwr.experiments.store import ResultsStore
+    from qlwr.sweeps.runner import run_sweep
+    from qlwr.sweeps.store import ResultsStore
 
     dirs = train_methods(cfg, runs_dir, log)
     dqn_dirs, dqn_note = train_dqn_seeds(cfg, runs_dir, dqn_steps, log)
@@ -262,8 +262,8 @@ def extended_result(
         Seed of the bootstrap of the confidence intervals.
     """
     from qlwr.experiments.results import load_groups
-    from qlwr.experiments.store import ResultsStore
     from qlwr.experiments.summaries import recovery_mean, summarize_group
+    from qlwr.sweeps.store import ResultsStore
 
     with ResultsStore(store_path, readonly=True) as store:
         main_groups = load_groups(store, "reproduce")

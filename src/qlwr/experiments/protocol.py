@@ -29,8 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from qlwr.experiments.runner import Chunk, ChunkResult, make_chunks, start_seed
-from qlwr.experiments.store_schema import Condition
+from qlwr.sweeps.runner import Chunk, ChunkResult, make_chunks, start_seed
+from qlwr.sweeps.store_schema import Condition
 
 ARENAS: tuple[str, ...] = ("arena1", "arena2", "arena3")
 THESIS_POWERS: tuple[float, ...] = (

@@ -9,7 +9,7 @@ from typing import Any
 
 from qlwr.experiments.results import ConditionGroup, load_groups
 from qlwr.experiments.saved_results import folder_results
-from qlwr.experiments.store import ResultsStore
+from qlwr.sweeps.store import ResultsStore
 
 
 @dataclass

@@ -32,10 +32,10 @@ from qlwr.experiments.protocol import (
     work_first_collision,
     work_recovery,
 )
-from qlwr.experiments.runner import ProgressPrinter, SweepSummary, code_version, run_sweep
 from qlwr.experiments.saved_results import RUN_FILE
-from qlwr.experiments.store import ResultsStore
-from qlwr.experiments.store_schema import StoreError
+from qlwr.sweeps.runner import ProgressPrinter, SweepSummary, code_version, run_sweep
+from qlwr.sweeps.store import ResultsStore
+from qlwr.sweeps.store_schema import StoreError
 
 SWEEP_ID = "reproduce"
 STORE_FILE = "results.sqlite"
@@ -53,7 +53,7 @@ def _log(msg: str) -> None:
 def executor_for(cluster: str | None):
     """The executor context for ``--cluster``: a local process pool by default,
     ``"local"`` for a Dask cluster that qlwr starts on 127.0.0.1, or a scheduler address."""
-    from qlwr.experiments.cluster import get_executor
+    from qlwr.sweeps.cluster import get_executor
 
     if cluster in (None, "", "processes"):
         return get_executor(None)
@@ -240,7 +240,7 @@ def reproduce(
         whose store holds a reproduction of another protocol (the message names each
         differing field with both values).
     """
-    from qlwr.experiments.cluster import check_cluster
+    from qlwr.sweeps.cluster import check_cluster
 
     # Everything the work will need is checked before anything is written: the
     # arenas, the preset, the cluster and the store it would add to.

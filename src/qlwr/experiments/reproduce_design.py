@@ -48,8 +48,8 @@ from qlwr.experiments.reproduce import (
     refuse_without_resume,
     train_stage,
 )
-from qlwr.experiments.runner import code_version
-from qlwr.experiments.store import ResultsStore
+from qlwr.sweeps.runner import code_version
+from qlwr.sweeps.store import ResultsStore
 
 RUNS_DIR = "runs"
 """``OUT/runs/<cell>/``: each cell's run folders."""
@@ -285,7 +285,7 @@ def reproduce_design(
     qlwr._workers.FolderLockedError
         Before any work, for a run folder another process is training.
     """
-    from qlwr.experiments.cluster import check_cluster
+    from qlwr.sweeps.cluster import check_cluster
 
     chosen = select_cells(design, cells)
     for cell in design.cells:

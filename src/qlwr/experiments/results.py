@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from qlwr.analysis.samples import STALL_EXTENT_M
-from qlwr.experiments.store import ResultsStore
+from qlwr.sweeps.store import ResultsStore
 
 FIT_CONVERGED = "fit_converged"
 """Metric of a condition whose controller fits a network: 1 when the solver met its

@@ -9,8 +9,8 @@ from collections.abc import Iterator, Mapping
 from typing import Any
 
 from qlwr._files import atomic_output
-from qlwr.experiments.store_rows import _where
-from qlwr.experiments.store_schema import (
+from qlwr.sweeps.store_rows import _where
+from qlwr.sweeps.store_schema import (
     _EXPORT_BATCH_ROWS,
     CONDITION_COLUMNS,
     EXPORT_COLUMNS,

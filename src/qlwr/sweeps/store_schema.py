@@ -1,6 +1,6 @@
 """The results store's format: its tables and columns, version and identity, the
 :class:`Condition` row, :class:`StoreError`, and the export columns and checksum
-(:mod:`qlwr.experiments.store` opens and writes stores in this format)."""
+(:mod:`qlwr.sweeps.store` opens and writes stores in this format)."""
 
 from __future__ import annotations
 

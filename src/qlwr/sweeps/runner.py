@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from qlwr._workers import stop_process_pool, worker_initializer
-from qlwr.experiments.chunks import (
+from qlwr.sweeps.chunks import (
     Chunk,
     ChunkError,
     ChunkResult,
@@ -50,9 +50,9 @@ from qlwr.experiments.chunks import (
     make_chunks,
     start_seed,
 )
-from qlwr.experiments.progress import Progress, ProgressPrinter, SweepSummary
-from qlwr.experiments.store import ResultsStore
-from qlwr.experiments.store_schema import StoreError
+from qlwr.sweeps.progress import Progress, ProgressPrinter, SweepSummary
+from qlwr.sweeps.store import ResultsStore
+from qlwr.sweeps.store_schema import StoreError
 
 MP_START_METHOD = "spawn"
 """Start method of the local worker processes. Not ``fork``: a forked child inherits
@@ -206,7 +206,7 @@ def run_sweep(
         The sweep.
     chunks
         All chunks of the sweep (done ones are skipped). They are dealt to the
-        workers in :func:`~qlwr.experiments.chunks.dispatch_order`, a fixed shuffle,
+        workers in :func:`~qlwr.sweeps.chunks.dispatch_order`, a fixed shuffle,
         so the ETA paced by the first chunks holds for the rest.
     work_fn
         ``work_fn(chunk)`` returns the chunk's rows (list of dicts) or a
@@ -215,7 +215,7 @@ def run_sweep(
         the chunk.
     executor
         Where to run: any :class:`concurrent.futures.Executor` (see
-        :func:`qlwr.experiments.cluster.get_executor`). Default: a pool of ``spawn``-ed
+        :func:`qlwr.sweeps.cluster.get_executor`). Default: a pool of ``spawn``-ed
         processes, one per core, created and shut down here.
     max_workers
         Size of the default pool.

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from qlwr.experiments.store_schema import ROW_OPTIONAL, ROW_REQUIRED, RUN_COLUMNS, StoreError
+from qlwr.sweeps.store_schema import ROW_OPTIONAL, ROW_REQUIRED, RUN_COLUMNS, StoreError
 
 
 def _check_id(field: str, value: Any) -> None:

@@ -38,8 +38,8 @@ import numpy as np
 
 from qlwr._json import canonical_json, config_differences
 from qlwr._provenance import now_utc
-from qlwr.experiments import store_export
-from qlwr.experiments.store_rows import (
+from qlwr.sweeps import store_export
+from qlwr.sweeps.store_rows import (
     _check_id,
     _metric_value,
     _run_values,
@@ -47,7 +47,7 @@ from qlwr.experiments.store_rows import (
     _short,
     _where,
 )
-from qlwr.experiments.store_schema import (
+from qlwr.sweeps.store_schema import (
     _SCHEMA,
     _SQLITE_MAGIC,
     _TABLES,
@@ -283,7 +283,7 @@ class ResultsStore:
             The sweep's parameters: a JSON-serialisable mapping or a dataclass.
         code_version
             Version of the code producing the results (see
-            :func:`qlwr.experiments.runner.code_version`).
+            :func:`qlwr.sweeps.runner.code_version`).
         resume
             Accept an existing sweep of the same configuration (a resumed sweep).
 
@@ -443,7 +443,7 @@ class ResultsStore:
         sweep_id
             The sweep the chunk belongs to.
         chunk_id
-            Unique id of the chunk (see :func:`qlwr.experiments.runner.make_chunks`).
+            Unique id of the chunk (see :func:`qlwr.sweeps.runner.make_chunks`).
         rows
             One mapping per run: ``run_index``, ``start_seed``, ``x0``, ``y0``,
             ``theta0``, ``steps``, ``censored`` (0/1) and, unless censored,
@@ -663,7 +663,7 @@ class ResultsStore:
 
     def export_csv(self, path: str | os.PathLike[str], sweep_id: str | None = None) -> int:
         """Write the runs joined with their conditions to a CSV file
-        (:func:`qlwr.experiments.store_export.export_csv`); the number of runs written."""
+        (:func:`qlwr.sweeps.store_export.export_csv`); the number of runs written."""
         return store_export.export_csv(self._conn, path, sweep_id)
 
     def export_parquet(
@@ -675,7 +675,7 @@ class ResultsStore:
         checksum_key: str | None = None,
     ) -> int:
         """Write the runs joined with their conditions to a Parquet file (needs pyarrow;
-        :func:`qlwr.experiments.store_export.export_parquet`); the number of runs written."""
+        :func:`qlwr.sweeps.store_export.export_parquet`); the number of runs written."""
         return store_export.export_parquet(
             self._conn, path, sweep_id, metadata=metadata, checksum_key=checksum_key
         )

@@ -1,4 +1,4 @@
-"""Executors for :func:`qlwr.experiments.runner.run_sweep`: local processes or Dask.
+"""Executors for :func:`qlwr.sweeps.runner.run_sweep`: local processes or Dask.
 
 ``get_executor(spec)`` turns a ``--cluster`` value into a context manager that yields
 a :class:`concurrent.futures.Executor` and closes whatever it started:
@@ -31,7 +31,7 @@ from concurrent.futures import Executor
 from typing import Any
 
 from qlwr._workers import stop_process_pool
-from qlwr.experiments.runner import make_process_pool
+from qlwr.sweeps.runner import make_process_pool
 
 LOOPBACK = "127.0.0.1"
 CLIENT_TIMEOUT_S = 30.0  # seconds to wait for a remote scheduler to answer
