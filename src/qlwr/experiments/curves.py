@@ -32,12 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from qlwr.experiments.protocol import (
-    PlannedCondition,
-    ProtocolConfig,
-    main_arena_pair,
-    plan_chunks,
-)
+from qlwr.experiments.protocol import PlannedCondition, ProtocolConfig, main_arena_pair
 
 SWEEP_ID = "curves"
 CURVES_FILE = "curves.json"
@@ -256,8 +251,7 @@ def curves_stage(
     """
     from qlwr._files import atomic_write_text
     from qlwr.baselines import MissingExtraError, require_deep
-    from qlwr.experiments.protocol import work_first_collision, work_recovery
-    from qlwr.sweeps.runner import run_sweep
+    from qlwr.experiments.evaluation import evaluate_planned
     from qlwr.sweeps.store import ResultsStore
 
     t0 = time.perf_counter()
@@ -276,21 +270,7 @@ def curves_stage(
     train_s = time.perf_counter() - t0
     with ResultsStore(store_path) as store:
         planned = build_curve_conditions(cfg, jobs)
-        ids = [(store.add_condition(SWEEP_ID, pc.condition), pc) for pc in planned]
-        chunks = plan_chunks(ids, cfg)
-        log(f"curves: {len(chunks['first_collision'])} chunks, {len(chunks['recovery'])} recovery")
-        works = {"first_collision": work_first_collision, "recovery": work_recovery}
-        for kind, work in works.items():
-            run_sweep(
-                store,
-                SWEEP_ID,
-                chunks[kind],
-                work,
-                executor=executor,
-                progress=progress,
-                resume=True,
-            )
-        store.set_sweep_status(SWEEP_ID, "done")
+        evaluate_planned(store, SWEEP_ID, planned, cfg, executor, lambda _: progress, log)
     result = curves_result(store_path, jobs)
     result["note"] = note
     result["wall_seconds"] = {

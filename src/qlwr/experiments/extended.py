@@ -28,7 +28,6 @@ from qlwr.experiments.protocol import (
     ProtocolConfig,
     _condition,
     main_arena_pair,
-    plan_chunks,
     table_payload,
 )
 
@@ -185,8 +184,7 @@ def extended_stage(
     ``curves`` (a :class:`~qlwr.experiments.curves.CurvesPlan`) also the learning curves
     at equal experience (:func:`qlwr.experiments.curves.curves_stage`), whose result
     goes into ``extended.json`` under ``"curves"``."""
-    from qlwr.experiments.protocol import work_first_collision, work_recovery
-    from qlwr.sweeps.runner import run_sweep
+    from qlwr.experiments.evaluation import evaluate_planned
     from qlwr.sweeps.store import ResultsStore
 
     dirs = train_methods(cfg, runs_dir, log)
@@ -198,22 +196,7 @@ def extended_stage(
         for sweep_id, sweep_config, sweep_dirs in sweeps:
             store.create_sweep(sweep_id, sweep_config, code, resume=True)
             planned = build_extended_conditions(cfg, sweep_dirs)
-            ids = [(store.add_condition(sweep_id, pc.condition), pc) for pc in planned]
-            chunks = plan_chunks(ids, cfg)
-            n_first, n_rec = len(chunks["first_collision"]), len(chunks["recovery"])
-            log(f"{sweep_id}: {n_first} chunks, {n_rec} recovery")
-            works = {"first_collision": work_first_collision, "recovery": work_recovery}
-            for kind, work in works.items():
-                run_sweep(
-                    store,
-                    sweep_id,
-                    chunks[kind],
-                    work,
-                    executor=executor,
-                    progress=progress,
-                    resume=True,
-                )
-            store.set_sweep_status(sweep_id, "done")
+            evaluate_planned(store, sweep_id, planned, cfg, executor, lambda _: progress, log)
     summaries = {f"{label}|{seed}": _run_summary(d) for (label, seed), d in dirs.items()}
     summaries.update({f"{label}|{seed}": _dqn_summary(d) for (label, seed), d in dqn_dirs.items()})
     result = extended_result(store_path, summaries)

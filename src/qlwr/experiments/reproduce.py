@@ -24,16 +24,11 @@ from typing import Any
 from qlwr._json import canonical_json, config_differences
 from qlwr._provenance import now_utc
 from qlwr._workers import FolderLock
+from qlwr.experiments.evaluation import evaluate_planned
 from qlwr.experiments.extended import DQN_STEPS
-from qlwr.experiments.protocol import (
-    ProtocolConfig,
-    build_conditions,
-    plan_chunks,
-    work_first_collision,
-    work_recovery,
-)
+from qlwr.experiments.protocol import PlannedCondition, ProtocolConfig, build_conditions
 from qlwr.experiments.saved_results import RUN_FILE
-from qlwr.sweeps.runner import ProgressPrinter, SweepSummary, code_version, run_sweep
+from qlwr.sweeps.runner import ProgressPrinter, SweepSummary, code_version
 from qlwr.sweeps.store import ResultsStore
 from qlwr.sweeps.store_schema import StoreError
 
@@ -171,29 +166,36 @@ def mechanism_stage(
 
 def evaluate_stages(
     store: ResultsStore,
-    chunks: dict[str, list],
+    planned: Sequence[PlannedCondition],
+    cfg: ProtocolConfig,
     cluster: str | None,
     record: RunRecord | None,
     log: Callable[[str], None] = _log,
+    *,
+    label: str = "evaluating",
 ) -> None:
-    """Run a sweep's first-collision and recovery chunks (:func:`plan_chunks`) on one
-    executor, each kind a stage of ``record``, resuming what the store already holds."""
+    """Evaluate the reproduction's conditions on the executor of ``cluster``
+    (:func:`~qlwr.experiments.evaluation.evaluate_planned`, into :data:`SWEEP_ID`),
+    each of its two sweeps a stage of ``record``, resuming what the store holds."""
+
+    def staged(name: str, sweep: Callable[[], SweepSummary]) -> SweepSummary:
+        with _stage(record, name, log) as stage:
+            summary = sweep()
+            stage.status = _sweep_status(summary)
+        return summary
+
     with executor_for(cluster) as executor:
-        for name, kind, work in (
-            ("first_collision", "first-collision runs", work_first_collision),
-            ("recovery", "recovery and coverage runs", work_recovery),
-        ):
-            with _stage(record, name, log) as stage:
-                summary = run_sweep(
-                    store,
-                    SWEEP_ID,
-                    chunks[name],
-                    work,
-                    executor=executor,
-                    progress=_labelled_progress(kind),
-                    resume=True,
-                )
-                stage.status = _sweep_status(summary)
+        evaluate_planned(
+            store,
+            SWEEP_ID,
+            planned,
+            cfg,
+            executor,
+            _labelled_progress,
+            log,
+            label=label,
+            stage=staged,
+        )
 
 
 def refuse_without_resume(store_path: Path, resume: bool) -> None:
@@ -329,16 +331,7 @@ def _reproduce(
     run_dirs = train_stage(cfg, out / "runs", log, record)
     with ResultsStore(store_path) as store:
         store.create_sweep(SWEEP_ID, cfg.to_dict(), code_version(), resume=resume)
-        planned = build_conditions(cfg, run_dirs)
-        ids = [(store.add_condition(SWEEP_ID, pc.condition), pc) for pc in planned]
-        chunks = plan_chunks(ids, cfg)
-        n_runs = sum(c.n_runs for c in chunks["first_collision"])
-        log(
-            f"evaluating {len(ids)} conditions: {n_runs:,} runs in "
-            f"{len(chunks['first_collision'])} chunks, {len(chunks['recovery'])} recovery runs"
-        )
-        evaluate_stages(store, chunks, cluster, record, log)
-        store.set_sweep_status(SWEEP_ID, "done")
+        evaluate_stages(store, build_conditions(cfg, run_dirs), cfg, cluster, record, log)
     with _stage(record, "mechanism", log) as stage:
         if (out / _mechanism_file()).exists():
             stage.status = ALREADY_DONE

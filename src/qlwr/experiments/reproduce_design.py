@@ -30,7 +30,6 @@ from qlwr.experiments.protocol import (
     baseline_conditions,
     build_conditions,
     control_seeds,
-    plan_chunks,
 )
 from qlwr.experiments.reproduce import (
     ALREADY_DONE,
@@ -336,16 +335,8 @@ def _reproduce_design(
     with ResultsStore(store_path) as store:
         store.create_sweep(SWEEP_ID, design_config(design), code_version(), resume=resume)
         planned = design_conditions(design, run_dirs, chosen)
-        ids = [(store.add_condition(SWEEP_ID, pc.condition), pc) for pc in planned]
-        chunks = plan_chunks(ids, first)
-        n_runs = sum(c.n_runs for c in chunks["first_collision"])
-        log(
-            f"evaluating {len(chosen)} of {len(design.cells)} cells, {len(ids)} conditions: "
-            f"{n_runs:,} runs in {len(chunks['first_collision'])} chunks, "
-            f"{len(chunks['recovery'])} recovery chunks"
-        )
-        evaluate_stages(store, chunks, cluster, record, log)
-        store.set_sweep_status(SWEEP_ID, "done")
+        label = f"evaluating {len(chosen)} of {len(design.cells)} cells"
+        evaluate_stages(store, planned, first, cluster, record, log, label=label)
     for cell in chosen:
         if "powers" not in cell.fields:
             continue  # the mechanism (5.6) is measured where the n-curve is
