@@ -3,13 +3,15 @@ the rows of a network that did not (thesis 4.3, 5.4)."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from qlwr.cli import main
+from qlwr.experiments.claims import claim_nn_hundreds
 from qlwr.experiments.protocol import ProtocolConfig, table_payload, work_first_collision
 from qlwr.experiments.report import write_report
 from qlwr.experiments.reproduce import STORE_FILE, SWEEP_ID
-from qlwr.experiments.results import FIT_CONVERGED, FIT_ITERATIONS
+from qlwr.experiments.results import FIT_CONVERGED, FIT_ITERATIONS, ConditionGroup, SeedRuns
 from qlwr.sweeps.chunks import Chunk, ChunkResult
 from qlwr.sweeps.store import Condition, ResultsStore
 
@@ -92,11 +94,38 @@ def test_the_report_marks_a_network_that_did_not_converge(run_dir, tmp_path):
         "| NN (rule_of_thumb) | arena1 | 1 | **NO: stopped at its iteration limit** | 2 |",
     ]
     assert "**1 of 2 network fits did not converge**" in report
-    row = f"| **NN (rule_of_thumb; {NOT_CONVERGED}, seeds 1)** | 8 | 2 |"
+    row = f"| **NN (rule_of_thumb; {NOT_CONVERGED}, seed 1)** | 8 | 2 |"
     assert row in report
     # The claim about the network names it too.
     claim = next(line for line in report.splitlines() if "hundreds of steps" in line)
-    assert NOT_CONVERGED in claim
+    assert f"**{NOT_CONVERGED} on seed 1**: that network's fit stopped at its" in claim
+
+
+def _network(fits: dict[int, float]) -> ConditionGroup:
+    """A rule-of-thumb network in arena1 with ``{seed: FIT_CONVERGED}`` and 4 runs a seed."""
+    g = ConditionGroup("nn", "arena1", "arena1", None, None, None, {"size": "rule_of_thumb"})
+    for seed, converged in fits.items():
+        g.metrics[seed] = {FIT_CONVERGED: converged}
+        nan = np.full(4, np.nan)
+        g.seeds[seed] = SeedRuns(
+            np.arange(4), np.full(4, 300), np.ones(4, bool), np.full((4, 2), np.nan), nan, nan
+        )
+    return g
+
+
+@pytest.mark.parametrize(
+    ("fits", "seeds", "whose"),
+    [
+        ({0: 1.0, 1: 0.0}, "seed 1", "that network's fit stopped at its"),
+        ({0: 0.0, 1: 1.0, 3: 0.0}, "seeds 0, 3", "those networks' fits stopped at their"),
+    ],
+)
+def test_unconverged_seeds_are_named_in_the_singular_or_the_plural(fits, seeds, whose):
+    g = _network(fits)
+    assert g.label == f"NN (rule_of_thumb; {NOT_CONVERGED}, {seeds})"
+    claim = claim_nn_hundreds([g], ["arena1"], "arena1")
+    assert claim is not None
+    assert f"**{NOT_CONVERGED} on {seeds}**: {whose} iteration limit" in claim.evidence
 
 
 def test_a_report_of_converged_networks_marks_nothing(run_dir, tmp_path):
@@ -115,7 +144,7 @@ def test_an_export_carries_the_fits_to_its_report(run_dir, tmp_path):
     assert main(["report", str(export), "--out", str(tmp_path / "b")]) == 0
     for folder in ("a", "b"):
         report = (tmp_path / folder / "report.md").read_text()
-        assert f"{NOT_CONVERGED}, seeds 1)**" in report, folder
+        assert f"{NOT_CONVERGED}, seed 1)**" in report, folder
 
 
 def test_a_store_without_the_record_says_not_recorded(run_dir, tmp_path):

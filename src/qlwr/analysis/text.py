@@ -1,8 +1,10 @@
-"""Comparisons in words: the cells of a report's tables and a verdict's reasons."""
+"""Comparisons and seed lists in words: the cells of a report's tables and a verdict's
+reasons."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 
 from qlwr.analysis.compare import Comparison
 from qlwr.analysis.rules import ALPHA
@@ -10,6 +12,18 @@ from qlwr.analysis.rules import ALPHA
 
 def _fmt(x: float) -> str:
     return f"{x:,.0f}" if abs(x) >= 100 else f"{x:.3g}"
+
+
+def seeds_text(seeds: Iterable[int | str]) -> str:
+    """Training seeds in words, singular for one.
+
+    Examples
+    --------
+    >>> seeds_text([1]), seeds_text([1, 3])
+    ('seed 1', 'seeds 1, 3')
+    """
+    names = [str(s) for s in seeds]
+    return f"seed{'' if len(names) == 1 else 's'} {', '.join(names)}"
 
 
 def level_text(level: float) -> str:

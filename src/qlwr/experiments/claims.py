@@ -19,7 +19,7 @@ from qlwr.analysis.bootstrap import N_BOOT, bootstrap_rmst
 from qlwr.analysis.compare import Comparison, compare, from_boot
 from qlwr.analysis.rules import ceiling_reason, seeds_reason, too_few_seeds
 from qlwr.analysis.samples import NO_SEED, sample_of
-from qlwr.analysis.text import comparison_text, level_text
+from qlwr.analysis.text import comparison_text, level_text, seeds_text
 from qlwr.analysis.verdicts import CONTRADICTED, NOT_JUDGED, NOT_SHOWN, REPRODUCED, Verdict, judge
 from qlwr.experiments.results import ConditionGroup, find
 
@@ -384,10 +384,10 @@ def claim_nn_hundreds(groups: list[ConditionGroup], arenas: list, main: str) -> 
     )
     bad = nn.unconverged_seeds()
     if bad:
-        seeds = ", ".join(str(s) for s in bad)
+        fits = "that network's fit" if len(bad) == 1 else "those networks' fits"
+        limit = "its" if len(bad) == 1 else "their"
         claim.evidence += (
-            f". **NOT CONVERGED on seeds {seeds}**: those networks' fits stopped at their "
-            "iteration limit"
+            f". **NOT CONVERGED on {seeds_text(bad)}**: {fits} stopped at {limit} iteration limit"
         )
     return claim
 

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from qlwr.analysis.samples import STALL_EXTENT_M
+from qlwr.analysis.text import seeds_text
 from qlwr.sweeps.store import ResultsStore
 
 FIT_CONVERGED = "fit_converged"
@@ -56,8 +57,7 @@ class ConditionGroup:
         if c == "nn":
             bad = self.unconverged_seeds()
             if bad:
-                seeds = ", ".join(str(s) for s in bad)
-                return f"NN ({self.params.get('size')}; NOT CONVERGED, seeds {seeds})"
+                return f"NN ({self.params.get('size')}; NOT CONVERGED, {seeds_text(bad)})"
             return f"NN ({self.params.get('size')})"
         if c == "knn":
             return f"k-NN (k={self.params.get('k')})"

@@ -22,6 +22,7 @@ import numpy as np
 
 from qlwr.analysis.compare import compare
 from qlwr.analysis.samples import Sample
+from qlwr.analysis.text import seeds_text
 from qlwr.control import LWRController, NNController, RandomController, TableController
 from qlwr.study.agreement import greedy_actions, visited_observations
 from qlwr.study.thesis_checks import _measure as ms
@@ -176,9 +177,8 @@ def fit_warnings(result: dict[str, Any]) -> list[str]:
         fits = [(row["seed"], row[size].get("converged")) for row in per_seed if size in row]
         bad = [str(seed) for seed, ok in fits if ok is False]
         if bad:
-            seeds = ", ".join(bad)
             out.append(
-                f"{label}: NOT CONVERGED on seed{'s' if len(bad) > 1 else ''} {seeds} "
+                f"{label}: NOT CONVERGED on {seeds_text(bad)} "
                 f"(converged on {len(fits) - len(bad)} of {len(fits)})"
             )
     return out
