@@ -166,8 +166,9 @@ def test_column_major_knn_matches_reference(problem, data):
             Xg[:, skip] = 0.5
             XT = np.ascontiguousarray(Xg.T)
         o_idx, o_dist = np.empty(m, dtype=np.int64), np.empty(m)
-        assert K._knn_indices_cols(XT, lo, hi, skip, query, k, o_idx, o_dist, d2s) == m
-        r_idx, r_dist = ref.knn_indices_cols(XT, lo, hi, skip, query, k)
+        scratch = K.NeighbourScratch(o_idx, o_dist, np.empty(m), d2s)
+        assert K._knn_indices_cols(XT, lo, hi, skip, query, k, scratch) == m
+        r_idx, r_dist = ref.knn_indices_cols(XT, lo, hi, skip, query, k, scratch)
         assert_array_equal(o_idx, r_idx)
         assert_array_equal(o_dist, r_dist)
         # the selection alone, on the distances the search left in its scratch
@@ -184,18 +185,18 @@ def test_column_major_lwr_matches_reference(problem, kernel, degree, data):
     lo = data.draw(st.integers(0, X.shape[0] - 1))
     hi = data.draw(st.integers(lo + 1, X.shape[0]))
     kid, param = kernel
-    ridge = 1e-6
     kk = max(min(k, hi - lo), 1)
-    XT = np.ascontiguousarray(X.T)
+    settings = K.lwr_settings(kk, kid, param, degree, 1e-6)
+    points = K.ColumnPoints(X, np.ascontiguousarray(X.T), Y)
     tol = 0.0 if degree == 0 else 1e-6
     for q in Q:
         out = np.empty(Y.shape[1])
-        scratch = (np.empty(kk, np.int64), np.empty(kk), np.empty(kk), np.empty(X.shape[0]))
-        K._lwr_cols_predict(X, XT, lo, hi, -1, Y, q, kk, kid, param, degree, ridge, *scratch, out)
+        scratch = K.new_scratch(kk, X.shape[0])
+        K._lwr_cols_predict(points, lo, hi, -1, q, settings, scratch, out)
         rows = np.empty(Y.shape[1])  # the row-major kernel on the same rows: every bit
-        K._lwr_kernel_predict_one(X[lo:hi], Y[lo:hi], q, kk, kid, param, degree, ridge, rows)
+        K._lwr_kernel_predict_one(X[lo:hi], Y[lo:hi], q, settings, rows)
         assert_array_equal(out, rows)
-        expect = ref.lwr_cols_predict(X, XT, lo, hi, -1, Y, q, kk, kid, param, degree, ridge)
+        expect = ref.lwr_cols_predict(points, lo, hi, -1, q, settings, scratch)
         assert_allclose(out, expect, rtol=tol, atol=tol * (1 + np.abs(expect).max()))
 
 
@@ -205,14 +206,15 @@ def test_lwr_kernels_match_reference(problem, kernel, degree):
     X, Y, Q, k = problem
     kid, param = kernel
     ridge = 1e-6
+    settings = K.lwr_settings(k, kid, param, degree, ridge)
     out = np.empty((len(Q), Y.shape[1]))
-    K._lwr_kernel_predict_batch(X, Y, Q, k, kid, param, degree, ridge, out)
-    expected = ref.lwr_kernel_predict_batch(X, Y, Q, k, kid, param, degree, ridge)
+    K._lwr_kernel_predict_batch(X, Y, Q, settings, out)
+    expected = ref.lwr_kernel_predict_batch(X, Y, Q, settings)
     tol = 0.0 if degree == 0 else 1e-6
     assert np.isfinite(out).all()
     assert_allclose(out, expected, rtol=tol, atol=tol * (1 + np.abs(expected).max()))
     one = np.empty(Y.shape[1])
-    K._lwr_kernel_predict_one(X, Y, Q[0], k, kid, param, degree, ridge, one)
+    K._lwr_kernel_predict_one(X, Y, Q[0], settings, one)
     assert_array_equal(one, out[0])
     if kid == K.KERNEL_INVERSE_DISTANCE:
         K._lwr_predict_batch(X, Y, Q, k, param, degree, ridge, out)
@@ -239,8 +241,9 @@ def test_lwr_combine_matches_reference(problem, degree, seed):
     w = rng.uniform(size=dist.shape) * (rng.uniform(size=dist.shape) < 0.7)
     w[0] = 0.0
     out = np.empty((len(Q), Y.shape[1]))
-    expected = ref.lwr_combine_batch(X, Y, Q, idx, dist, w, degree, 1e-6)
-    K._lwr_combine_batch(X, Y, Q, idx, dist, w, degree, 1e-6, out)
+    settings = K.lwr_settings(m, -1, np.nan, degree, 1e-6)
+    expected = ref.lwr_combine_batch(X, Y, Q, idx, dist, w, settings)
+    K._lwr_combine_batch(X, Y, Q, idx, dist, w, settings, out)
     tol = 0.0 if degree == 0 else 1e-6
     if degree == 1:
         # Where every weighted neighbour is one point, the centred covariance is zero
@@ -302,12 +305,14 @@ def test_helper_kernels_match_reference(problem, degree):
         value, used = ref.local_linear(X, Y, q, idx, w, 1e-6)
         assert K._local_linear(X, Y, q, idx, w, m, 1e-6, out) == used
         assert_allclose(out, value, rtol=1e-6, atol=1e-6 * (1 + np.abs(value).max()))
-        K._lwr_combine(X, Y, q, idx, dist, w, m, degree, 1e-6, out)
-        expected = ref.lwr_combine(X, Y, q, idx, dist, w, degree, 1e-6)
+        settings = K.lwr_settings(m, K.KERNEL_INVERSE_DISTANCE, 2.0, degree, 1e-6)
+        scratch = K.NeighbourScratch(idx, dist, w, np.empty(0))
+        K._lwr_combine(X, Y, q, scratch, m, settings, out)
+        expected = ref.lwr_combine(X, Y, q, scratch, m, settings)
         assert_allclose(out, expected, rtol=1e-6, atol=1e-6 * (1 + np.abs(expected).max()))
-        scratch = (np.empty(m, dtype=np.int64), np.empty(m), np.empty(m))
-        K._lwr_neighbours_predict(X, Y, q, m, 0, 2.0, degree, 1e-6, *scratch, out)
-        expected = ref.lwr_neighbours_predict(X, Y, q, m, 0, 2.0, degree, 1e-6)
+        scratch = K.new_scratch(m)
+        K._lwr_neighbours_predict(X, Y, q, settings, scratch, out)
+        expected = ref.lwr_neighbours_predict(X, Y, q, settings, scratch)
         assert_allclose(out, expected, rtol=1e-6, atol=1e-6 * (1 + np.abs(expected).max()))
         sorted_idx, sorted_d = np.zeros(m, dtype=np.int64), np.zeros(m)
         r_idx, r_d = sorted_idx.copy(), sorted_d.copy()
@@ -327,20 +332,19 @@ def test_grouped_kernels_match_reference():
     Q = query_points(20)
     Q[:3, 4] = 0.5  # unseen group value: fallback to all points
     Q[3] = X[7]
-    args = (lwr.X_, lwr.y_, lwr.group_offsets_, lwr.groups_, 4, lwr.X_fallback_)
+    points = K.GroupedPoints(lwr.X_, lwr.y_, lwr.group_offsets_, lwr.groups_, 4, lwr.X_fallback_)
+    gaussian = K.lwr_settings(10, K.KERNEL_GAUSSIAN, 30.0, 1, 1e-6)
     out = np.empty(4)
     for q in Q:
         qs = np.empty(5)
         K._standardise(q, lwr.mean_, lwr.scale_, qs)
         assert_array_equal(qs, ref.standardise(q, lwr.mean_, lwr.scale_))
         assert K._group_slot(lwr.groups_, qs[4]) == ref.group_slot(lwr.groups_, qs[4])
-        K._lwr_predict_one_grouped(*args, qs, 10, 2.0, 0, 1e-6, out)
-        assert_allclose(out, ref.lwr_predict_one_grouped(*args, qs, 10, 2.0, 0, 1e-6), rtol=1e-10)
+        K._lwr_predict_one_grouped(points, qs, 10, 2.0, 0, 1e-6, out)
+        assert_allclose(out, ref.lwr_predict_one_grouped(points, qs, 10, 2.0, 0, 1e-6), rtol=1e-10)
         assert_allclose(out, lwr.predict_one(q), rtol=1e-12)
-        K._lwr_kernel_predict_one_grouped(*args, qs, 10, K.KERNEL_GAUSSIAN, 30.0, 1, 1e-6, out)
-        expected = ref.lwr_kernel_predict_one_grouped(
-            *args, qs, 10, K.KERNEL_GAUSSIAN, 30.0, 1, 1e-6
-        )
+        K._lwr_kernel_predict_one_grouped(points, qs, gaussian, out)
+        expected = ref.lwr_kernel_predict_one_grouped(points, qs, gaussian)
         assert_allclose(out, expected, rtol=1e-6, atol=1e-6)
 
 
@@ -351,7 +355,8 @@ def test_kernels_are_callable_from_numba():
     def controller_step(X, Y, offsets, groups, X_fallback, mean, scale, x, out):
         q = np.empty(x.shape[0])
         K._standardise(x, mean, scale, q)
-        K._lwr_predict_one_grouped(X, Y, offsets, groups, 4, X_fallback, q, 10, 2.0, 0, 1e-6, out)
+        points = K.GroupedPoints(X, Y, offsets, groups, 4, X_fallback)
+        K._lwr_predict_one_grouped(points, q, 10, 2.0, 0, 1e-6, out)
         best = 0
         for a in range(out.shape[0]):
             if out[a] > out[best]:

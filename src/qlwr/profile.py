@@ -23,18 +23,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from qlwr._numba import jit
-from qlwr.approx._kernels import _knn_indices, _knn_indices_cols, _lwr_combine, _lwr_weights
-from qlwr.control.policy import (
-    C_DEGREE,
-    C_GROUP_COL,
-    C_IWORK,
-    C_K,
-    C_KERNEL,
-    C_PARAM,
-    C_RIDGE,
-    C_WORK,
-    _policy_action,
+from qlwr.approx._kernels import (
+    NeighbourScratch,
+    _knn_indices,
+    _knn_indices_cols,
+    _lwr_combine,
+    _lwr_weights,
+    new_scratch,
 )
+from qlwr.control.policy import C_GROUP_COL, C_IWORK, C_WORK, _policy_action
 from qlwr.learn.quantize import _state_of
 from qlwr.sim import step_robot
 from qlwr.sim.packed import CACHE_THETA, CACHE_X, CACHE_Y
@@ -118,21 +115,23 @@ def _time_policy(obs, rng, spec):
 
 
 @jit
-def _time_knn(XT, lo, hi, skip, queries, k, idx, dist, d2s):
+def _time_knn(XT, lo, hi, skip, queries, k, scratch):
     acc = 0.0
     for t in range(queries.shape[0]):
-        _knn_indices_cols(XT, lo, hi, skip, queries[t], k, idx, dist, d2s)
-        acc += dist[0]
+        _knn_indices_cols(XT, lo, hi, skip, queries[t], k, scratch)
+        acc += scratch.dist[0]
     return acc
 
 
 @jit
-def _time_combine(X, Y, queries, k, kernel_id, param, degree, ridge, idx, dist, w, out):
+def _time_combine(X, Y, queries, settings, idx, dist, w, out):
     # The neighbours are found once per query outside the timed part: see profile_lwr.
     acc = 0.0
+    k = settings.k
+    none = np.empty(0)
     for t in range(queries.shape[0]):
-        _lwr_weights(dist[t], k, kernel_id, param, w)
-        _lwr_combine(X, Y, queries[t], idx[t], dist[t], w, k, degree, ridge, out)
+        _lwr_weights(dist[t], k, settings.kernel_id, settings.param, w)
+        _lwr_combine(X, Y, queries[t], NeighbourScratch(idx[t], dist[t], w, none), k, settings, out)
         acc += out[0]
     return acc
 
@@ -337,7 +336,7 @@ def profile_lwr(world: World, n_steps: int = 300_000, train_steps: int = 2_000_0
     policy = _ns(_time_policy, n_steps, traj.obs_before, make_state(9), spec)
     # The neighbour search and the regression, on the queries the policy builds.
     queries, slots = _queries(ctrl, traj.obs_before)
-    k = int(spec.cparams[C_K])
+    k = spec.settings.k
     knn = 0.0
     combine = 0.0
     for g in np.unique(slots):
@@ -355,9 +354,7 @@ def profile_lwr(world: World, n_steps: int = 300_000, train_steps: int = 2_000_0
             int(spec.cparams[C_GROUP_COL]),
             Qg,
             kk,
-            np.zeros(kk, np.int64),
-            np.zeros(kk),
-            np.zeros(hi - lo),
+            new_scratch(kk, hi - lo),
         )
         idx = np.zeros((Qg.shape[0], kk), np.int64)
         dist = np.zeros((Qg.shape[0], kk))
@@ -369,11 +366,7 @@ def profile_lwr(world: World, n_steps: int = 300_000, train_steps: int = 2_000_0
             Xg,
             Yg,
             Qg,
-            kk,
-            int(spec.cparams[C_KERNEL]),
-            spec.cparams[C_PARAM],
-            int(spec.cparams[C_DEGREE]),
-            spec.cparams[C_RIDGE],
+            spec.settings._replace(k=kk),
             idx,
             dist,
             np.zeros(kk),

@@ -2,12 +2,16 @@
 
 Slow and obvious on purpose: every twin of a kernel named ``_thing`` is named
 ``thing``, takes the same inputs and *returns* what the kernel writes into ``out``
-(plus the kernel's return value where it has one). Nothing here imports the kernels.
+(plus the kernel's return value where it has one). Nothing here imports the kernels:
+the packed arguments (``LWRSettings``, ``NeighbourScratch``, ``ColumnPoints``,
+``GroupedPoints``) are read by field name; a twin returns what the kernel writes into
+a scratch's ``idx`` and ``dist`` instead.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -17,6 +21,16 @@ SINGULAR_PIVOT = 1e-14
 KERNEL_INVERSE_DISTANCE = 0
 KERNEL_GAUSSIAN = 1
 KERNEL_TRICUBE = 2
+
+
+class Settings(NamedTuple):
+    """The fields of the kernels' ``LWRSettings``, for twins called without the kernels."""
+
+    k: int
+    kernel_id: int
+    param: float
+    degree: int
+    ridge: float
 
 
 def seq_sum(rows, weights=None):
@@ -79,9 +93,10 @@ def select_nearest(d2s, n, m):
     return order.astype(np.int64), np.sqrt(d2s[order])
 
 
-def knn_indices_cols(XT, lo, hi, skip, query, k):
+def knn_indices_cols(XT, lo, hi, skip, query, k, scratch=None):
     """:func:`knn_indices` on rows ``lo:hi`` of ``XT.T``; column ``skip`` (equal to the
-    query's in every row) contributes exact zeros, so it is simply part of the sum."""
+    query's in every row) contributes exact zeros, so it is simply part of the sum.
+    ``scratch`` is not read."""
     return knn_indices(np.ascontiguousarray(XT.T[lo:hi]), query, k)
 
 
@@ -173,7 +188,7 @@ def local_linear(X, Y, query, idx, w, ridge):
     return value, True
 
 
-def lwr_combine(X, Y, query, idx, dist, w, degree, ridge):
+def _combine(X, Y, query, idx, dist, w, degree, ridge):
     c, mean = coincident_mean(X, Y, query, idx, dist)
     if c:
         return mean
@@ -184,41 +199,54 @@ def lwr_combine(X, Y, query, idx, dist, w, degree, ridge):
     return local_linear(X, Y, query, idx, w, ridge)[0]
 
 
+def lwr_combine(X, Y, query, scratch, m, settings):
+    """The first ``m`` neighbours of ``scratch`` combined with ``settings``' degree."""
+    idx, dist, w = scratch.idx[:m], scratch.dist[:m], scratch.w[:m]
+    return _combine(X, Y, query, idx, dist, w, settings.degree, settings.ridge)
+
+
 # --------------------------------------------------------------------------- LWR
-def lwr_kernel_predict_one(X, Y, query, k, kernel_id, param, degree, ridge):
+def _predict(X, Y, query, k, kernel_id, param, degree, ridge):
     idx, dist = knn_indices(X, query, k)
     c, mean = coincident_mean(X, Y, query, idx, dist)
     if c:
         return mean
     w = lwr_weights(dist, kernel_id, param)
-    return lwr_combine(X, Y, query, idx, dist, w, degree, ridge)
+    return _combine(X, Y, query, idx, dist, w, degree, ridge)
 
 
-def lwr_neighbours_predict(X, Y, query, k, kernel_id, param, degree, ridge):
-    return lwr_kernel_predict_one(X, Y, query, k, kernel_id, param, degree, ridge)
+def _predict_with(X, Y, query, s):
+    return _predict(X, Y, query, s.k, s.kernel_id, s.param, s.degree, s.ridge)
 
 
-def lwr_cols_predict(X, XT, lo, hi, skip, Y, query, k, kernel_id, param, degree, ridge):
-    return lwr_kernel_predict_one(X[lo:hi], Y[lo:hi], query, k, kernel_id, param, degree, ridge)
+def lwr_kernel_predict_one(X, Y, query, settings):
+    return _predict_with(X, Y, query, settings)
+
+
+def lwr_neighbours_predict(X, Y, query, settings, scratch=None):
+    return _predict_with(X, Y, query, settings)
+
+
+def lwr_cols_predict(points, lo, hi, skip, query, settings, scratch=None):
+    return _predict_with(points.X[lo:hi], points.Y[lo:hi], query, settings)
 
 
 def lwr_predict_one(X, Y, query, k, power, degree, ridge):
-    return lwr_kernel_predict_one(X, Y, query, k, KERNEL_INVERSE_DISTANCE, power, degree, ridge)
+    return _predict(X, Y, query, k, KERNEL_INVERSE_DISTANCE, power, degree, ridge)
 
 
-def lwr_kernel_predict_batch(X, Y, Q, k, kernel_id, param, degree, ridge):
-    return np.array(
-        [lwr_kernel_predict_one(X, Y, q, k, kernel_id, param, degree, ridge) for q in Q]
-    )
+def lwr_kernel_predict_batch(X, Y, Q, settings):
+    return np.array([_predict_with(X, Y, q, settings) for q in Q])
 
 
 def lwr_predict_batch(X, Y, Q, k, power, degree, ridge):
     return np.array([lwr_predict_one(X, Y, q, k, power, degree, ridge) for q in Q])
 
 
-def lwr_combine_batch(X, Y, Q, idx, dist, w, degree, ridge):
+def lwr_combine_batch(X, Y, Q, idx, dist, w, settings):
+    s = settings
     return np.array(
-        [lwr_combine(X, Y, Q[i], idx[i], dist[i], w[i], degree, ridge) for i in range(len(Q))]
+        [_combine(X, Y, Q[i], idx[i], dist[i], w[i], s.degree, s.ridge) for i in range(len(Q))]
     )
 
 
@@ -232,24 +260,24 @@ def group_slot(groups, value):
     return int(hits[0]) if hits.size else -1
 
 
-def lwr_kernel_predict_one_grouped(
-    X, Y, offsets, groups, group_col, X_fallback, query, k, kernel_id, param, degree, ridge
-):
-    j = group_slot(groups, query[group_col])
+def _grouped(points, query, k, kernel_id, param, degree, ridge):
+    gc = points.group_col
+    j = group_slot(points.groups, query[gc])
     if j < 0:
         q = np.array(query, dtype=np.float64)
-        q[group_col] = 0.0
-        return lwr_kernel_predict_one(X_fallback, Y, q, k, kernel_id, param, degree, ridge)
-    s, e = offsets[j], offsets[j + 1]
-    return lwr_kernel_predict_one(X[s:e], Y[s:e], query, k, kernel_id, param, degree, ridge)
+        q[gc] = 0.0
+        return _predict(points.X_fallback, points.Y, q, k, kernel_id, param, degree, ridge)
+    s, e = points.offsets[j], points.offsets[j + 1]
+    return _predict(points.X[s:e], points.Y[s:e], query, k, kernel_id, param, degree, ridge)
 
 
-def lwr_predict_one_grouped(
-    X, Y, offsets, groups, group_col, X_fallback, query, k, power, degree, ridge
-):
-    return lwr_kernel_predict_one_grouped(
-        X, Y, offsets, groups, group_col, X_fallback, query, k, 0, power, degree, ridge
-    )
+def lwr_kernel_predict_one_grouped(points, query, settings):
+    s = settings
+    return _grouped(points, query, s.k, s.kernel_id, s.param, s.degree, s.ridge)
+
+
+def lwr_predict_one_grouped(points, query, k, power, degree, ridge):
+    return _grouped(points, query, k, KERNEL_INVERSE_DISTANCE, power, degree, ridge)
 
 
 # --------------------------------------------------------------------------- k-NN mean

@@ -54,7 +54,8 @@ def regression_q(est, x) -> np.ndarray:
             param = est.power
         else:
             param = -1.0 if est.bandwidth is None else est.bandwidth
-        return ref_approx.lwr_kernel_predict_one(X, Y, z, k, kid, param, est.degree, est.ridge)
+        settings = ref_approx.Settings(k, kid, param, est.degree, est.ridge)
+        return ref_approx.lwr_kernel_predict_one(X, Y, z, settings)
     if isinstance(est, KNNRegressor):
         return ref_approx.knn_mean_one(X, Y, z, min(est.n_neighbors, X.shape[0]))
     assert isinstance(est, NadarayaWatsonRegressor)

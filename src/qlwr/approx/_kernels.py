@@ -1,12 +1,12 @@
 """numba kernels of the sample-point regressors: neighbours, weights, local fits.
 
-Every kernel takes arrays and scalars only, allocates at most small scratch arrays
-(``O(n + k + d^2)`` floats per query) and can be called from other numba code (the
-controllers call the one-query kernels directly). :mod:`qlwr.approx.lwr`,
-:mod:`qlwr.approx.knn` and :mod:`qlwr.approx.kernel_regression` wrap and validate
-them. Their plain-NumPy twins live in ``tests/reference/approx.py``; the tests
-compare the two bit for bit, except the degree-1 solve (hand-written Cholesky here,
-``np.linalg`` there), which agrees to rounding.
+Every kernel takes arrays, scalars and the packed arguments below, allocates at
+most small scratch arrays (``O(n + k + d^2)`` floats per query) and can be called
+from other numba code (the controllers call the one-query kernels directly).
+:mod:`qlwr.approx.lwr`, :mod:`qlwr.approx.knn` and :mod:`qlwr.approx.kernel_regression`
+wrap and validate them. Their plain-NumPy twins live in ``tests/reference/approx.py``;
+the tests compare the two bit for bit, except the degree-1 solve (hand-written
+Cholesky here, ``np.linalg`` there), which agrees to rounding.
 
 Speed (n = 500, d = 5, k = 10): the squared distances are computed feature-outer
 into a scratch buffer (vectorisable across rows of a C-ordered ``X``), then a
@@ -41,9 +41,24 @@ sorted by group: group ``j`` owns rows ``offsets[j]:offsets[j + 1]`` of ``X`` an
 ``Y``, ``groups[j]`` is its value in column ``group_col``. A query whose group value
 matches no group uses ``X_fallback`` (``X`` with column ``group_col`` zeroed) and
 its own group value zeroed, i.e. all points with that column ignored.
+
+Packed arguments (``typing.NamedTuple`` s, which numba passes by value and keeps in
+its on-disk cache, as the simulator's :mod:`qlwr.sim.packed`):
+
+* :class:`LWRSettings`: neighbours, kernel and its parameter, degree, ridge; built
+  once per estimator call (a controller unpacks it from its parameter vector);
+* :class:`NeighbourScratch`: the work arrays of one query (views of a robot's work
+  arrays, or allocated once per batch);
+* :class:`ColumnPoints`: sample points with their transpose (column-major search);
+* :class:`GroupedPoints`: sample points sorted by group.
+
+Packing changes no arithmetic: the kernels read the same values they were given one
+by one before.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 
@@ -61,6 +76,117 @@ TRICUBE_STRETCH = 1.0001
 
 SINGULAR_PIVOT = 1e-14
 """A Cholesky pivot below this fraction of its diagonal entry counts as singular."""
+
+
+# --------------------------------------------------------------------------- packed arguments
+class LWRSettings(NamedTuple):
+    """How an LWR query combines its neighbours; the scalars every LWR kernel reads.
+
+    Build it with Python ``int`` and ``float`` values (as :func:`lwr_settings`
+    does), so that every caller shares one compiled type. The controllers' k-NN
+    mean reads ``k`` only and their Nadaraya-Watson regression ``kernel_id`` and
+    ``param``.
+    """
+
+    k: int
+    """Neighbours (``>= 1``); the kernels clip it to the number of sample points."""
+    kernel_id: int
+    """Weighting kernel (``KERNEL_*``; -1 for weights a caller computed itself)."""
+    param: float
+    """The kernel's parameter: the power or the bandwidth (see the module docstring)."""
+    degree: int
+    """0: weighted mean; 1: local linear fit."""
+    ridge: float
+    """Relative ridge of the local linear fit (see :func:`_local_linear`)."""
+
+
+def lwr_settings(
+    k: int, kernel_id: int, param: float, degree: int = 0, ridge: float = 0.0
+) -> LWRSettings:
+    """An :class:`LWRSettings` of Python scalars (one compiled type for every caller).
+
+    Parameters
+    ----------
+    k
+        Neighbours.
+    kernel_id
+        Weighting kernel (``KERNEL_*``, -1 for precomputed weights).
+    param
+        The kernel's power or bandwidth.
+    degree
+        0 (weighted mean) or 1 (local linear fit).
+    ridge
+        Relative ridge of the local linear fit.
+
+    Returns
+    -------
+    LWRSettings
+        The settings, ``int`` and ``float`` fields.
+    """
+    return LWRSettings(int(k), int(kernel_id), float(param), int(degree), float(ridge))
+
+
+class NeighbourScratch(NamedTuple):
+    """The work arrays of one neighbour query, owned by its caller (a robot, a batch)."""
+
+    idx: np.ndarray
+    """``(>= k,)`` int64: the neighbours' rows, nearest first."""
+    dist: np.ndarray
+    """``(>= k,)`` float64: their distances."""
+    w: np.ndarray
+    """``(>= k,)`` float64: their weights."""
+    d2s: np.ndarray
+    """float64, one squared distance per searched sample point (the column-major
+    search, :func:`_knn_indices_cols`); unused, and may be empty, elsewhere."""
+
+
+def new_scratch(k: int, n: int = 0) -> NeighbourScratch:
+    """Fresh :class:`NeighbourScratch` for ``k`` neighbours among ``n`` sample points.
+
+    Parameters
+    ----------
+    k
+        Neighbours (length of ``idx``, ``dist`` and ``w``).
+    n
+        Sample points searched column-major (length of ``d2s``).
+
+    Returns
+    -------
+    NeighbourScratch
+        Zeroed arrays.
+    """
+    k = max(int(k), 1)
+    return NeighbourScratch(
+        np.zeros(k, dtype=np.int64), np.zeros(k), np.zeros(k), np.zeros(max(int(n), 0))
+    )
+
+
+class ColumnPoints(NamedTuple):
+    """Sample points with their transpose, for the column-major neighbour search."""
+
+    X: np.ndarray
+    """``(n, d)`` sample points."""
+    XT: np.ndarray
+    """``(d, n)``: ``X`` transposed, C-ordered."""
+    Y: np.ndarray
+    """``(n, n_outputs)`` their targets."""
+
+
+class GroupedPoints(NamedTuple):
+    """Sample points sorted by group (see the module docstring), passed as one value."""
+
+    X: np.ndarray
+    """``(n, d)`` sample points, group after group."""
+    Y: np.ndarray
+    """``(n, n_outputs)`` their targets."""
+    offsets: np.ndarray
+    """``(n_groups + 1,)`` int64: group ``j`` owns rows ``offsets[j]:offsets[j + 1]``."""
+    groups: np.ndarray
+    """``(n_groups,)`` float64: each group's value in column ``group_col``."""
+    group_col: int
+    """The column the groups are formed on."""
+    X_fallback: np.ndarray
+    """``X`` with column ``group_col`` zeroed, for queries of an unknown group."""
 
 
 # --------------------------------------------------------------------------- neighbours
@@ -143,10 +269,11 @@ def _knn_indices(X, query, k, out_idx, out_dist):
 
 
 @jit
-def _knn_indices_cols(XT, lo, hi, skip, query, k, out_idx, out_dist, d2s):
+def _knn_indices_cols(XT, lo, hi, skip, query, k, scratch):
     """:func:`_knn_indices` over rows ``lo:hi`` of ``X``, given column-major as its
-    transpose ``XT`` (``(d, n)``, C-ordered), with the caller's scratch ``d2s``
-    (``>= hi - lo``); indices are relative to ``lo``.
+    transpose ``XT`` (``(d, n)``, C-ordered), into ``scratch.idx`` and ``scratch.dist``
+    (a :class:`NeighbourScratch`, ``d2s`` of ``>= hi - lo`` entries); indices are
+    relative to ``lo``.
 
     Column ``skip`` (-1 for none) is left out of the sums: the caller guarantees that
     it equals the query's there in every row (a group column), so its terms are exact
@@ -159,6 +286,7 @@ def _knn_indices_cols(XT, lo, hi, skip, query, k, out_idx, out_dist, d2s):
     m = min(k, n)
     if m <= 0:
         return 0
+    d2s = scratch.d2s
     for i in range(n):
         d2s[i] = 0.0
     for j in range(XT.shape[0]):
@@ -169,7 +297,7 @@ def _knn_indices_cols(XT, lo, hi, skip, query, k, out_idx, out_dist, d2s):
         for i in range(n):
             diff = col[i] - qj
             d2s[i] += diff * diff
-    return _select_nearest(d2s, n, m, out_idx, out_dist)
+    return _select_nearest(d2s, n, m, scratch.idx, scratch.dist)
 
 
 @jit
@@ -391,13 +519,18 @@ def _local_linear(X, Y, query, idx, w, m, ridge, out):
 
 
 @jit
-def _lwr_combine(X, Y, query, idx, dist, w, m, degree, ridge, out):
-    """Combine ``m`` sorted neighbours with weights ``w`` into the prediction ``out``.
+def _lwr_combine(X, Y, query, scratch, m, settings, out):
+    """Combine ``m`` sorted neighbours into the prediction ``out``.
 
-    Applies, in order: the coinciding-point rule, the all-zero-weight rule (mean of
-    the nearest ties), then the weighted mean (``degree == 0``) or the local linear
-    fit (``degree == 1``).
+    ``scratch`` (a :class:`NeighbourScratch`) holds the neighbours' rows, distances
+    and weights; ``settings`` (an :class:`LWRSettings`) the degree and ridge. Applies,
+    in order: the coinciding-point rule, the all-zero-weight rule (mean of the nearest
+    ties), then the weighted mean (``degree == 0``) or the local linear fit
+    (``degree == 1``).
     """
+    idx = scratch.idx
+    dist = scratch.dist
+    w = scratch.w
     if _coincident_mean(X, Y, query, idx, dist, m, out) > 0:
         return
     sw = 0.0
@@ -405,46 +538,47 @@ def _lwr_combine(X, Y, query, idx, dist, w, m, degree, ridge, out):
         sw += w[j]
     if not sw > 0.0:
         _nearest_mean(Y, idx, dist, m, out)
-    elif degree == 0:
+    elif settings.degree == 0:
         _weighted_mean(Y, idx, w, m, out)
     else:
-        _local_linear(X, Y, query, idx, w, m, ridge, out)
+        _local_linear(X, Y, query, idx, w, m, settings.ridge, out)
 
 
 # --------------------------------------------------------------------------- LWR
 @jit
-def _lwr_neighbours_predict(X, Y, query, k, kernel_id, param, degree, ridge, idx, dist, w, out):
-    """One LWR query with caller-provided scratch ``idx``, ``dist``, ``w`` (``>= k``)."""
-    m = _knn_indices(X, query, k, idx, dist)
-    if _coincident_mean(X, Y, query, idx, dist, m, out) > 0:
+def _lwr_neighbours_predict(X, Y, query, settings, scratch, out):
+    """One LWR query with the caller's ``scratch`` (``idx``, ``dist``, ``w`` of
+    ``>= min(settings.k, n)`` entries)."""
+    m = _knn_indices(X, query, settings.k, scratch.idx, scratch.dist)
+    if _coincident_mean(X, Y, query, scratch.idx, scratch.dist, m, out) > 0:
         return
-    _lwr_weights(dist, m, kernel_id, param, w)
-    _lwr_combine(X, Y, query, idx, dist, w, m, degree, ridge, out)
+    _lwr_weights(scratch.dist, m, settings.kernel_id, settings.param, scratch.w)
+    _lwr_combine(X, Y, query, scratch, m, settings, out)
 
 
 @jit
-def _lwr_cols_predict(
-    X, XT, lo, hi, skip, Y, query, k, kernel_id, param, degree, ridge, idx, dist, w, d2s, out
-):
-    """:func:`_lwr_neighbours_predict` on rows ``lo:hi`` of ``X`` and ``Y``, the
-    neighbours found by :func:`_knn_indices_cols` (same result, bit for bit)."""
-    Xg = X[lo:hi]
-    Yg = Y[lo:hi]
-    m = _knn_indices_cols(XT, lo, hi, skip, query, k, idx, dist, d2s)
-    if _coincident_mean(Xg, Yg, query, idx, dist, m, out) > 0:
+def _lwr_cols_predict(points, lo, hi, skip, query, settings, scratch, out):
+    """:func:`_lwr_neighbours_predict` on rows ``lo:hi`` of a :class:`ColumnPoints`,
+    the neighbours found by :func:`_knn_indices_cols` (same result, bit for bit)."""
+    Xg = points.X[lo:hi]
+    Yg = points.Y[lo:hi]
+    m = _knn_indices_cols(points.XT, lo, hi, skip, query, settings.k, scratch)
+    if _coincident_mean(Xg, Yg, query, scratch.idx, scratch.dist, m, out) > 0:
         return
-    _lwr_weights(dist, m, kernel_id, param, w)
-    _lwr_combine(Xg, Yg, query, idx, dist, w, m, degree, ridge, out)
+    _lwr_weights(scratch.dist, m, settings.kernel_id, settings.param, scratch.w)
+    _lwr_combine(Xg, Yg, query, scratch, m, settings, out)
 
 
 @jit
-def _lwr_kernel_predict_one(X, Y, query, k, kernel_id, param, degree, ridge, out):
-    """LWR value at one ``query`` over its ``k`` nearest points, any built-in kernel."""
-    kk = max(min(k, X.shape[0]), 1)
-    idx = np.empty(kk, dtype=np.int64)
-    dist = np.empty(kk)
-    w = np.empty(kk)
-    _lwr_neighbours_predict(X, Y, query, kk, kernel_id, param, degree, ridge, idx, dist, w, out)
+def _lwr_kernel_predict_one(X, Y, query, settings, out):
+    """LWR value at one ``query`` over its ``settings.k`` nearest points, any built-in
+    kernel (``settings`` an :class:`LWRSettings`)."""
+    kk = max(min(settings.k, X.shape[0]), 1)
+    s = LWRSettings(kk, settings.kernel_id, settings.param, settings.degree, settings.ridge)
+    scratch = NeighbourScratch(
+        np.empty(kk, dtype=np.int64), np.empty(kk), np.empty(kk), np.empty(0)
+    )
+    _lwr_neighbours_predict(X, Y, query, s, scratch, out)
 
 
 @jit
@@ -454,34 +588,37 @@ def _lwr_predict_one(X, Y, query, k, power, degree, ridge, out):
     ``k`` int, ``power`` float, ``degree`` 0 (weighted mean) or 1 (local linear),
     ``ridge`` float (relative ridge of the local linear fit).
     """
-    _lwr_kernel_predict_one(X, Y, query, k, KERNEL_INVERSE_DISTANCE, power, degree, ridge, out)
+    settings = LWRSettings(k, KERNEL_INVERSE_DISTANCE, power, degree, ridge)
+    _lwr_kernel_predict_one(X, Y, query, settings, out)
 
 
 @jit
-def _lwr_kernel_predict_batch(X, Y, Q, k, kernel_id, param, degree, ridge, out):
+def _lwr_kernel_predict_batch(X, Y, Q, settings, out):
     """:func:`_lwr_kernel_predict_one` for every row of ``Q`` into the rows of ``out``."""
-    kk = max(min(k, X.shape[0]), 1)
-    idx = np.empty(kk, dtype=np.int64)
-    dist = np.empty(kk)
-    w = np.empty(kk)
+    kk = max(min(settings.k, X.shape[0]), 1)
+    s = LWRSettings(kk, settings.kernel_id, settings.param, settings.degree, settings.ridge)
+    scratch = NeighbourScratch(
+        np.empty(kk, dtype=np.int64), np.empty(kk), np.empty(kk), np.empty(0)
+    )
     for q in range(Q.shape[0]):
-        _lwr_neighbours_predict(
-            X, Y, Q[q], kk, kernel_id, param, degree, ridge, idx, dist, w, out[q]
-        )
+        _lwr_neighbours_predict(X, Y, Q[q], s, scratch, out[q])
 
 
 @jit
 def _lwr_predict_batch(X, Y, Q, k, power, degree, ridge, out):
     """:func:`_lwr_predict_one` for every row of ``Q`` into the rows of ``out``."""
-    _lwr_kernel_predict_batch(X, Y, Q, k, KERNEL_INVERSE_DISTANCE, power, degree, ridge, out)
+    settings = LWRSettings(k, KERNEL_INVERSE_DISTANCE, power, degree, ridge)
+    _lwr_kernel_predict_batch(X, Y, Q, settings, out)
 
 
 @jit
-def _lwr_combine_batch(X, Y, Q, idx, dist, w, degree, ridge, out):
+def _lwr_combine_batch(X, Y, Q, idx, dist, w, settings, out):
     """:func:`_lwr_combine` for precomputed ``(n_queries, k)`` neighbours and weights."""
     m = idx.shape[1]
+    none = np.empty(0)
     for q in range(Q.shape[0]):
-        _lwr_combine(X, Y, Q[q], idx[q], dist[q], w[q], m, degree, ridge, out[q])
+        scratch = NeighbourScratch(idx[q], dist[q], w[q], none)
+        _lwr_combine(X, Y, Q[q], scratch, m, settings, out[q])
 
 
 # --------------------------------------------------------------------------- groups
@@ -502,41 +639,26 @@ def _group_slot(groups, value):
 
 
 @jit
-def _lwr_kernel_predict_one_grouped(
-    X, Y, offsets, groups, group_col, X_fallback, query, k, kernel_id, param, degree, ridge, out
-):
-    """:func:`_lwr_kernel_predict_one` on the query's own group (see module docstring)."""
-    j = _group_slot(groups, query[group_col])
+def _lwr_kernel_predict_one_grouped(points, query, settings, out):
+    """:func:`_lwr_kernel_predict_one` on the query's own group of a
+    :class:`GroupedPoints` (see the module docstring)."""
+    gc = points.group_col
+    j = _group_slot(points.groups, query[gc])
     if j < 0:
         q = query.copy()
-        q[group_col] = 0.0
-        _lwr_kernel_predict_one(X_fallback, Y, q, k, kernel_id, param, degree, ridge, out)
+        q[gc] = 0.0
+        _lwr_kernel_predict_one(points.X_fallback, points.Y, q, settings, out)
         return
-    s = offsets[j]
-    e = offsets[j + 1]
-    _lwr_kernel_predict_one(X[s:e], Y[s:e], query, k, kernel_id, param, degree, ridge, out)
+    s = points.offsets[j]
+    e = points.offsets[j + 1]
+    _lwr_kernel_predict_one(points.X[s:e], points.Y[s:e], query, settings, out)
 
 
 @jit
-def _lwr_predict_one_grouped(
-    X, Y, offsets, groups, group_col, X_fallback, query, k, power, degree, ridge, out
-):
+def _lwr_predict_one_grouped(points, query, k, power, degree, ridge, out):
     """:func:`_lwr_predict_one` on the query's own group (see module docstring)."""
-    _lwr_kernel_predict_one_grouped(
-        X,
-        Y,
-        offsets,
-        groups,
-        group_col,
-        X_fallback,
-        query,
-        k,
-        KERNEL_INVERSE_DISTANCE,
-        power,
-        degree,
-        ridge,
-        out,
-    )
+    settings = LWRSettings(k, KERNEL_INVERSE_DISTANCE, power, degree, ridge)
+    _lwr_kernel_predict_one_grouped(points, query, settings, out)
 
 
 # --------------------------------------------------------------------------- k-NN mean

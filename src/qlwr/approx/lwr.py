@@ -494,9 +494,12 @@ class LWRRegressor(_SamplePointRegressor):
     From numba code (a controller), standardise the query with
     ``_kernels._standardise(x, mean_, scale_, q)`` and call
     ``_kernels._lwr_predict_one(X_, y_, q, n_neighbors, power, degree, ridge, out)``,
-    or with infinite group weighting ``_kernels._lwr_predict_one_grouped(X_, y_,
-    group_offsets_, groups_, group_column_, X_fallback_, q, n_neighbors, power, degree,
-    ridge, out)``; :meth:`export_arrays` holds all of these arrays.
+    or with infinite group weighting ``_kernels._lwr_predict_one_grouped(points, q,
+    n_neighbors, power, degree, ridge, out)`` with ``points =
+    _kernels.GroupedPoints(X_, y_, group_offsets_, groups_, group_column_,
+    X_fallback_)``; :meth:`export_arrays` holds all of these arrays. The other
+    kernels take their settings packed: ``_kernels.lwr_settings(n_neighbors,
+    kernel_id, param, degree, ridge)``.
 
     Examples
     --------
@@ -566,35 +569,32 @@ class LWRRegressor(_SamplePointRegressor):
             return kid, -1.0
         return kid, float(self.bandwidth)
 
-    def _predict_block(self, X: np.ndarray, Y: np.ndarray, Q: np.ndarray, out: np.ndarray) -> None:
-        k = min(int(self.n_neighbors), X.shape[0])
+    def _settings(self, n: int) -> ak.LWRSettings:
+        """The kernels' settings for a block of ``n`` sample points."""
         kid, param = self._kernel_spec()
-        degree, ridge = int(self.degree), float(self.ridge)
-        if kid < 0:
-            self._predict_callable(X, Y, Q, k, out)
-        elif kid == ak.KERNEL_INVERSE_DISTANCE:
-            ak._lwr_predict_batch(X, Y, Q, k, param, degree, ridge, out)
+        k = min(int(self.n_neighbors), n)
+        return ak.lwr_settings(k, kid, param, int(self.degree), float(self.ridge))
+
+    def _predict_block(self, X: np.ndarray, Y: np.ndarray, Q: np.ndarray, out: np.ndarray) -> None:
+        settings = self._settings(X.shape[0])
+        if settings.kernel_id < 0:
+            self._predict_callable(X, Y, Q, settings, out)
         else:
-            ak._lwr_kernel_predict_batch(X, Y, Q, k, kid, param, degree, ridge, out)
+            ak._lwr_kernel_predict_batch(X, Y, Q, settings, out)
 
     def _predict_one_block(
         self, X: np.ndarray, Y: np.ndarray, q: np.ndarray, out: np.ndarray
     ) -> None:
-        kid, param = self._kernel_spec()
-        if kid < 0:
-            self._predict_block(X, Y, q[None, :], out[None, :])
-            return
-        k = min(int(self.n_neighbors), X.shape[0])
-        if kid == ak.KERNEL_INVERSE_DISTANCE:
-            ak._lwr_predict_one(X, Y, q, k, param, int(self.degree), float(self.ridge), out)
+        settings = self._settings(X.shape[0])
+        if settings.kernel_id < 0:
+            self._predict_callable(X, Y, q[None, :], settings, out[None, :])
         else:
-            ak._lwr_kernel_predict_one(
-                X, Y, q, k, kid, param, int(self.degree), float(self.ridge), out
-            )
+            ak._lwr_kernel_predict_one(X, Y, q, settings, out)
 
     def _predict_callable(
-        self, X: np.ndarray, Y: np.ndarray, Q: np.ndarray, k: int, out: np.ndarray
+        self, X: np.ndarray, Y: np.ndarray, Q: np.ndarray, settings: ak.LWRSettings, out: np.ndarray
     ) -> None:
+        k = settings.k
         idx = np.empty((Q.shape[0], k), dtype=np.int64)
         dist = np.empty((Q.shape[0], k))
         ak._knn_indices_batch(X, Q, k, idx, dist)
@@ -609,7 +609,7 @@ class LWRRegressor(_SamplePointRegressor):
         if (bad & ~coincide).any():
             raise ValueError("kernel callable returned negative, NaN or infinite weights")
         w = np.ascontiguousarray(np.where(bad, 0.0, w))
-        ak._lwr_combine_batch(X, Y, Q, idx, dist, w, int(self.degree), float(self.ridge), out)
+        ak._lwr_combine_batch(X, Y, Q, idx, dist, w, settings, out)
 
     def _export_params(self) -> dict[str, Any]:
         if callable(self.kernel):

@@ -66,10 +66,14 @@ import numpy as np
 
 from qlwr._numba import jit
 from qlwr.approx._kernels import (
+    ColumnPoints,
+    LWRSettings,
+    NeighbourScratch,
     _knn_mean_one,
     _lwr_cols_predict,
     _lwr_neighbours_predict,
     _nw_predict_one,
+    lwr_settings,
 )
 from qlwr.learn.quantize import _grid_state, _nearest_state
 from qlwr.sim.rng import rand_int
@@ -130,62 +134,52 @@ def _argmax(values):
 
 
 @jit
-def _regress(Xb, Yb, query, reg, k, kernel_id, param, degree, ridge, idx, dist, w, out):
-    """Q-values at ``query`` from the sample points ``Xb``, ``Yb`` into ``out``."""
-    if reg == REG_LWR:
-        kk = max(min(k, Xb.shape[0]), 1)
-        _lwr_neighbours_predict(
-            Xb, Yb, query, kk, kernel_id, param, degree, ridge, idx, dist, w, out
-        )
-    elif reg == REG_KNN:
-        _knn_mean_one(Xb, Yb, query, k, out)
-    else:
-        _nw_predict_one(Xb, Yb, query, kernel_id, param, out)
+def _spec_settings(cparams):
+    """The regression's :class:`~qlwr.approx._kernels.LWRSettings`, from ``cparams``.
+
+    The packed settings are rebuilt from the parameter vector at each query rather
+    than stored in the :class:`ControllerSpec`: the evaluation kernels run the
+    policy inside ``prange`` loops, and numba cannot hand a spec holding a nested
+    tuple of scalars to a parallel loop's body (numba issues #4846 and #10140).
+    """
+    return LWRSettings(
+        int(cparams[C_K]),
+        int(cparams[C_KERNEL]),
+        cparams[C_PARAM],
+        int(cparams[C_DEGREE]),
+        cparams[C_RIDGE],
+    )
 
 
 @jit
-def _regress_rows(
-    spec, lo, hi, skip, query, reg, k, kernel_id, param, degree, ridge, idx, dist, w, d2s, out
-):
-    """:func:`_regress` on rows ``lo:hi`` of the spec's sample points; LWR searches
-    them column-major (``spec.XT``, bit for bit the same neighbours, faster)."""
+def _regress(Xb, Yb, query, reg, settings, scratch, out):
+    """Q-values at ``query`` from the sample points ``Xb``, ``Yb`` into ``out``.
+
+    ``reg`` is the method (``REG_*``), ``settings`` its
+    :class:`~qlwr.approx._kernels.LWRSettings` (k-NN reads ``k``, Nadaraya-Watson
+    ``kernel_id`` and ``param``), ``scratch`` the robot's
+    :class:`~qlwr.approx._kernels.NeighbourScratch` (``>= settings.k`` neighbours).
+    The LWR kernels find ``min(settings.k, len(Xb))`` neighbours.
+    """
     if reg == REG_LWR:
-        kk = max(min(k, hi - lo), 1)
-        _lwr_cols_predict(
-            spec.X,
-            spec.XT,
-            lo,
-            hi,
-            skip,
-            spec.Y,
-            query,
-            kk,
-            kernel_id,
-            param,
-            degree,
-            ridge,
-            idx,
-            dist,
-            w,
-            d2s,
-            out,
-        )
+        _lwr_neighbours_predict(Xb, Yb, query, settings, scratch, out)
+    elif reg == REG_KNN:
+        _knn_mean_one(Xb, Yb, query, settings.k, out)
     else:
-        _regress(
-            spec.X[lo:hi],
-            spec.Y[lo:hi],
-            query,
-            reg,
-            k,
-            kernel_id,
-            param,
-            degree,
-            ridge,
-            idx,
-            dist,
-            w,
-            out,
-        )
+        _nw_predict_one(Xb, Yb, query, settings.kernel_id, settings.param, out)
+
+
+@jit
+def _regress_rows(spec, lo, hi, skip, query, settings, scratch, out):
+    """:func:`_regress` on rows ``lo:hi`` of the spec's sample points, with the spec's
+    method; LWR searches them column-major (``spec.XT``, bit for bit the same
+    neighbours, faster)."""
+    reg = int(spec.cparams[C_REG])
+    if reg == REG_LWR:
+        points = ColumnPoints(spec.X, spec.XT, spec.Y)
+        _lwr_cols_predict(points, lo, hi, skip, query, settings, scratch, out)
+    else:
+        _regress(spec.X[lo:hi], spec.Y[lo:hi], query, reg, settings, scratch, out)
 
 
 @jit
@@ -271,14 +265,8 @@ def _policy_action(obs, rng, spec, work, iwork):
             out[a] = out[a] * spec.y_scale[a] + spec.y_mean[a]
         return _argmax(out)
     reg = int(cparams[C_REG])
-    k = int(cparams[C_K])
-    kernel_id = int(cparams[C_KERNEL])
-    param = cparams[C_PARAM]
-    degree = int(cparams[C_DEGREE])
-    ridge = cparams[C_RIDGE]
-    dist = rest[:half]
-    w = rest[half:]
-    d2s = work[d2_at:]
+    settings = _spec_settings(cparams)
+    scratch = NeighbourScratch(iwork, rest[:half], rest[half:], work[d2_at:])
     groups = spec.groups
     gc = int(cparams[C_GROUP_COL])
     lo = 0
@@ -292,19 +280,13 @@ def _policy_action(obs, rng, spec, work, iwork):
                 break
         if j < 0:
             query[gc] = 0.0
-            Xf = spec.X_fallback
-            _regress(
-                Xf, spec.Y, query, reg, k, kernel_id, param, degree, ridge, iwork, dist, w, out
-            )
+            _regress(spec.X_fallback, spec.Y, query, reg, settings, scratch, out)
             return _argmax(out)
         # every point of group j has the query's value in column gc: skip it
         lo = spec.offsets[j]
         hi = spec.offsets[j + 1]
         skip = gc
-    _regress_rows(
-        spec, lo, hi, skip, query, reg, k, kernel_id, param, degree, ridge, iwork, dist, w,
-        d2s, out,
-    )  # fmt: skip
+    _regress_rows(spec, lo, hi, skip, query, settings, scratch, out)
     return _argmax(out)
 
 
@@ -543,6 +525,12 @@ class ControllerSpec(NamedTuple):
     def n_actions(self) -> int:
         """Number of actions."""
         return int(self.cparams[C_N_ACTIONS])
+
+    @property
+    def settings(self) -> LWRSettings:
+        """The regression's settings, as the kernels unpack them from ``cparams``."""
+        c = self.cparams
+        return lwr_settings(c[C_K], c[C_KERNEL], c[C_PARAM], c[C_DEGREE], c[C_RIDGE])
 
     def new_work(self) -> tuple[np.ndarray, np.ndarray]:
         """Fresh ``(work, iwork)`` scratch arrays for one robot."""
