@@ -245,20 +245,81 @@ def test_lwr_combine_matches_reference(problem, degree, seed):
     expected = ref.lwr_combine_batch(X, Y, Q, idx, dist, w, settings)
     K._lwr_combine_batch(X, Y, Q, idx, dist, w, settings, out)
     tol = 0.0 if degree == 0 else 1e-6
-    if degree == 1:
-        # Where every weighted neighbour is one point, the centred covariance is zero
-        # in exact arithmetic and rounding noise in floating point, which the twins sum
-        # in different orders: the fitted slope is noise in both, so they are compared
-        # only where the weighted neighbours spread.
-        fit = [_spread(X[idx[i]][w[i] > 0]) for i in range(len(Q))]
-        out, expected = out[fit], expected[fit]
     scale = 1 + np.abs(expected).max(initial=0.0)
     assert_allclose(out, expected, rtol=tol, atol=tol * scale)
 
 
-def _spread(points: np.ndarray) -> bool:
-    """Whether the points are not all one point (a line can be fitted through them)."""
-    return len(points) > 1 and bool(np.ptp(points, axis=0).max() > 0)
+def _one_point_problem(spread: float):
+    """Neighbours of a query: the nearest (weight zero) apart from four weighted ones
+    that sit at one point (``spread = 0``) or spread by ``spread`` around it."""
+    X = np.array([[0.0, 0.0], [3.0, 7.0], [3.0, 7.0], [3.0, 7.0], [3.0, 7.0]])
+    X[2:] += spread * np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]])
+    Y = np.array([[1.0, 3.0], [2.0, 0.0], [-4.0, 1.0], [5.0, 2.0], [0.5, -1.0]])
+    query = np.array([0.3, 0.1])
+    idx, dist = ref.knn_indices(X, query, 5)
+    w = np.array([0.0, 0.3, 0.7, 0.11, 0.37])
+    return X, Y, query, idx, dist, w
+
+
+@pytest.mark.parametrize("spread", [0.0, 1e-13, 1e-11])
+def test_local_linear_on_one_point_is_the_weighted_mean(spread):
+    # Centring the duplicates rounds (the nearest neighbour, weight zero, is the
+    # origin of the coordinates), so their covariance is noise, not zero; a spread far
+    # below sqrt(eps) of the offsets is no spread either. Both twins give the mean.
+    X, Y, query, idx, dist, w = _one_point_problem(spread)
+    mean = np.empty(2)
+    K._weighted_mean(Y, idx, w, 5, mean)
+    out = np.empty(2)
+    assert not K._local_linear(X, Y, query, idx, w, 5, 1e-6, out)
+    assert_array_equal(out, mean)
+    value, used = ref.local_linear(X, Y, query, idx, w, 1e-6)
+    assert not used
+    assert_allclose(value, mean, rtol=1e-12)
+    settings = K.lwr_settings(5, -1, np.nan, 1, 1e-6)
+    K._lwr_combine(X, Y, query, K.NeighbourScratch(idx, dist, w, np.empty(0)), 5, settings, out)
+    assert_array_equal(out, mean)
+    lwr = ref.lwr_combine_batch(X, Y, query[None], idx[None], dist[None], w[None], settings)
+    assert_allclose(lwr[0], mean, rtol=1e-12)
+
+
+@pytest.mark.parametrize("spread", [1e-6, 0.5])
+def test_local_linear_on_spread_points_fits_the_slope(spread):
+    # The same neighbours spread out (by 1e-6 too, far above sqrt(eps) of their
+    # offsets): the fit is used, and on targets linear in x it returns the line.
+    X, _, query, idx, dist, w = _one_point_problem(spread)
+    Y = np.column_stack([1.0 + X @ [2.0, -3.0], -X[:, 0]])
+    line = np.array([1.0 + query @ [2.0, -3.0], -query[0]])
+    mean = np.empty(2)
+    K._weighted_mean(Y, idx, w, 5, mean)
+    out = np.empty(2)
+    assert K._local_linear(X, Y, query, idx, w, 5, 0.0, out)
+    value, used = ref.local_linear(X, Y, query, idx, w, 0.0)
+    assert used
+    assert_allclose(out, value, rtol=1e-6)
+    assert_allclose(out, line, rtol=1e-6)
+    assert not np.allclose(out, mean, rtol=1e-3)
+    settings = K.lwr_settings(5, -1, np.nan, 1, 0.0)
+    combined = np.empty(2)
+    scratch = K.NeighbourScratch(idx, dist, w, np.empty(0))
+    K._lwr_combine(X, Y, query, scratch, 5, settings, combined)
+    assert_array_equal(combined, out)
+
+
+def test_local_linear_is_never_flat_when_the_nearest_weighs_most():
+    # A query 1e-9 from a sample point: inverse-distance weights of 1e-18 for the
+    # others, a weighted variance of about 1e-18, yet a real spread; the scale of the
+    # test is the weighted mean offset, so the fit goes ahead (as with every built-in
+    # kernel, whose nearest neighbour carries the largest weight).
+    X = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [2.0, 1.0]])
+    Y = (1.0 + X @ [2.0, -3.0])[:, None]
+    query = np.array([1e-9, 0.0])
+    idx, dist = ref.knn_indices(X, query, 5)
+    w = ref.lwr_weights(dist, K.KERNEL_INVERSE_DISTANCE, 2.0)
+    assert w[1:].max() < 1e-17
+    out = np.empty(1)
+    assert K._local_linear(X, Y, query, idx, w, 5, 0.0, out)
+    assert ref.local_linear(X, Y, query, idx, w, 0.0)[1]
+    assert_allclose(out, [1.0 + 2e-9], rtol=1e-12)
 
 
 @SETTINGS

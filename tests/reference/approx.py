@@ -18,6 +18,7 @@ import numpy as np
 ZERO_DISTANCE = 1e-12
 TRICUBE_STRETCH = 1.0001
 SINGULAR_PIVOT = 1e-14
+FLAT_VARIANCE = float(np.finfo(np.float64).eps)
 KERNEL_INVERSE_DISTANCE = 0
 KERNEL_GAUSSIAN = 1
 KERNEL_TRICUBE = 2
@@ -161,7 +162,9 @@ def weighted_mean(Y, idx, w):
 
 
 def local_linear(X, Y, query, idx, w, ridge):
-    """``(value, used_linear)``: centred ridge WLS, weighted mean when degenerate."""
+    """``(value, used_linear)``: centred ridge WLS, weighted mean when degenerate
+    (no weighted variance above ``FLAT_VARIANCE`` times the square of its
+    coordinate's weighted mean offset from the nearest neighbour)."""
     d = X.shape[1]
     ref = X[idx[0]]
     u = X[idx] - ref
@@ -173,6 +176,9 @@ def local_linear(X, Y, query, idx, w, ridge):
     B = (w[:, None] * dev).T @ (Y[idx] - ybar) / sw
     trace = np.trace(C)
     if not trace > 0:
+        return ybar, False
+    scale = (w[:, None] * np.abs(u)).sum(axis=0) / sw
+    if np.all(np.diag(C) <= FLAT_VARIANCE * (scale * scale)):
         return ybar, False
     M = C + np.diag(ridge * (np.diag(C) + trace / d))
     try:

@@ -77,6 +77,11 @@ TRICUBE_STRETCH = 1.0001
 SINGULAR_PIVOT = 1e-14
 """A Cholesky pivot below this fraction of its diagonal entry counts as singular."""
 
+FLAT_VARIANCE = float(np.finfo(np.float64).eps)
+"""A local linear fit's weighted variance along a coordinate counts as zero at or below
+this fraction of the squared weighted mean offset of the neighbours from the nearest
+one: a spread of at most ``sqrt(eps)``, about 1.5e-8, of it (see :func:`_local_linear`)."""
+
 
 # --------------------------------------------------------------------------- packed arguments
 class LWRSettings(NamedTuple):
@@ -425,10 +430,27 @@ def _local_linear(X, Y, query, idx, w, m, ridge, out):
     (positive sum). Solved in centred form: ``b`` from the weighted covariance ``C``
     of the neighbours plus a ridge ``ridge * (C_jj + trace(C) / d)`` on each diagonal
     entry (a small hand-written Cholesky), ``a = ybar + (query - xbar) . b``.
-    Coordinates are taken relative to the nearest neighbour so that identical points
-    give exactly zero spread. If all neighbours sit at one point, or the system is
-    singular (``ridge = 0``) or the result is not finite, ``out`` is the weighted mean.
-    Returns True when the linear fit was used.
+    Coordinates are taken relative to the nearest neighbour, ``u = x - x_ref``.
+
+    The design is degenerate, and ``out`` the weighted mean, when the weighted
+    neighbours spread along no coordinate: when for every coordinate ``a`` the
+    weighted variance ``C_aa`` is at most :data:`FLAT_VARIANCE` (machine epsilon
+    ``eps``) times ``t_a^2``, ``t_a`` the weighted mean of ``|u_a|``. Why: centring
+    rounds. The computed ``xbar`` misses the exact one by up to about
+    ``m * eps * t_a``, so if all weighted neighbours sit at one point other than the
+    nearest neighbour (which then has weight zero, and is the origin of ``u``),
+    ``C_aa`` is rounding noise of order ``(m * eps * t_a)^2`` instead of zero; the
+    relative ridge scales with that noise and the slope fitted to it is arbitrary.
+    The threshold ``eps * t_a^2`` lies a factor of about ``1 / (m^2 eps)`` above the
+    noise, so the verdict does not depend on the order of summation (the NumPy twin
+    reaches the same one), and a spread just above it, ``sqrt(eps) * t_a``, is still
+    resolved (rounding perturbs such a variance by about ``2 m sqrt(eps)``,
+    relative). When the nearest neighbour carries the largest weight, as with every
+    built-in kernel, ``C_aa >= t_a^2 / m``: the test then never fires, only with
+    weights a caller computed. A fit that spreads along some coordinates goes ahead
+    (the ridge takes care of the flat ones). ``out`` is also the weighted mean if the
+    system is singular (``ridge = 0``) or the result is not finite. Returns True
+    when the linear fit was used.
     """
     d = X.shape[1]
     n_out = Y.shape[1]
@@ -437,17 +459,21 @@ def _local_linear(X, Y, query, idx, w, m, ridge, out):
     for j in range(m):
         sw += w[j]
     ubar = np.zeros(d)
+    scale = np.zeros(d)
     for o in range(n_out):
         out[o] = 0.0
     for j in range(m):
         wj = w[j]
         i = idx[j]
         for a in range(d):
-            ubar[a] += wj * (X[i, a] - X[ref, a])
+            u = X[i, a] - X[ref, a]
+            ubar[a] += wj * u
+            scale[a] += wj * abs(u)
         for o in range(n_out):
             out[o] += wj * Y[i, o]
     for a in range(d):
         ubar[a] /= sw
+        scale[a] /= sw
     for o in range(n_out):
         out[o] /= sw
     # weighted covariance C (lower triangle) and cross-covariance B
@@ -473,6 +499,12 @@ def _local_linear(X, Y, query, idx, w, m, ridge, out):
             B[a, o] /= sw
         trace += C[a, a]
     if not trace > 0.0:
+        return False
+    flat = True
+    for a in range(d):
+        if C[a, a] > FLAT_VARIANCE * (scale[a] * scale[a]):
+            flat = False
+    if flat:
         return False
     shift = trace / d
     for a in range(d):
