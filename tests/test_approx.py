@@ -166,8 +166,9 @@ def test_column_major_knn_matches_reference(problem, data):
             Xg[:, skip] = 0.5
             XT = np.ascontiguousarray(Xg.T)
         o_idx, o_dist = np.empty(m, dtype=np.int64), np.empty(m)
-        assert K._knn_indices_cols(XT, lo, hi, skip, query, k, o_idx, o_dist, d2s) == m
-        r_idx, r_dist = ref.knn_indices_cols(XT, lo, hi, skip, query, k)
+        scratch = K.NeighbourScratch(o_idx, o_dist, np.empty(m), d2s)
+        assert K._knn_indices_cols(XT, lo, hi, skip, query, k, scratch) == m
+        r_idx, r_dist = ref.knn_indices_cols(XT, lo, hi, skip, query, k, scratch)
         assert_array_equal(o_idx, r_idx)
         assert_array_equal(o_dist, r_dist)
         # the selection alone, on the distances the search left in its scratch
@@ -184,18 +185,18 @@ def test_column_major_lwr_matches_reference(problem, kernel, degree, data):
     lo = data.draw(st.integers(0, X.shape[0] - 1))
     hi = data.draw(st.integers(lo + 1, X.shape[0]))
     kid, param = kernel
-    ridge = 1e-6
     kk = max(min(k, hi - lo), 1)
-    XT = np.ascontiguousarray(X.T)
+    settings = K.lwr_settings(kk, kid, param, degree, 1e-6)
+    points = K.ColumnPoints(X, np.ascontiguousarray(X.T), Y)
     tol = 0.0 if degree == 0 else 1e-6
     for q in Q:
         out = np.empty(Y.shape[1])
-        scratch = (np.empty(kk, np.int64), np.empty(kk), np.empty(kk), np.empty(X.shape[0]))
-        K._lwr_cols_predict(X, XT, lo, hi, -1, Y, q, kk, kid, param, degree, ridge, *scratch, out)
+        scratch = K.new_scratch(kk, X.shape[0])
+        K._lwr_cols_predict(points, lo, hi, -1, q, settings, scratch, out)
         rows = np.empty(Y.shape[1])  # the row-major kernel on the same rows: every bit
-        K._lwr_kernel_predict_one(X[lo:hi], Y[lo:hi], q, kk, kid, param, degree, ridge, rows)
+        K._lwr_kernel_predict_one(X[lo:hi], Y[lo:hi], q, settings, rows)
         assert_array_equal(out, rows)
-        expect = ref.lwr_cols_predict(X, XT, lo, hi, -1, Y, q, kk, kid, param, degree, ridge)
+        expect = ref.lwr_cols_predict(points, lo, hi, -1, q, settings, scratch)
         assert_allclose(out, expect, rtol=tol, atol=tol * (1 + np.abs(expect).max()))
 
 
@@ -205,14 +206,15 @@ def test_lwr_kernels_match_reference(problem, kernel, degree):
     X, Y, Q, k = problem
     kid, param = kernel
     ridge = 1e-6
+    settings = K.lwr_settings(k, kid, param, degree, ridge)
     out = np.empty((len(Q), Y.shape[1]))
-    K._lwr_kernel_predict_batch(X, Y, Q, k, kid, param, degree, ridge, out)
-    expected = ref.lwr_kernel_predict_batch(X, Y, Q, k, kid, param, degree, ridge)
+    K._lwr_kernel_predict_batch(X, Y, Q, settings, out)
+    expected = ref.lwr_kernel_predict_batch(X, Y, Q, settings)
     tol = 0.0 if degree == 0 else 1e-6
     assert np.isfinite(out).all()
     assert_allclose(out, expected, rtol=tol, atol=tol * (1 + np.abs(expected).max()))
     one = np.empty(Y.shape[1])
-    K._lwr_kernel_predict_one(X, Y, Q[0], k, kid, param, degree, ridge, one)
+    K._lwr_kernel_predict_one(X, Y, Q[0], settings, one)
     assert_array_equal(one, out[0])
     if kid == K.KERNEL_INVERSE_DISTANCE:
         K._lwr_predict_batch(X, Y, Q, k, param, degree, ridge, out)
@@ -239,23 +241,85 @@ def test_lwr_combine_matches_reference(problem, degree, seed):
     w = rng.uniform(size=dist.shape) * (rng.uniform(size=dist.shape) < 0.7)
     w[0] = 0.0
     out = np.empty((len(Q), Y.shape[1]))
-    expected = ref.lwr_combine_batch(X, Y, Q, idx, dist, w, degree, 1e-6)
-    K._lwr_combine_batch(X, Y, Q, idx, dist, w, degree, 1e-6, out)
+    settings = K.lwr_settings(m, -1, np.nan, degree, 1e-6)
+    expected = ref.lwr_combine_batch(X, Y, Q, idx, dist, w, settings)
+    K._lwr_combine_batch(X, Y, Q, idx, dist, w, settings, out)
     tol = 0.0 if degree == 0 else 1e-6
-    if degree == 1:
-        # Where every weighted neighbour is one point, the centred covariance is zero
-        # in exact arithmetic and rounding noise in floating point, which the twins sum
-        # in different orders: the fitted slope is noise in both, so they are compared
-        # only where the weighted neighbours spread.
-        fit = [_spread(X[idx[i]][w[i] > 0]) for i in range(len(Q))]
-        out, expected = out[fit], expected[fit]
     scale = 1 + np.abs(expected).max(initial=0.0)
     assert_allclose(out, expected, rtol=tol, atol=tol * scale)
 
 
-def _spread(points: np.ndarray) -> bool:
-    """Whether the points are not all one point (a line can be fitted through them)."""
-    return len(points) > 1 and bool(np.ptp(points, axis=0).max() > 0)
+def _one_point_problem(spread: float):
+    """Neighbours of a query: the nearest (weight zero) apart from four weighted ones
+    that sit at one point (``spread = 0``) or spread by ``spread`` around it."""
+    X = np.array([[0.0, 0.0], [3.0, 7.0], [3.0, 7.0], [3.0, 7.0], [3.0, 7.0]])
+    X[2:] += spread * np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]])
+    Y = np.array([[1.0, 3.0], [2.0, 0.0], [-4.0, 1.0], [5.0, 2.0], [0.5, -1.0]])
+    query = np.array([0.3, 0.1])
+    idx, dist = ref.knn_indices(X, query, 5)
+    w = np.array([0.0, 0.3, 0.7, 0.11, 0.37])
+    return X, Y, query, idx, dist, w
+
+
+@pytest.mark.parametrize("spread", [0.0, 1e-13, 1e-11])
+def test_local_linear_on_one_point_is_the_weighted_mean(spread):
+    # Centring the duplicates rounds (the nearest neighbour, weight zero, is the
+    # origin of the coordinates), so their covariance is noise, not zero; a spread far
+    # below sqrt(eps) of the offsets is no spread either. Both twins give the mean.
+    X, Y, query, idx, dist, w = _one_point_problem(spread)
+    mean = np.empty(2)
+    K._weighted_mean(Y, idx, w, 5, mean)
+    out = np.empty(2)
+    assert not K._local_linear(X, Y, query, idx, w, 5, 1e-6, out)
+    assert_array_equal(out, mean)
+    value, used = ref.local_linear(X, Y, query, idx, w, 1e-6)
+    assert not used
+    assert_allclose(value, mean, rtol=1e-12)
+    settings = K.lwr_settings(5, -1, np.nan, 1, 1e-6)
+    K._lwr_combine(X, Y, query, K.NeighbourScratch(idx, dist, w, np.empty(0)), 5, settings, out)
+    assert_array_equal(out, mean)
+    lwr = ref.lwr_combine_batch(X, Y, query[None], idx[None], dist[None], w[None], settings)
+    assert_allclose(lwr[0], mean, rtol=1e-12)
+
+
+@pytest.mark.parametrize("spread", [1e-6, 0.5])
+def test_local_linear_on_spread_points_fits_the_slope(spread):
+    # The same neighbours spread out (by 1e-6 too, far above sqrt(eps) of their
+    # offsets): the fit is used, and on targets linear in x it returns the line.
+    X, _, query, idx, dist, w = _one_point_problem(spread)
+    Y = np.column_stack([1.0 + X @ [2.0, -3.0], -X[:, 0]])
+    line = np.array([1.0 + query @ [2.0, -3.0], -query[0]])
+    mean = np.empty(2)
+    K._weighted_mean(Y, idx, w, 5, mean)
+    out = np.empty(2)
+    assert K._local_linear(X, Y, query, idx, w, 5, 0.0, out)
+    value, used = ref.local_linear(X, Y, query, idx, w, 0.0)
+    assert used
+    assert_allclose(out, value, rtol=1e-6)
+    assert_allclose(out, line, rtol=1e-6)
+    assert not np.allclose(out, mean, rtol=1e-3)
+    settings = K.lwr_settings(5, -1, np.nan, 1, 0.0)
+    combined = np.empty(2)
+    scratch = K.NeighbourScratch(idx, dist, w, np.empty(0))
+    K._lwr_combine(X, Y, query, scratch, 5, settings, combined)
+    assert_array_equal(combined, out)
+
+
+def test_local_linear_is_never_flat_when_the_nearest_weighs_most():
+    # A query 1e-9 from a sample point: inverse-distance weights of 1e-18 for the
+    # others, a weighted variance of about 1e-18, yet a real spread; the scale of the
+    # test is the weighted mean offset, so the fit goes ahead (as with every built-in
+    # kernel, whose nearest neighbour carries the largest weight).
+    X = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [2.0, 1.0]])
+    Y = (1.0 + X @ [2.0, -3.0])[:, None]
+    query = np.array([1e-9, 0.0])
+    idx, dist = ref.knn_indices(X, query, 5)
+    w = ref.lwr_weights(dist, K.KERNEL_INVERSE_DISTANCE, 2.0)
+    assert w[1:].max() < 1e-17
+    out = np.empty(1)
+    assert K._local_linear(X, Y, query, idx, w, 5, 0.0, out)
+    assert ref.local_linear(X, Y, query, idx, w, 0.0)[1]
+    assert_allclose(out, [1.0 + 2e-9], rtol=1e-12)
 
 
 @SETTINGS
@@ -302,12 +366,14 @@ def test_helper_kernels_match_reference(problem, degree):
         value, used = ref.local_linear(X, Y, q, idx, w, 1e-6)
         assert K._local_linear(X, Y, q, idx, w, m, 1e-6, out) == used
         assert_allclose(out, value, rtol=1e-6, atol=1e-6 * (1 + np.abs(value).max()))
-        K._lwr_combine(X, Y, q, idx, dist, w, m, degree, 1e-6, out)
-        expected = ref.lwr_combine(X, Y, q, idx, dist, w, degree, 1e-6)
+        settings = K.lwr_settings(m, K.KERNEL_INVERSE_DISTANCE, 2.0, degree, 1e-6)
+        scratch = K.NeighbourScratch(idx, dist, w, np.empty(0))
+        K._lwr_combine(X, Y, q, scratch, m, settings, out)
+        expected = ref.lwr_combine(X, Y, q, scratch, m, settings)
         assert_allclose(out, expected, rtol=1e-6, atol=1e-6 * (1 + np.abs(expected).max()))
-        scratch = (np.empty(m, dtype=np.int64), np.empty(m), np.empty(m))
-        K._lwr_neighbours_predict(X, Y, q, m, 0, 2.0, degree, 1e-6, *scratch, out)
-        expected = ref.lwr_neighbours_predict(X, Y, q, m, 0, 2.0, degree, 1e-6)
+        scratch = K.new_scratch(m)
+        K._lwr_neighbours_predict(X, Y, q, settings, scratch, out)
+        expected = ref.lwr_neighbours_predict(X, Y, q, settings, scratch)
         assert_allclose(out, expected, rtol=1e-6, atol=1e-6 * (1 + np.abs(expected).max()))
         sorted_idx, sorted_d = np.zeros(m, dtype=np.int64), np.zeros(m)
         r_idx, r_d = sorted_idx.copy(), sorted_d.copy()
@@ -327,20 +393,19 @@ def test_grouped_kernels_match_reference():
     Q = query_points(20)
     Q[:3, 4] = 0.5  # unseen group value: fallback to all points
     Q[3] = X[7]
-    args = (lwr.X_, lwr.y_, lwr.group_offsets_, lwr.groups_, 4, lwr.X_fallback_)
+    points = K.GroupedPoints(lwr.X_, lwr.y_, lwr.group_offsets_, lwr.groups_, 4, lwr.X_fallback_)
+    gaussian = K.lwr_settings(10, K.KERNEL_GAUSSIAN, 30.0, 1, 1e-6)
     out = np.empty(4)
     for q in Q:
         qs = np.empty(5)
         K._standardise(q, lwr.mean_, lwr.scale_, qs)
         assert_array_equal(qs, ref.standardise(q, lwr.mean_, lwr.scale_))
         assert K._group_slot(lwr.groups_, qs[4]) == ref.group_slot(lwr.groups_, qs[4])
-        K._lwr_predict_one_grouped(*args, qs, 10, 2.0, 0, 1e-6, out)
-        assert_allclose(out, ref.lwr_predict_one_grouped(*args, qs, 10, 2.0, 0, 1e-6), rtol=1e-10)
+        K._lwr_predict_one_grouped(points, qs, 10, 2.0, 0, 1e-6, out)
+        assert_allclose(out, ref.lwr_predict_one_grouped(points, qs, 10, 2.0, 0, 1e-6), rtol=1e-10)
         assert_allclose(out, lwr.predict_one(q), rtol=1e-12)
-        K._lwr_kernel_predict_one_grouped(*args, qs, 10, K.KERNEL_GAUSSIAN, 30.0, 1, 1e-6, out)
-        expected = ref.lwr_kernel_predict_one_grouped(
-            *args, qs, 10, K.KERNEL_GAUSSIAN, 30.0, 1, 1e-6
-        )
+        K._lwr_kernel_predict_one_grouped(points, qs, gaussian, out)
+        expected = ref.lwr_kernel_predict_one_grouped(points, qs, gaussian)
         assert_allclose(out, expected, rtol=1e-6, atol=1e-6)
 
 
@@ -351,7 +416,8 @@ def test_kernels_are_callable_from_numba():
     def controller_step(X, Y, offsets, groups, X_fallback, mean, scale, x, out):
         q = np.empty(x.shape[0])
         K._standardise(x, mean, scale, q)
-        K._lwr_predict_one_grouped(X, Y, offsets, groups, 4, X_fallback, q, 10, 2.0, 0, 1e-6, out)
+        points = K.GroupedPoints(X, Y, offsets, groups, 4, X_fallback)
+        K._lwr_predict_one_grouped(points, q, 10, 2.0, 0, 1e-6, out)
         best = 0
         for a in range(out.shape[0]):
             if out[a] > out[best]:
