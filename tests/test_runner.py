@@ -615,3 +615,17 @@ def test_progress_eta_is_paced_by_the_chunks_after_the_first(
     assert str(seen[-1]) == "sweep: 5/12 chunks (15 runs, 0.1 runs/s, ETA 0:14)"
     metrics_only = dataclasses.replace(seen[-1], runs_done=0, runs_per_s=0.0)
     assert str(metrics_only) == "sweep: 5/12 chunks (0.03 chunks/s, ETA 0:14)"
+
+
+def test_a_labelled_progress_line_names_its_stage_not_the_sweep():
+    import io
+
+    from qlwr.sweeps.progress import Progress, ProgressPrinter
+
+    p = Progress("reproduce", 3, 10, 0, 150, 30.0, 5.0, 42.0)
+    plain, labelled = io.StringIO(), io.StringIO()
+    ProgressPrinter(0.0, plain)(p)
+    ProgressPrinter(0.0, labelled, label="first-collision runs")(p)
+    assert plain.getvalue().startswith("reproduce:")
+    assert labelled.getvalue().startswith("first-collision runs:")
+    assert "reproduce" not in labelled.getvalue()

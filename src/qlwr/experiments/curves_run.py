@@ -47,7 +47,8 @@ def run_curves(
         If the stored sweep's settings differ from these (before any training).
     """
     from qlwr._files import atomic_write_text
-    from qlwr.experiments.reproduce import _labelled_progress, executor_for, refuse_without_resume
+    from qlwr.experiments.reproduce import executor_for, refuse_without_resume
+    from qlwr.sweeps.progress import ProgressPrinter
     from qlwr.sweeps.runner import code_version
 
     store_path = out / STORE_FILE
@@ -62,7 +63,7 @@ def run_curves(
             executor,
             code_version(),
             _log,
-            _labelled_progress("learning curves' runs"),
+            ProgressPrinter(every_s=5.0, label="learning curves' runs"),
         )
     fig_dir = out / "figures"
     fig_dir.mkdir(exist_ok=True)

@@ -191,7 +191,7 @@ def evaluate_stages(
             planned,
             cfg,
             executor,
-            _labelled_progress,
+            lambda kind: ProgressPrinter(every_s=5.0, label=kind),
             log,
             label=label,
             stage=staged,
@@ -350,7 +350,7 @@ def _reproduce(
                 executor,
                 code_version(),
                 log,
-                _labelled_progress("extended methods' runs"),
+                ProgressPrinter(every_s=5.0, label="extended methods' runs"),
                 dqn_steps,
                 curves,
             )
@@ -400,16 +400,6 @@ def _sweep_status(summary: SweepSummary) -> str:
     if summary.total and summary.skipped == summary.total:
         return ALREADY_DONE
     return CONTINUED if summary.skipped else RAN
-
-
-def _labelled_progress(label: str) -> Callable[[Any], None]:
-    """The sweep's progress line (chunks, runs/s, ETA) under the stage's own name."""
-    printer = ProgressPrinter(every_s=5.0)
-
-    def show(p: Any) -> None:
-        printer(replace(p, sweep_id=label))
-
-    return show
 
 
 # --------------------------------------------------------------------------- run.json

@@ -19,17 +19,23 @@ def _fmt_seconds(s: float) -> str:
 
 
 class ProgressPrinter:
-    """A ``progress`` callback that prints a line to stderr at most every ``every_s``."""
+    """A ``progress`` callback that prints a line to stderr at most every ``every_s``.
 
-    def __init__(self, every_s: float = 2.0, stream: Any = None) -> None:
+    With a ``label`` the line names it instead of the sweep (a stage's own name).
+    """
+
+    def __init__(self, every_s: float = 2.0, stream: Any = None, label: str | None = None) -> None:
         self.every_s = every_s
         self.stream = stream
+        self.label = label
         self._last = -float("inf")
 
     def __call__(self, p: Progress) -> None:
         now = time.monotonic()
         if p.done == p.total or now - self._last >= self.every_s:
             self._last = now
+            if self.label is not None:
+                p = dataclasses.replace(p, sweep_id=self.label)
             print(p, file=self.stream or sys.stderr, flush=True)
 
 
