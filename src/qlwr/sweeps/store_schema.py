@@ -112,15 +112,8 @@ before the first collision; ``tail_extent_m`` how far a censored run moved in it
 last steps (see :class:`qlwr.control.FirstCollisions`)."""
 
 ROW_REQUIRED: tuple[str, ...] = ("run_index", "start_seed", "x0", "y0", "theta0", "steps")
-ROW_OPTIONAL: tuple[str, ...] = (
-    "condition_id",
-    "censored",
-    "collision_x",
-    "collision_y",
-    "elapsed_s",
-    "worker",
-    "metres",
-    "tail_extent_m",
+ROW_OPTIONAL: tuple[str, ...] = tuple(
+    c for c in RUN_COLUMNS if c != "sweep_id" and c not in ROW_REQUIRED
 )
 
 CONDITION_COLUMNS: tuple[str, ...] = (
