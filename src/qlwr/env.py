@@ -20,13 +20,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from qlwr.learn.rewards import R_COLLISION, reward_vector
+from qlwr.env_setup import check_render_mode, env_parts
+from qlwr.learn.rewards import R_COLLISION
 from qlwr.sim import place, stepper
 from qlwr.sim.arena import Arena
 from qlwr.sim.rng import make_state
 from qlwr.sim.robot import N_ACTIONS, RobotConfig
 from qlwr.sim.sensors import SensorConfig
-from qlwr.sim.world import World
 
 RESET_OPTIONS = frozenset({"pose"})
 """The keys ``reset(options=...)`` understands."""
@@ -70,21 +70,10 @@ class TJProEnv(gym.Env):
         render_mode: str | None = None,
         preset: Any = None,
     ) -> None:
-        from qlwr.presets import load_preset
-
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode: expected one of {self.metadata['render_modes']}, got {render_mode!r}"
-            )
-        p = load_preset(preset)
-        self.preset = p
-        self.world = World(arena, robot or p.robot, sensors or p.sensors)
-        self._rewards = reward_vector({**p.qlearning.rewards, **(rewards or {})})
-        sensors = self.world.sensors
-        high = np.concatenate(
-            [np.full(sensors.n_ir, sensors.ir_max), np.ones(sensors.n_bump)]
-        ).astype(np.float32)
-        self.observation_space = spaces.Box(0.0, high, dtype=np.float32)
+        check_render_mode(render_mode, self.metadata["render_modes"])
+        self.preset, self.world, self._rewards, self.observation_space = env_parts(
+            arena, robot, sensors, rewards, preset
+        )
         self.action_space = spaces.Discrete(N_ACTIONS)
         self.render_mode = render_mode
         # Noise inside the kernels comes from a stream reseeded from np_random on reset.

@@ -30,14 +30,14 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from qlwr.learn.rewards import R_COLLISION, reward_vector
+from qlwr.env_setup import check_render_mode, env_parts
+from qlwr.learn.rewards import R_COLLISION
 from qlwr.sim import robot_at
 from qlwr.sim.arena import Arena
 from qlwr.sim.placement import place, step_all
 from qlwr.sim.rng import make_state
 from qlwr.sim.robot import N_ACTIONS, RobotConfig
 from qlwr.sim.sensors import SensorConfig
-from qlwr.sim.world import World
 
 MAX_ENVS = 1_000_000
 """The most robots one vector env holds (each keeps a scratch array of a few kB)."""
@@ -83,8 +83,6 @@ class TJProVectorEnv(VectorEnv):
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
     ) -> None:
-        from qlwr.presets import load_preset
-
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise ValueError(f"num_envs: expected an integer, got {num_envs!r}")
         if not 1 <= num_envs <= MAX_ENVS:
@@ -97,20 +95,13 @@ class TJProVectorEnv(VectorEnv):
             raise ValueError(
                 f"max_episode_steps: expected a positive integer or None, got {max_episode_steps!r}"
             )
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode: expected one of {self.metadata['render_modes']}, got {render_mode!r}"
-            )
-        p = load_preset(preset)
-        self.preset = p
-        self.world = World(arena, robot or p.robot, sensors or p.sensors)
-        self._rewards = reward_vector({**p.qlearning.rewards, **(rewards or {})})
+        check_render_mode(render_mode, self.metadata["render_modes"])
+        parts = env_parts(arena, robot, sensors, rewards, preset)
+        self.preset, self.world, self._rewards = parts.preset, parts.world, parts.rewards
         self.num_envs = int(num_envs)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.render_mode = render_mode
-        s = self.world.sensors
-        high = np.concatenate([np.full(s.n_ir, s.ir_max), np.ones(s.n_bump)]).astype(np.float32)
-        self.single_observation_space = spaces.Box(0.0, high, dtype=np.float32)
+        self.single_observation_space = parts.observation_space
         self.single_action_space = spaces.Discrete(N_ACTIONS)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
