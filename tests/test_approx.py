@@ -101,6 +101,15 @@ def test_every_kernel_has_a_twin():
     assert not missing
 
 
+@pytest.mark.parametrize(("k", "n"), [(10, 395), (10, 3), (1, 1), (10, 0), (0, 5)])
+def test_clipped_settings_and_scratch_match_the_twin(k, n):
+    settings = K.lwr_settings(k, K.KERNEL_INVERSE_DISTANCE, 2.0, 1, 1e-6)
+    got_s, got_scratch = K._clipped(settings, n)
+    want_s, want_scratch = ref.clipped(settings, n)
+    assert tuple(got_s) == tuple(want_s)
+    assert [(a.shape, a.dtype) for a in got_scratch] == [(b.shape, b.dtype) for b in want_scratch]
+
+
 @st.composite
 def sample_problem(draw, max_n=30, max_d=5):
     """Sample points on a coarse integer grid (many ties and coincidences) and queries."""

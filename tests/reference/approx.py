@@ -225,6 +225,13 @@ def _predict_with(X, Y, query, s):
     return _predict(X, Y, query, s.k, s.kernel_id, s.param, s.degree, s.ridge)
 
 
+def clipped(settings, n):
+    """``settings`` with ``k`` clipped to ``1 .. n``, and zeroed scratch of that size."""
+    kk = max(min(settings.k, n), 1)
+    s = Settings(kk, settings.kernel_id, settings.param, settings.degree, settings.ridge)
+    return s, (np.zeros(kk, dtype=np.int64), np.zeros(kk), np.zeros(kk), np.zeros(0))
+
+
 def lwr_kernel_predict_one(X, Y, query, settings):
     return _predict_with(X, Y, query, settings)
 

@@ -602,14 +602,22 @@ def _lwr_cols_predict(points, lo, hi, skip, query, settings, scratch, out):
 
 
 @jit
-def _lwr_kernel_predict_one(X, Y, query, settings, out):
-    """LWR value at one ``query`` over its ``settings.k`` nearest points, any built-in
-    kernel (``settings`` an :class:`LWRSettings`)."""
-    kk = max(min(settings.k, X.shape[0]), 1)
+def _clipped(settings, n):
+    """``settings`` with ``k`` clipped to ``1 .. n`` sample points, and fresh scratch
+    for that many neighbours (no column-major buffer)."""
+    kk = max(min(settings.k, n), 1)
     s = LWRSettings(kk, settings.kernel_id, settings.param, settings.degree, settings.ridge)
     scratch = NeighbourScratch(
         np.empty(kk, dtype=np.int64), np.empty(kk), np.empty(kk), np.empty(0)
     )
+    return s, scratch
+
+
+@jit
+def _lwr_kernel_predict_one(X, Y, query, settings, out):
+    """LWR value at one ``query`` over its ``settings.k`` nearest points, any built-in
+    kernel (``settings`` an :class:`LWRSettings`)."""
+    s, scratch = _clipped(settings, X.shape[0])
     _lwr_neighbours_predict(X, Y, query, s, scratch, out)
 
 
@@ -627,11 +635,7 @@ def _lwr_predict_one(X, Y, query, k, power, degree, ridge, out):
 @jit
 def _lwr_kernel_predict_batch(X, Y, Q, settings, out):
     """:func:`_lwr_kernel_predict_one` for every row of ``Q`` into the rows of ``out``."""
-    kk = max(min(settings.k, X.shape[0]), 1)
-    s = LWRSettings(kk, settings.kernel_id, settings.param, settings.degree, settings.ridge)
-    scratch = NeighbourScratch(
-        np.empty(kk, dtype=np.int64), np.empty(kk), np.empty(kk), np.empty(0)
-    )
+    s, scratch = _clipped(settings, X.shape[0])
     for q in range(Q.shape[0]):
         _lwr_neighbours_predict(X, Y, Q[q], s, scratch, out[q])
 

@@ -73,7 +73,6 @@ from qlwr.approx._kernels import (
     _lwr_cols_predict,
     _lwr_neighbours_predict,
     _nw_predict_one,
-    lwr_settings,
 )
 from qlwr.learn.quantize import _grid_state, _nearest_state
 from qlwr.sim.rng import rand_int
@@ -529,8 +528,7 @@ class ControllerSpec(NamedTuple):
     @property
     def settings(self) -> LWRSettings:
         """The regression's settings, as the kernels unpack them from ``cparams``."""
-        c = self.cparams
-        return lwr_settings(c[C_K], c[C_KERNEL], c[C_PARAM], c[C_DEGREE], c[C_RIDGE])
+        return _spec_settings(self.cparams)
 
     def new_work(self) -> tuple[np.ndarray, np.ndarray]:
         """Fresh ``(work, iwork)`` scratch arrays for one robot."""

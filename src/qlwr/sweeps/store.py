@@ -659,8 +659,6 @@ class ResultsStore:
 
     # ---- export and merge -----------------------------------------------------------
 
-    # ---- export and merge -----------------------------------------------------------
-
     def export_csv(self, path: str | os.PathLike[str], sweep_id: str | None = None) -> int:
         """Write the runs joined with their conditions to a CSV file
         (:func:`qlwr.sweeps.store_export.export_csv`); the number of runs written."""
