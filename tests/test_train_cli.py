@@ -266,3 +266,19 @@ def test_parallel_eta_counts_the_queued_seeds():
     line = parallel_progress({0: p(100), 1: p(50), 2: p(50)}, total=400)
     assert "ETA 0m10s" in line and "s0:" not in line and "s1:50% s2:50%" in line
     assert "ETA ?" in parallel_progress({0: p(100)}, total=400)
+
+
+def test_resumed_finished_seeds_count_as_done(tmp_path):
+    # Seed 0 is finished before the resume, so the progress of the resume counts its
+    # 20,000 updates as done; otherwise the ETA would take them as still to train.
+    from qlwr.learn.parallel import train_seeds
+
+    cfg = TrainConfig.from_preset(
+        "default", steps=20_000, history_every=10_000, checkpoint_every=10_000
+    )
+    train_seeds(cfg, [0], tmp_path, workers=1)
+    seen: list[dict] = []
+    train_seeds(cfg, [0, 1], tmp_path, resume=True, workers=1, progress=seen.append)
+    assert seen[-1][0].step == seen[-1][0].target == 20_000
+    assert seen[-1][1].step == 20_000
+    assert all(0 in latest for latest in seen)

@@ -4,8 +4,8 @@ Each seed is an ordinary run (:func:`~qlwr.learn.trainer.open_run`) in its own f
 ``<out>/<arena>__qlearning__seed<k>``, so any of them can be resumed, inspected or
 loaded on its own. The workers are started with the ``spawn`` method (safe with numba
 and threads on every platform); they load the compiled kernels from numba's cache.
-Progress (:class:`~qlwr.learn.trainer.TrainProgress`) comes back through a manager
-queue.
+Progress (:class:`~qlwr.learn.trainer.TrainProgress`) comes back through a queue
+handed to the workers.
 """
 
 from __future__ import annotations
@@ -89,7 +89,8 @@ def train_seeds(
         Processes to use; default ``min(len(seeds), os.cpu_count())``.
     progress
         Called in the parent, about twice a second, with the latest
-        :class:`~qlwr.learn.trainer.TrainProgress` of every seed that reported.
+        :class:`~qlwr.learn.trainer.TrainProgress` of every seed that reported; a
+        seed found finished (on a resume) appears with all its updates done.
 
     Returns
     -------
@@ -147,6 +148,10 @@ def train_many(
                     results[seed] = fut.result()
                 except Exception as exc:  # report every failed seed, not just the first
                     errors[seed] = exc
+                    continue
+                if seed not in latest:
+                    # Finished before this call (a resume): its updates count as done.
+                    latest[seed] = _finished(results[seed]["steps"])
             if progress is not None and latest:
                 progress(dict(latest))
         _drain(report, latest)
@@ -159,6 +164,11 @@ def train_many(
         lines = "; ".join(f"seed {s}: {type(e).__name__}: {e}" for s, e in sorted(errors.items()))
         raise RuntimeError(f"{len(errors)} of {len(seeds)} seeds failed: {lines}")
     return [results[s] for s in seeds]
+
+
+def _finished(steps: int) -> TrainProgress:
+    """The progress of a seed found finished: all its updates done, none made now."""
+    return TrainProgress(steps, steps, 0.0, 0.0, 0.0, 0, 0.0, 0)
 
 
 def _drain(report, latest: dict[int, TrainProgress]) -> None:
