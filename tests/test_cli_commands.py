@@ -39,7 +39,17 @@ def test_bench_json(capsys):
     assert main([*argv, "--preset", "thesis-literal"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["kernel_steps_per_s"] > 0 and result["rays_per_step"] == 24
+    assert result["kernel_steps_per_s_reference"] > 0
     assert main(["bench", "--only", "nope"]) == 2
+
+
+def test_bench_prints_each_reference_below_its_rate(capsys):
+    argv = ["bench", "--only", "kernel_steps_per_s", "env_steps_per_s", "--scale", "0.02"]
+    assert main(argv) == 0
+    lines = capsys.readouterr().out.splitlines()
+    at = next(i for i, line in enumerate(lines) if "kernel_steps_per_s" in line)
+    assert "without the scan cache" in lines[at + 1] and "(cached: " in lines[at + 1]
+    assert sum("without the scan cache" in line for line in lines) == 1  # env: none
 
 
 def test_bench_thorough_goes_with_hashes(capsys):

@@ -136,3 +136,39 @@ def test_rays_end_at_hits():
     finite = np.isfinite(sim.ray_t)
     np.testing.assert_allclose(lengths[finite], sim.ray_t[finite])
     np.testing.assert_allclose(lengths[~finite], sim.world.sensors.ray_length_m)
+
+
+@pytest.mark.parametrize("preset", ["default", "thesis-literal"])
+@pytest.mark.parametrize("arena", ["arena1", "arena3"])
+def test_reference_without_scan_cache_steps_the_same(preset, arena):
+    # The reference of `qlwr bench`: every segment listed for every sensor, the lists
+    # built once and never rebuilt, and the same readings, bit for bit.
+    from qlwr.presets import load_preset
+    from qlwr.sim.packed import CACHE_LEN, CACHE_X, CAND_LEN
+    from qlwr.sim.world import World
+
+    world = load_preset(preset).world(arena)
+    reference = World(world.arena, world.robot, world.sensors, scan_cache=False)
+    a, b = Simulator(world, seed=3), Simulator(reference, seed=3)
+    assert a.pose == b.pose
+    n_rays, n_ir, n_seg = world.sensors.n_rays, world.sensors.n_ir, world.arena.n_segments
+    cache = 2 * n_rays
+    built_at = b.scratch[cache + CACHE_X]
+    rng = np.random.default_rng(1)
+    cached_rebuilds = 0
+    for _ in range(3000):
+        action = int(rng.integers(0, 4))
+        before = a.scratch[cache + CACHE_X]
+        oa, ca = a.step(action)
+        ob, cb = b.step(action)
+        cached_rebuilds += a.scratch[cache + CACHE_X] != before
+        np.testing.assert_array_equal(oa, ob)
+        assert ca == cb and a.pose == b.pose
+        if ca:
+            a.reset()
+            b.reset()
+            built_at = b.scratch[cache + CACHE_X]
+    rows = cache + CACHE_LEN + np.arange(n_ir) * (1 + CAND_LEN * n_seg)
+    assert (b.scratch[rows] == n_seg).all()
+    assert b.scratch[cache + CACHE_X] == built_at
+    assert cached_rebuilds > 10 and (a.scratch[rows] < n_seg).any()

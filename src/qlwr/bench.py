@@ -1,7 +1,10 @@
 """What ``qlwr bench`` measures: steps per second of the hot paths on this machine.
 
 Each benchmark warms its kernels up first (compilation is not timed) and then times
-a fixed amount of work with ``time.perf_counter``. Further benchmarks register
+a fixed amount of work with ``time.perf_counter``. The simulator's, trainer's and LWR
+controller's benchmarks run twice in a row, the second time on the reference
+simulator without the IR scan's candidate lists, so each rate has its reference from
+the same run. Further benchmarks register
 themselves in :data:`BENCHMARKS` from the modules that own the hot path.
 """
 
@@ -100,7 +103,8 @@ def run_benchmarks(
     preset: str | None = None,
 ) -> dict[str, float]:
     """Run the named benchmarks (all by default) on ``arena`` with the robot and sensors
-    of ``preset`` (default: the ``default`` preset); return the results."""
+    of ``preset`` (default: the ``default`` preset); return the results, with the
+    reference rate of every benchmark in :data:`REFERENCED` beside it."""
     from qlwr.presets import load_preset
 
     _load_optional_benchmarks()
@@ -120,14 +124,29 @@ def run_benchmarks(
 
         wanted = [n for n in wanted if n != THESIS_CELL]
         wanted += [k for k in dict.fromkeys(RATE_KEYS.values()) if k not in wanted]
+    reference = World(world.arena, world.robot, world.sensors, scan_cache=False)
     for name in wanted:
         results[name] = float(BENCHMARKS[name](world, scale))
+        if name in REFERENCED:
+            results[name + REFERENCE_SUFFIX] = float(BENCHMARKS[name](reference, scale))
     if cell:
         from qlwr.experiments.cell_estimate import cell_seconds
 
         results[THESIS_CELL] = cell_seconds(results, cores=2)["total_s"]
     return results
 
+
+REFERENCED = (
+    "kernel_steps_per_s",
+    "batched_steps_per_s",
+    "train_updates_per_s",
+    "lwr_controller_steps_per_s",
+)
+"""The benchmarks also run, right after, on the reference simulator: the same kernels
+on a :class:`~qlwr.sim.world.World` with ``scan_cache=False`` (every segment tested
+against every sensor on every step), as ``<name>_reference``."""
+
+REFERENCE_SUFFIX = "_reference"
 
 THESIS_CELL = "thesis_cell_s"
 """The estimated wall time of one thesis-scale cell on 2 cores, from this run's rates

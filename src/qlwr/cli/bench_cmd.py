@@ -8,11 +8,12 @@ import os
 import platform
 
 TARGETS = {
-    "kernel_steps_per_s": 1_000_000,
+    "kernel_steps_per_s": 2_000_000,
     "env_steps_per_s": 50_000,
+    "vector_env_steps_per_s": 1_000_000,
     "batched_steps_per_s": 2_000_000,
-    "train_updates_per_s": 1_000_000,
-    "lwr_controller_steps_per_s": 200_000,
+    "train_updates_per_s": 2_000_000,
+    "lwr_controller_steps_per_s": 1_000_000,
     "thesis_cell_s": 3_600,
 }
 
@@ -58,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
         return _hashes(args)
     if args.profile:
         return _profile(args)
-    from qlwr.bench import run_benchmarks
+    from qlwr.bench import REFERENCE_SUFFIX, run_benchmarks
 
     results = run_benchmarks(args.arena, args.only, args.scale, args.preset)
     if args.json:
@@ -70,6 +71,11 @@ def run(args: argparse.Namespace) -> int:
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"
     )
     for key, value in results.items():
+        if key.endswith(REFERENCE_SUFFIX):
+            base = key.removesuffix(REFERENCE_SUFFIX)
+            ratio = results[base] / value if value > 0 else float("nan")
+            print(f"    {'without the scan cache':26s} {value:>14,.0f}  (cached: {ratio:.2f}x)")
+            continue
         target = TARGETS.get(key)
         lower_is_better = key.endswith("_s") and not key.endswith("per_s")
         meets = target is not None and (value <= target if lower_is_better else value >= target)

@@ -138,8 +138,13 @@ class RobotConfig:
         return asdict(self)
 
 
-def pack_params(robot: RobotConfig, sensors) -> np.ndarray:
-    """Pack robot and sensor scalars into the float64 vector the kernels read."""
+def pack_params(robot: RobotConfig, sensors, scan_cache: bool = True) -> np.ndarray:
+    """Pack robot and sensor scalars into the float64 vector the kernels read.
+
+    With ``scan_cache=False`` every sensor's candidate list holds every segment and is
+    never rebuilt: each step tests every segment against every sensor, the reference
+    the scan cache is measured against (the readings are the same).
+    """
     p = np.zeros(N_PARAMS, dtype=np.float64)
     p[P_RADIUS] = robot.radius_m
     p[P_FORWARD] = robot.forward_step_m
@@ -158,4 +163,9 @@ def pack_params(robot: RobotConfig, sensors) -> np.ndarray:
     # less than 2 cm and turns less than 8 degrees (see kernels._scan_candidates).
     p[P_SCAN_CACHE_M] = 0.02
     p[P_SCAN_CACHE_RAD] = math.radians(8.0)
+    if not scan_cache:
+        # No bounding circle is out of reach, and no move or turn (at most pi once
+        # wrapped) leaves the lists' validity.
+        p[P_SCAN_CACHE_M] = math.inf
+        p[P_SCAN_CACHE_RAD] = 4.0
     return p

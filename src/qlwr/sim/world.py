@@ -77,16 +77,21 @@ class World:
         Robot body and kinematics.
     sensors
         IR and bump sensor configuration.
+    scan_cache
+        Keep per-sensor candidate segment lists between steps (the default). ``False``
+        tests every segment against every sensor on every step: the same readings,
+        the reference ``qlwr bench`` measures the cache against.
     """
 
     arena: Arena
     robot: RobotConfig = field(default_factory=RobotConfig)
     sensors: SensorConfig = field(default_factory=SensorConfig)
+    scan_cache: bool = True
 
     def __post_init__(self) -> None:
         if not isinstance(self.arena, Arena):
             object.__setattr__(self, "arena", load_arena(self.arena))
-        params = pack_params(self.robot, self.sensors)
+        params = pack_params(self.robot, self.sensors, self.scan_cache)
         max_step = max(self.robot.forward_step_m, self.robot.backup_step_m)
         # Room for translation noise: steps up to twice nominal use the grid.
         max_step *= 2.0
