@@ -121,7 +121,7 @@ def test_a_ceiling_at_the_cap_is_not_judged():
         group("lwr", 5000, 35.0, power=2.0, seed=1, censored=0.5),
     ]
     c = claim(groups, "steps")
-    assert c.verdict == "not judged" and "ceiling at the cap" in c.evidence
+    assert c.verdict == "not judged" and "arena1: ceiling at the cap" in c.evidence
 
 
 def test_stalls_scored_as_failures_judge_what_the_ceiling_hid():

@@ -8,6 +8,7 @@ import contextlib
 import hashlib
 import json
 import os
+import re
 import shutil
 import sqlite3
 import subprocess
@@ -376,6 +377,31 @@ def test_a_cell_still_being_evaluated_is_left_out_of_the_report(tiny, tmp_path):
     assert "Evaluation in progress" in sections[0] and "`big` (" in sections[0]
     across = sections[0].split("## Across cells: LWR n = 2 against the table")[1]
     assert "| big |" not in across and "| small |" in across
+
+
+def test_an_interval_across_cells_does_not_depend_on_the_other_cells(tiny):
+    # Each interval draws from its own bootstrap stream: computed after the other
+    # cells' (the order reversed) or without them, a cell's row is the same.
+    from qlwr.experiments.design_report import across_cells_lines
+    from qlwr.experiments.reproduce_design import SWEEP_ID
+    from qlwr.experiments.results import build_groups
+    from qlwr.sweeps.store import ResultsStore
+
+    with ResultsStore(tiny["out"] / "results.sqlite", readonly=True) as store:
+        design = store.sweep(SWEEP_ID)["config"]["design"]
+        groups = build_groups(
+            store.conditions(SWEEP_ID), store.runs(SWEEP_ID), store.metrics(SWEEP_ID)
+        )
+
+    def row(order):
+        lines = across_cells_lines(groups, {**design, "order": order})
+        (found,) = [line for line in lines if "| small |" in line]
+        return found
+
+    first = row(design["order"])
+    pairs = re.findall(r"\(([-\d,]+) to ([-\d,]+)\)", first)
+    assert any(lo != hi for lo, hi in pairs), first  # an interval drawn, not a point
+    assert row(design["order"][::-1]) == first == row(["small"])
 
 
 def test_run_json_records_the_cells(tiny):

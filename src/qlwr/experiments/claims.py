@@ -98,7 +98,10 @@ def _lwr_beats_table(
         a = sample_of(lwr, measure, stalls_as_failures=stalls)
         b = sample_of(table, measure, stalls_as_failures=stalls)
         cox = measure == "steps" and not stalls
-        members.append(compare(a, b, tau, measure, rng=RNG_SEED, cox=cox))
+        c = compare(a, b, tau, measure, rng=RNG_SEED, cox=cox)
+        if c.reason is not None:  # say in which arena it cannot be judged
+            c = replace(c, reason=f"{arena.name}: {c.reason}")
+        members.append(c)
         names.append(arena.name)
     verdict = judge(members, +1)
     parts = [

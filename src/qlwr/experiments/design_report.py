@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import re
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -100,6 +101,11 @@ def _table_and_lwr(
     return table, lwr
 
 
+def _stream(seed: int, *names: str) -> np.random.Generator:
+    """A bootstrap stream of its own for ``names``, the same in every run."""
+    return np.random.default_rng([seed, *(zlib.crc32(n.encode()) for n in names)])
+
+
 def across_cells_lines(
     groups: list[ConditionGroup], design: dict[str, Any], seed: int = 0
 ) -> list[str]:
@@ -114,18 +120,17 @@ def across_cells_lines(
     design
         The stored design (:meth:`qlwr.experiments.design.Design.to_dict`).
     seed
-        Seed of the bootstrap intervals.
+        Seed of the bootstrap intervals; each interval draws from its own stream,
+        named by arena, cell and controller, so a cell evaluated later leaves the
+        others' intervals as they were.
 
     Returns
     -------
     list of str
         Markdown lines (empty when no cell has both groups).
     """
-    import numpy as np
-
     from qlwr.experiments.summaries import summarize_group
 
-    rng = np.random.default_rng(seed)
     arenas = design["shared"]["arenas"]
     rows = []
     for arena in arenas:
@@ -133,7 +138,8 @@ def across_cells_lines(
             table, lwr = _table_and_lwr(cell_groups(groups, name), arena, arenas[0])
             if table is None or lwr is None:
                 continue
-            t, w = summarize_group(table, rng), summarize_group(lwr, rng)
+            t = summarize_group(table, _stream(seed, arena, name, "table"))
+            w = summarize_group(lwr, _stream(seed, arena, name, "lwr"))
             rows.append(
                 f"| {arena} | {name} | {t['seeds']} | {_interval(t)} | {_interval(w)} | "
                 f"{_number(w['mean'] - t['mean'], sign=True)} |"
