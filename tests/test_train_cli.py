@@ -266,6 +266,9 @@ def test_parallel_eta_counts_the_queued_seeds():
     line = parallel_progress({0: p(100), 1: p(50), 2: p(50)}, total=400)
     assert "ETA 0m10s" in line and "s0:" not in line and "s1:50% s2:50%" in line
     assert "ETA ?" in parallel_progress({0: p(100)}, total=400)
+    # The last seed started late: 99 updates at its own 10/s, though both run at 20/s.
+    line = parallel_progress({0: p(100), 1: p(88), 2: p(1)}, total=300)
+    assert "ETA 0m10s" in line, line
 
 
 def test_resumed_finished_seeds_count_as_done(tmp_path):

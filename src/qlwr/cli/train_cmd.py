@@ -330,11 +330,15 @@ def parallel_progress(latest: dict, total: int) -> str:
     """The progress line of several seeds: ``latest`` maps a seed to its last
     :class:`~qlwr.learn.trainer.TrainProgress`, ``total`` is the updates of every seed,
     queued ones included, so the ETA is what is left of all of them at the rate the
-    running seeds make together."""
+    running seeds make together, or, when longer, what the slowest running seed has
+    left at its own rate (a seed runs on one core, however many are free at the end)."""
     done = sum(p.step for p in latest.values())
     running = {s: p for s, p in sorted(latest.items()) if p.step < p.target}
     rate = sum(p.steps_per_s for p in running.values())
     eta = (total - done) / rate if rate > 0 else math.nan
+    for p in running.values():
+        if p.steps_per_s > 0:
+            eta = max(eta, (p.target - p.step) / p.steps_per_s)
     parts = " ".join(f"s{s}:{100.0 * p.step / max(p.target, 1):.0f}%" for s, p in running.items())
     coll = ",".join(str(p.window_collisions) for p in running.values())
     return (
