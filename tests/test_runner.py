@@ -334,23 +334,40 @@ def test_work_error_names_chunk_and_keeps_results(
     assert 0 < len(store.done_chunks(SWEEP)) < len(chunks)
 
 
-def test_dispatch_order_is_a_fixed_shuffle_whose_start_samples_the_sweep() -> None:
+def test_dispatch_order_spreads_every_condition_so_its_start_samples_the_sweep() -> None:
     cheap = make_chunks("cheap", 300, 1)
     costly = make_chunks("costly", 300, 1)
     planned = cheap + costly  # planned condition by condition
     order = dispatch_order(planned)
     assert sorted(c.chunk_id for c in order) == sorted(c.chunk_id for c in planned)
-    assert [c.chunk_id for c in dispatch_order(planned[::-1])] == [c.chunk_id for c in order]
+    assert [c.chunk_id for c in dispatch_order(list(planned))] == [c.chunk_id for c in order]
     assert [c.chunk_id for c in dispatch_order(planned[1:])] != [c.chunk_id for c in order[1:]]
 
     def cost(chunks: list[Chunk]) -> float:  # a costly chunk takes 100 times longer
         return float(np.mean([100.0 if c.condition_id == "costly" else 1.0 for c in chunks]))
 
     tenth = len(planned) // 10
-    # Paced by the first tenth, the ETA is within 20% when shuffled...
-    assert abs(cost(order[:tenth]) / cost(planned) - 1) < 0.2
+    # Every stretch holds each condition's share to within a chunk: paced by the first
+    # tenth, the ETA is within 5% (a plain shuffle: within 20% only most of the time)...
+    for k in (tenth, 2 * tenth, 5 * tenth):
+        assert sum(c.condition_id == "costly" for c in order[:k]) in (k // 2, k // 2 + 1)
+    assert abs(cost(order[:tenth]) / cost(planned) - 1) < 0.05
     # ...and off by almost 100% in the planned order.
     assert cost(planned[:tenth]) / cost(planned) < 0.05
+
+
+def test_dispatch_order_mixes_conditions_planned_side_by_side() -> None:
+    # 60 conditions of 6 chunks, planned as a protocol plans them: a cheap controller,
+    # then a costly one, table after table. The first tenth (36 chunks) takes one chunk
+    # from 36 conditions; the golden-ratio offsets make about half of them costly.
+    planned = []
+    for k in range(60):
+        planned += make_chunks(f"{'costly' if k % 2 else 'cheap'}{k}", 6, 1)
+    order = dispatch_order(planned)
+    tenth = order[: len(order) // 10]
+    costly = sum(c.condition_id.startswith("costly") for c in tenth)
+    assert abs(costly - len(tenth) / 2) <= 2, costly
+    assert len({c.condition_id for c in tenth}) == len(tenth)  # one chunk per condition
 
 
 def test_bad_rows_and_unknown_conditions(store: ResultsStore) -> None:

@@ -6,17 +6,24 @@ the time its runs were measured to take (the stored ``elapsed_s``), in two dispa
 orders: the planned one (condition by condition) and
 :func:`qlwr.sweeps.chunks.dispatch_order`. At the moment a tenth of the chunks is
 done it compares the ETA the runner would print with the time that was actually left.
+A design's sweep is also replayed cell by cell (each cell is evaluated by its own
+invocation), and for each sweep or cell ``--draws`` orders more of each kind say how
+often the ETA lands within 20%: ``dispatch_order`` over the chunk ids salted with the
+draw's number, and plain shuffles.
 
-Run it with ``PYTHONPATH=src python tools/eta_replay.py STORE [--workers 2]``.
+Run it with ``PYTHONPATH=src python tools/eta_replay.py STORE [--workers 2] [--draws 200]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import heapq
 import sqlite3
 import sys
 from pathlib import Path
+
+import numpy as np
 
 from qlwr.sweeps.chunks import Chunk, dispatch_order
 
@@ -58,24 +65,56 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("store", type=Path)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--draws", type=int, default=200)
     args = parser.parse_args(argv)
     if not args.store.is_file():
         parser.error(f"{args.store}: no such results store")
     conn = sqlite3.connect(f"file:{args.store}?mode=ro", uri=True)
-    print("sweep | chunks | work (s) | order | ETA at 1/10 (s) | left (s) | error")
+    cells = dict(
+        conn.execute("SELECT condition_id, json_extract(params_json, '$.cell') FROM conditions")
+    )
+    print(
+        "sweep | chunks | work (s) | order | ETA at 1/10 (s) | left (s) | error | "
+        f"within 20%: dispatch_order, shuffles ({args.draws} each)"
+    )
     for (sweep_id,) in conn.execute("SELECT sweep_id FROM sweeps ORDER BY created"):
         timed = sweep_chunks(conn, sweep_id)
-        if len(timed) < 20:
-            continue
-        cost = {c.chunk_id: d for c, d in timed}
-        planned = [c for c, _ in timed]
-        for name, order in (("planned", planned), ("shuffled", dispatch_order(planned))):
-            eta, left = replay([cost[c.chunk_id] for c in order], args.workers)
-            print(
-                f"{sweep_id} | {len(timed)} | {sum(cost.values()):,.0f} | {name} | "
-                f"{eta:,.0f} | {left:,.0f} | {eta / left - 1:+.0%}"
-            )
+        parts = {sweep_id: timed}
+        for cell in dict.fromkeys(cells.get(c.condition_id) for c, _ in timed):
+            if cell is not None:
+                parts[f"{sweep_id}/{cell}"] = [t for t in timed if cells[t[0].condition_id] == cell]
+        for name, part in parts.items():
+            if len(part) >= 20:
+                _report(name, part, args.workers, args.draws)
     return 0
+
+
+def _report(name: str, timed: list[tuple[Chunk, float]], workers: int, draws: int) -> None:
+    cost = {c.chunk_id: d for c, d in timed}
+    planned = [c for c, _ in timed]
+
+    def error(order: list[Chunk], salt: str = "") -> float:
+        eta, left = replay([cost[c.chunk_id.removesuffix(salt)] for c in order], workers)
+        return eta / left - 1
+
+    salted = []
+    for k in range(draws):
+        salt = f"#{k}"
+        renamed = [dataclasses.replace(c, chunk_id=c.chunk_id + salt) for c in planned]
+        salted.append(error(dispatch_order(renamed), salt))
+    rng = np.random.default_rng(0)
+    shuffled = [error([planned[i] for i in rng.permutation(len(planned))]) for _ in range(draws)]
+
+    def within(errors: list[float]) -> str:
+        return f"{np.mean(np.abs(errors) <= 0.2):.0%}"
+
+    for label, order in (("planned", planned), ("dispatch_order", dispatch_order(planned))):
+        eta, left = replay([cost[c.chunk_id] for c in order], workers)
+        print(
+            f"{name} | {len(timed)} | {sum(cost.values()):,.0f} | {label} | "
+            f"{eta:,.0f} | {left:,.0f} | {eta / left - 1:+.0%} | "
+            + (f"{within(salted)}, {within(shuffled)}" if label != "planned" else "")
+        )
 
 
 if __name__ == "__main__":

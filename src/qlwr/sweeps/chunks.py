@@ -138,22 +138,33 @@ def make_chunks(
 
 
 def dispatch_order(chunks: Sequence[Chunk]) -> list[Chunk]:
-    """The order in which a sweep hands its chunks to the workers: a fixed shuffle.
+    """The order in which a sweep hands its chunks to the workers: every condition
+    spread evenly over the sweep.
 
     A sweep's conditions differ in cost by orders of magnitude (a random controller
     collides within a few hundred steps, an LWR controller may drive to the step cap),
     and they are planned condition by condition. Dealt out in that order, the first
     chunks would say nothing about the rest, and neither would an ETA paced by them.
-    Shuffled, every stretch of the sweep is a random sample of its chunks, so the rate
-    of its first tenth predicts the rest. The permutation depends only on the set of
-    chunk ids, so a resumed sweep (which skips the done ones), another executor or
-    another machine deals the same order; which chunk runs first never changes what
-    it computes.
+    Here the ``n`` chunks of a condition take the places ``(j + u) / n`` of the sweep,
+    ``j = 0 .. n - 1`` in a shuffled order, so that every stretch of the sweep holds its
+    share of every condition (to within one chunk). The offsets ``u`` of conditions
+    planned one after another (in a protocol: the controllers of one table, then the
+    next table) step by the golden ratio, so neighbours in the plan, which differ most
+    in cost, fall far apart, and any stretch mixes them as the whole sweep does. Replayed
+    on the thesis-scale cells' measured chunk times (``tools/eta_replay.py``), the ETA
+    paced by the first tenth is then within 20% in 99-100% of the orders, against
+    85-95% for a plain shuffle (a sweep of a few dozen chunks, whose tenth is a
+    handful, has no order that makes its ETA hold).
+
+    The order depends only on the chunk ids and the order in which the conditions are
+    first met in ``chunks``, so a resumed sweep (which plans every chunk, then skips
+    the done ones), another executor or another machine deals the same order; which
+    chunk runs first never changes what it computes.
 
     Parameters
     ----------
     chunks
-        All chunks of the sweep.
+        All chunks of the sweep, in planned order.
 
     Returns
     -------
@@ -167,9 +178,24 @@ def dispatch_order(chunks: Sequence[Chunk]) -> list[Chunk]:
     True
     """
     key = hashlib.sha256("\n".join(sorted(c.chunk_id for c in chunks)).encode()).digest()
-    order = np.random.default_rng(int.from_bytes(key[:8], "little")).permutation(len(chunks))
-    ranked = sorted(chunks, key=lambda c: c.chunk_id)
-    return [ranked[i] for i in order]
+    rng = np.random.default_rng(int.from_bytes(key[:8], "little"))
+    by_condition: dict[str, list[Chunk]] = {}
+    for c in chunks:
+        by_condition.setdefault(c.condition_id, []).append(c)
+    start = rng.random()
+    places = []
+    for rank, members in enumerate(by_condition.values()):
+        members = sorted(members, key=lambda c: c.chunk_id)
+        u = (start + rank * _GOLDEN) % 1.0
+        for j, c in zip(rng.permutation(len(members)), members, strict=True):
+            places.append(((j + u) / len(members), rank, c.chunk_id, c))
+    places.sort(key=lambda p: p[:3])
+    return [p[3] for p in places]
+
+
+_GOLDEN = (5**0.5 - 1) / 2
+"""The offset between conditions planned one after another (the golden ratio's
+fractional part: any run of them spreads evenly over ``[0, 1)``)."""
 
 
 def start_seed(base_seed: int, run_index: int) -> int:

@@ -206,8 +206,8 @@ def run_sweep(
         The sweep.
     chunks
         All chunks of the sweep (done ones are skipped). They are dealt to the
-        workers in :func:`~qlwr.sweeps.chunks.dispatch_order`, a fixed shuffle,
-        so the ETA paced by the first chunks holds for the rest.
+        workers in :func:`~qlwr.sweeps.chunks.dispatch_order`, every condition
+        spread evenly, so the ETA paced by the first chunks holds for the rest.
     work_fn
         ``work_fn(chunk)`` returns the chunk's rows (list of dicts) or a
         :class:`ChunkResult`. A top-level function of an importable module (it is
