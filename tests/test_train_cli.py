@@ -269,6 +269,11 @@ def test_parallel_eta_counts_the_queued_seeds():
     # The last seed started late: 99 updates at its own 10/s, though both run at 20/s.
     line = parallel_progress({0: p(100), 1: p(88), 2: p(1)}, total=300)
     assert "ETA 0m10s" in line, line
+    # Resumed seeds count from their checkpoints: seeds 0 and 1 resume at 60 of 100,
+    # seed 2 (queued) at 60 too, so this call trains 120 updates and has made 20.
+    start = {0: 60, 1: 60, 2: 60}
+    line = parallel_progress({0: p(70), 1: p(70)}, total=120, start=start)
+    assert " 16.7%" in line and "ETA 0m05s" in line, line
 
 
 def test_resumed_finished_seeds_count_as_done(tmp_path):

@@ -326,13 +326,15 @@ def _single(args: argparse.Namespace) -> int:
     return 0
 
 
-def parallel_progress(latest: dict, total: int) -> str:
+def parallel_progress(latest: dict, total: int, start: dict | None = None) -> str:
     """The progress line of several seeds: ``latest`` maps a seed to its last
-    :class:`~qlwr.learn.trainer.TrainProgress`, ``total`` is the updates of every seed,
+    :class:`~qlwr.learn.trainer.TrainProgress`, ``start`` a seed to the update it
+    resumes from (default 0), ``total`` is the updates this call makes for every seed,
     queued ones included, so the ETA is what is left of all of them at the rate the
     running seeds make together, or, when longer, what the slowest running seed has
     left at its own rate (a seed runs on one core, however many are free at the end)."""
-    done = sum(p.step for p in latest.values())
+    start = start or {}
+    done = sum(p.step - start.get(s, 0) for s, p in latest.items())
     running = {s: p for s, p in sorted(latest.items()) if p.step < p.target}
     rate = sum(p.steps_per_s for p in running.values())
     eta = (total - done) / rate if rate > 0 else math.nan
@@ -352,19 +354,25 @@ def _parallel(args: argparse.Namespace) -> int:
 
     first = args.seed if args.seed is not None else 0
     arena = Path(args.arena or DEFAULT_ARENA).stem
+    from qlwr.learn.trainer import checkpoint_step
+
     configs = []
+    start = {}
     for seed in range(first, first + args.seeds):
         # Folder names follow TrainConfig.run_name of the command line's options.
         named = dataclasses.replace(_fresh_config(args), arena=arena, seed=seed)
-        configs.append(_config_for(args.out / named.run_name, args, seed))
+        run_dir = args.out / named.run_name
+        configs.append(_config_for(run_dir, args, seed))
+        start[seed] = min(checkpoint_step(run_dir), configs[-1].steps) if args.resume else 0
     _check_lloyd(configs[0], args)
     line = _ProgressLine(not args.quiet)
     t0 = time.perf_counter()
 
-    total = sum(c.steps for c in configs)
+    # What this call trains: a resumed seed counts from its checkpoint.
+    total = sum(c.steps - start[c.seed] for c in configs)
 
     def progress(latest) -> None:
-        line.show(parallel_progress(latest, total))
+        line.show(parallel_progress(latest, total, start))
 
     if not args.quiet:
         print(

@@ -500,6 +500,21 @@ def saved_config(run_dir: os.PathLike[str] | str) -> TrainConfig | None:
         raise CheckpointError(ckpt, f"config: cannot rebuild the run parameters: {exc}") from exc
 
 
+def checkpoint_step(run_dir: os.PathLike[str] | str) -> int:
+    """The update the run in ``run_dir`` was checkpointed at (0 without a checkpoint).
+
+    Raises
+    ------
+    CheckpointError
+        If the checkpoint is corrupt.
+    """
+    ckpt = Path(run_dir) / CHECKPOINT_FILE
+    if not ckpt.exists():
+        return 0
+    _, attrs = load_npz(ckpt, kind="checkpoint")
+    return int(attrs.get("step", 0))
+
+
 def open_run(config: TrainConfig, run_dir: os.PathLike[str] | str, resume: bool) -> Trainer:
     """A trainer for ``run_dir``: resumed from its checkpoint, or new.
 
