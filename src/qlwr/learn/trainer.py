@@ -482,6 +482,14 @@ class Trainer:
         return out
 
 
+def _checkpoint_attrs(run_dir: os.PathLike[str] | str) -> tuple[Path, dict[str, Any] | None]:
+    """The checkpoint file of ``run_dir`` and its attributes (``None`` without one)."""
+    ckpt = Path(run_dir) / CHECKPOINT_FILE
+    if not ckpt.exists():
+        return ckpt, None
+    return ckpt, load_npz(ckpt, kind="checkpoint")[1]
+
+
 def saved_config(run_dir: os.PathLike[str] | str) -> TrainConfig | None:
     """The parameters of the run checkpointed in ``run_dir``, or ``None`` if it has none.
 
@@ -490,10 +498,9 @@ def saved_config(run_dir: os.PathLike[str] | str) -> TrainConfig | None:
     CheckpointError
         If the checkpoint is corrupt.
     """
-    ckpt = Path(run_dir) / CHECKPOINT_FILE
-    if not ckpt.exists():
+    ckpt, attrs = _checkpoint_attrs(run_dir)
+    if attrs is None:
         return None
-    _, attrs = load_npz(ckpt, kind="checkpoint")
     try:
         return TrainConfig.from_dict(attrs["config"])
     except (KeyError, TypeError, ValueError) as exc:
@@ -508,11 +515,8 @@ def checkpoint_step(run_dir: os.PathLike[str] | str) -> int:
     CheckpointError
         If the checkpoint is corrupt.
     """
-    ckpt = Path(run_dir) / CHECKPOINT_FILE
-    if not ckpt.exists():
-        return 0
-    _, attrs = load_npz(ckpt, kind="checkpoint")
-    return int(attrs.get("step", 0))
+    _, attrs = _checkpoint_attrs(run_dir)
+    return 0 if attrs is None else int(attrs.get("step", 0))
 
 
 def open_run(config: TrainConfig, run_dir: os.PathLike[str] | str, resume: bool) -> Trainer:
