@@ -184,7 +184,8 @@ def fig_arena_comparison(rows: list[dict], path: os.PathLike) -> Path:
             labelled = True
     ax.set_xticks(np.arange(len(arenas)) + width * (len(labels) - 1) / 2, arenas)
     ax.set_ylabel("mean steps to first collision (95% CI)")
-    _legend(ax, fontsize=8)
+    # Above the axes: bars near the cap reach the top corner, where a legend would sit.
+    _legend(ax, fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=len(labels))
     _say_left_out(ax, left_out)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
