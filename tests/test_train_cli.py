@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import signal
 import subprocess
@@ -255,38 +256,70 @@ def test_parallel_eta_counts_the_queued_seeds():
     # Two seeds of 100 running at 10 updates/s each, two more queued: 400 updates in
     # all, 40 done, so 360 left at 20/s is 18 s, not the running seeds' 9 s.
     from qlwr.cli.train_cmd import parallel_progress
+    from qlwr.learn.parallel import SeedsAccount
     from qlwr.learn.trainer import TrainProgress
 
     def p(step, target=100):
         return TrainProgress(step, target, 10.0, 1.0, (target - step) / 10.0, 3, 0.0, 0)
 
-    line = parallel_progress({0: p(20), 1: p(20)}, total=400)
+    four = SeedsAccount(dict.fromkeys(range(4), 100))
+    line = parallel_progress(four({0: p(20), 1: p(20)}))
     assert "ETA 0m18s" in line and "s0:20% s1:20%" in line and " 10.0%" in line
     # A finished seed adds its updates but neither rate nor a progress entry.
-    line = parallel_progress({0: p(100), 1: p(50), 2: p(50)}, total=400)
+    line = parallel_progress(four({0: p(100), 1: p(50), 2: p(50)}))
     assert "ETA 0m10s" in line and "s0:" not in line and "s1:50% s2:50%" in line
-    assert "ETA ?" in parallel_progress({0: p(100)}, total=400)
+    assert "ETA ?" in parallel_progress(four({0: p(100)}))
     # The last seed started late: 99 updates at its own 10/s, though both run at 20/s.
-    line = parallel_progress({0: p(100), 1: p(88), 2: p(1)}, total=300)
-    assert "ETA 0m10s" in line, line
+    three = SeedsAccount(dict.fromkeys(range(3), 100))
+    assert three({0: p(100), 1: p(88), 2: p(1)}).eta_s == pytest.approx(9.9)
     # Resumed seeds count from their checkpoints: seeds 0 and 1 resume at 60 of 100,
     # seed 2 (queued) at 60 too, so this call trains 120 updates and has made 20.
-    start = {0: 60, 1: 60, 2: 60}
-    line = parallel_progress({0: p(70), 1: p(70)}, total=120, start=start)
-    assert " 16.7%" in line and "ETA 0m05s" in line, line
+    resumed = SeedsAccount(dict.fromkeys(range(3), 100), dict.fromkeys(range(3), 60))
+    s = resumed({0: p(70), 1: p(70)})
+    assert (s.done, s.total) == (20, 120) and s.eta_s == pytest.approx(5.0)
+    assert " 16.7%" in parallel_progress(s)
 
 
-def test_resumed_finished_seeds_count_as_done(tmp_path):
-    # Seed 0 is finished before the resume, so the progress of the resume counts its
-    # 20,000 updates as done; otherwise the ETA would take them as still to train.
-    from qlwr.learn.parallel import train_seeds
+def test_a_resume_counts_each_seed_from_its_checkpoint(tmp_path):
+    # Seed 0 is finished and seed 1 checkpointed half-way before the resume, so the
+    # resume trains seed 1's last 10,000 updates and seed 2's 20,000: 30,000 in all.
+    from qlwr.learn.parallel import SeedsAccount, train_seeds
 
     cfg = TrainConfig.from_preset(
         "default", steps=20_000, history_every=10_000, checkpoint_every=10_000
     )
     train_seeds(cfg, [0], tmp_path, workers=1)
-    seen: list[dict] = []
-    train_seeds(cfg, [0, 1], tmp_path, resume=True, workers=1, progress=seen.append)
-    assert seen[-1][0].step == seen[-1][0].target == 20_000
-    assert seen[-1][1].step == 20_000
-    assert all(0 in latest for latest in seen)
+    train_seeds(dataclasses.replace(cfg, steps=10_000), [1], tmp_path, workers=1)
+    configs = [dataclasses.replace(cfg, seed=s) for s in (0, 1, 2)]
+    account = SeedsAccount.of_runs(configs, tmp_path, resume=True)
+    assert account.start == {0: 20_000, 1: 10_000, 2: 0} and account.total == 30_000
+    assert SeedsAccount.of_runs(configs, tmp_path, resume=False).total == 60_000
+    seen: list = []
+    train_seeds(cfg, [0, 1, 2], tmp_path, resume=True, workers=1, progress=seen.append)
+    last = account(seen[-1])
+    assert (last.done, last.total, last.fraction, last.running) == (30_000, 30_000, 1.0, {})
+
+
+def test_the_reproduction_counts_a_resumed_table_from_its_checkpoint(tmp_path, monkeypatch):
+    # The training stage of `qlwr reproduce` resumes seed 0 at 10,000 of 20,000 updates
+    # and trains seed 1 afresh: 30,000 updates, so 5,000 more of seed 0 are a sixth.
+    from qlwr.experiments import reproduce
+    from qlwr.experiments.protocol import ProtocolConfig
+    from qlwr.learn import parallel
+    from qlwr.learn.trainer import TrainProgress
+
+    cfg = ProtocolConfig(arenas=("arena1",), seeds=(0, 1), train_steps=20_000)
+    base = TrainConfig.from_preset(
+        "default", arena="arena1", steps=10_000, history_every=10_000, checkpoint_every=10_000
+    )
+    parallel.train_seeds(base, [0], tmp_path, workers=1)
+
+    def fake(config, seeds, out_dir, resume=False, workers=None, progress=None):
+        assert list(seeds) == [0, 1] and resume
+        progress({0: TrainProgress(15_000, 20_000, 1000.0, 1.0, 5.0, 0, 0.0, 0)})
+        return []
+
+    monkeypatch.setattr(parallel, "train_seeds", fake)
+    lines: list[str] = []
+    reproduce.train_stage(cfg, tmp_path, log=lines.append)
+    assert any("arena1: 16.7%  1,000 updates/s  ETA 25 s" in x for x in lines), lines

@@ -326,53 +326,35 @@ def _single(args: argparse.Namespace) -> int:
     return 0
 
 
-def parallel_progress(latest: dict, total: int, start: dict | None = None) -> str:
-    """The progress line of several seeds: ``latest`` maps a seed to its last
-    :class:`~qlwr.learn.trainer.TrainProgress`, ``start`` a seed to the update it
-    resumes from (default 0), ``total`` is the updates this call makes for every seed,
-    queued ones included, so the ETA is what is left of all of them at the rate the
-    running seeds make together, or, when longer, what the slowest running seed has
-    left at its own rate (a seed runs on one core, however many are free at the end)."""
-    start = start or {}
-    done = sum(p.step - start.get(s, 0) for s, p in latest.items())
-    running = {s: p for s, p in sorted(latest.items()) if p.step < p.target}
-    rate = sum(p.steps_per_s for p in running.values())
-    eta = (total - done) / rate if rate > 0 else math.nan
-    for p in running.values():
-        if p.steps_per_s > 0:
-            eta = max(eta, (p.target - p.step) / p.steps_per_s)
+def parallel_progress(summary) -> str:
+    """The progress line of several seeds from a
+    :class:`~qlwr.learn.parallel.SeedsProgress`."""
+    running = summary.running
     parts = " ".join(f"s{s}:{100.0 * p.step / max(p.target, 1):.0f}%" for s, p in running.items())
     coll = ",".join(str(p.window_collisions) for p in running.values())
     return (
-        f"  {parts}  {100.0 * done / max(total, 1):5.1f}%  {_rate(rate)} steps/s  "
-        f"ETA {_duration(eta)}  collisions/window {coll}"
+        f"  {parts}  {100.0 * summary.fraction:5.1f}%  {_rate(summary.steps_per_s)} steps/s  "
+        f"ETA {_duration(summary.eta_s)}  collisions/window {coll}"
     )
 
 
 def _parallel(args: argparse.Namespace) -> int:
-    from qlwr.learn.parallel import train_many
+    from qlwr.learn.parallel import SeedsAccount, train_many
 
     first = args.seed if args.seed is not None else 0
     arena = Path(args.arena or DEFAULT_ARENA).stem
-    from qlwr.learn.trainer import checkpoint_step
-
     configs = []
-    start = {}
     for seed in range(first, first + args.seeds):
         # Folder names follow TrainConfig.run_name of the command line's options.
         named = dataclasses.replace(_fresh_config(args), arena=arena, seed=seed)
-        run_dir = args.out / named.run_name
-        configs.append(_config_for(run_dir, args, seed))
-        start[seed] = min(checkpoint_step(run_dir), configs[-1].steps) if args.resume else 0
+        configs.append(_config_for(args.out / named.run_name, args, seed))
     _check_lloyd(configs[0], args)
     line = _ProgressLine(not args.quiet)
     t0 = time.perf_counter()
-
-    # What this call trains: a resumed seed counts from its checkpoint.
-    total = sum(c.steps - start[c.seed] for c in configs)
+    account = SeedsAccount.of_runs(configs, args.out, args.resume)
 
     def progress(latest) -> None:
-        line.show(parallel_progress(latest, total, start))
+        line.show(parallel_progress(account(latest)))
 
     if not args.quiet:
         print(

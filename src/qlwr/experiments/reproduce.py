@@ -69,7 +69,7 @@ def train_stage(
     protocol prefixes its name, ``CELL/train_ARENA``).
     """
     from qlwr.experiments.protocol import control_seeds
-    from qlwr.learn.parallel import run_dir_for, train_seeds
+    from qlwr.learn.parallel import SeedsAccount, run_dir_for, train_seeds
     from qlwr.learn.trainer import CHECKPOINT_FILE, TrainConfig
 
     main = cfg.arenas[0]
@@ -98,18 +98,21 @@ def train_stage(
                 stage.status = CONTINUED
             log(f"training {prefix}{arena}: seeds {todo}, {cfg.train_steps:,} updates each ...")
             last = [0.0]
-            n_todo = len(todo)
+            # Seeds resumed from a checkpoint count from it.
+            account = SeedsAccount.of_runs(
+                [replace(base, seed=s) for s in todo], runs_dir, resume=True
+            )
 
-            def progress(latest, arena=arena, last=last, n_todo=n_todo):
+            def progress(latest, arena=arena, last=last, account=account):
                 now = time.perf_counter()
                 if now - last[0] < 5.0:
                     return
                 last[0] = now
-                done = sum(p.step for p in latest.values())
-                total = cfg.train_steps * n_todo
-                rate = sum(p.steps_per_s for p in latest.values())
-                eta = (total - done) / rate if rate > 0 else float("nan")
-                log(f"  {arena}: {done / total:5.1%}  {rate:,.0f} updates/s  ETA {eta:,.0f} s")
+                s = account(latest)
+                log(
+                    f"  {arena}: {s.fraction:5.1%}  {s.steps_per_s:,.0f} updates/s  "
+                    f"ETA {s.eta_s:,.0f} s"
+                )
 
             train_seeds(base, todo, runs_dir, resume=True, progress=progress)
     return run_dirs

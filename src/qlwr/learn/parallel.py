@@ -5,23 +5,25 @@ Each seed is an ordinary run (:func:`~qlwr.learn.trainer.open_run`) in its own f
 loaded on its own. The workers are started with the ``spawn`` method (safe with numba
 and threads on every platform); they load the compiled kernels from numba's cache.
 Progress (:class:`~qlwr.learn.trainer.TrainProgress`) comes back through a queue
-handed to the workers.
+handed to the workers; :class:`SeedsAccount` turns the seeds' latest progress into
+what the whole call has done and has left (:class:`SeedsProgress`).
 """
 
 from __future__ import annotations
 
+import math
 import multiprocessing as mp
 import os
 import queue as queue_mod
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from qlwr._workers import stop_process_pool, worker_initializer
-from qlwr.learn.trainer import TrainConfig, TrainProgress, open_run
+from qlwr.learn.trainer import TrainConfig, TrainProgress, checkpoint_step, open_run
 
 _REPORT_EVERY_S = 0.5  # seconds between progress messages from one worker
 
@@ -29,6 +31,83 @@ _REPORT_EVERY_S = 0.5  # seconds between progress messages from one worker
 def run_dir_for(config: TrainConfig, out_dir: os.PathLike[str] | str) -> Path:
     """The folder of ``config``'s run below ``out_dir``."""
     return Path(out_dir) / config.run_name
+
+
+class SeedsProgress(NamedTuple):
+    """What one call training several seeds has done and has left.
+
+    Attributes
+    ----------
+    done
+        Updates made by this call (a resumed seed counts from its checkpoint).
+    total
+        Updates this call makes for every seed, queued ones included.
+    steps_per_s
+        The running seeds' rates together.
+    eta_s
+        What is left of ``total`` at ``steps_per_s`` or, when longer, what the slowest
+        running seed has left at its own rate (a seed runs on one core, however many
+        are free at the end); NaN before any rate is known.
+    running
+        The latest progress of every seed still running, by seed.
+    """
+
+    done: int
+    total: int
+    steps_per_s: float
+    eta_s: float
+    running: dict[int, TrainProgress]
+
+    @property
+    def fraction(self) -> float:
+        """``done / total`` (1 when nothing is to do)."""
+        return self.done / self.total if self.total else 1.0
+
+
+@dataclass(frozen=True)
+class SeedsAccount:
+    """The bookkeeping of one call training several seeds.
+
+    Parameters
+    ----------
+    targets
+        The update every seed trains to, by seed.
+    start
+        The update every seed starts from, by seed (0 for a fresh seed).
+    """
+
+    targets: dict[int, int]
+    start: dict[int, int] = field(default_factory=dict)
+
+    @classmethod
+    def of_runs(
+        cls, configs: Sequence[TrainConfig], out_dir: os.PathLike[str] | str, resume: bool
+    ) -> SeedsAccount:
+        """The account of training ``configs`` below ``out_dir``; on a resume each seed
+        starts from its checkpoint (a finished seed has nothing left to do)."""
+        targets = {c.seed: c.steps for c in configs}
+        start = {
+            c.seed: min(checkpoint_step(run_dir_for(c, out_dir)), c.steps) if resume else 0
+            for c in configs
+        }
+        return cls(targets, start)
+
+    @property
+    def total(self) -> int:
+        """The updates this call makes."""
+        return sum(t - self.start.get(s, 0) for s, t in self.targets.items())
+
+    def __call__(self, latest: dict[int, TrainProgress]) -> SeedsProgress:
+        """The progress of the whole call from every seed's latest progress."""
+        done = sum(p.step - self.start.get(s, 0) for s, p in latest.items())
+        running = {s: p for s, p in sorted(latest.items()) if p.step < p.target}
+        rate = sum(p.steps_per_s for p in running.values())
+        total = self.total
+        eta = (total - done) / rate if rate > 0 else math.nan
+        for p in running.values():
+            if p.steps_per_s > 0:
+                eta = max(eta, (p.target - p.step) / p.steps_per_s)
+        return SeedsProgress(done, total, rate, eta, running)
 
 
 _REPORT: Any = None  # a worker's progress queue (set by _init_worker)
@@ -89,8 +168,8 @@ def train_seeds(
         Processes to use; default ``min(len(seeds), os.cpu_count())``.
     progress
         Called in the parent, about twice a second, with the latest
-        :class:`~qlwr.learn.trainer.TrainProgress` of every seed that reported; a
-        seed found finished (on a resume) appears with all its updates done.
+        :class:`~qlwr.learn.trainer.TrainProgress` of every seed that reported (a
+        :class:`SeedsAccount` sums them up).
 
     Returns
     -------
@@ -148,10 +227,6 @@ def train_many(
                     results[seed] = fut.result()
                 except Exception as exc:  # report every failed seed, not just the first
                     errors[seed] = exc
-                    continue
-                if seed not in latest:
-                    # Finished before this call (a resume): its updates count as done.
-                    latest[seed] = _finished(results[seed]["steps"])
             if progress is not None and latest:
                 progress(dict(latest))
         _drain(report, latest)
@@ -164,11 +239,6 @@ def train_many(
         lines = "; ".join(f"seed {s}: {type(e).__name__}: {e}" for s, e in sorted(errors.items()))
         raise RuntimeError(f"{len(errors)} of {len(seeds)} seeds failed: {lines}")
     return [results[s] for s in seeds]
-
-
-def _finished(steps: int) -> TrainProgress:
-    """The progress of a seed found finished: all its updates done, none made now."""
-    return TrainProgress(steps, steps, 0.0, 0.0, 0.0, 0, 0.0, 0)
 
 
 def _drain(report, latest: dict[int, TrainProgress]) -> None:
