@@ -62,6 +62,21 @@ def jit(func=None, **overrides):
     return numba.njit(**options)(func)
 
 
+def jit_inline(func=None, **overrides):
+    """Decorate ``func`` as a serial kernel that numba inlines into every caller.
+
+    For the helpers a kernel calls once or more per step with packed arguments (the
+    NamedTuples of a world's, a robot's, a learner's or a controller's arrays). Called
+    as a function, such a helper receives every array of each tuple across the call,
+    which cost the literal robot's single-robot kernel a sixth of its rate and its
+    trainer a quarter (BENCHMARKS.md, "Packed arguments inlined"). Inlined, the
+    arithmetic is the same (the result hashes of ``qlwr bench --hashes`` do not
+    change); compiling takes longer (``qlwr warmup``: about 46 s of CPU before, 78 s
+    after).
+    """
+    return jit(func, inline="always", **overrides)
+
+
 def jit_parallel(func=None, **overrides):
     """Decorate ``func`` as a parallel (``prange``) numba kernel."""
     options = {**JIT_OPTIONS, "parallel": True, **overrides}

@@ -62,7 +62,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from qlwr._numba import jit
+from qlwr._numba import jit, jit_inline
 
 ZERO_DISTANCE = 1e-12
 """A query nearer than this to a sample point reproduces the point's value exactly."""
@@ -273,7 +273,7 @@ def _knn_indices(X, query, k, out_idx, out_dist):
     return _select_nearest(d2s, n, m, out_idx, out_dist)
 
 
-@jit
+@jit_inline
 def _knn_indices_cols(XT, lo, hi, skip, query, k, scratch):
     """:func:`_knn_indices` over rows ``lo:hi`` of ``X``, given column-major as its
     transpose ``XT`` (``(d, n)``, C-ordered), into ``scratch.idx`` and ``scratch.dist``
@@ -550,7 +550,7 @@ def _local_linear(X, Y, query, idx, w, m, ridge, out):
     return True
 
 
-@jit
+@jit_inline
 def _lwr_combine(X, Y, query, scratch, m, settings, out):
     """Combine ``m`` sorted neighbours into the prediction ``out``.
 
@@ -588,7 +588,7 @@ def _lwr_neighbours_predict(X, Y, query, settings, scratch, out):
     _lwr_combine(X, Y, query, scratch, m, settings, out)
 
 
-@jit
+@jit_inline
 def _lwr_cols_predict(points, lo, hi, skip, query, settings, scratch, out):
     """:func:`_lwr_neighbours_predict` on rows ``lo:hi`` of a :class:`ColumnPoints`,
     the neighbours found by :func:`_knn_indices_cols` (same result, bit for bit)."""
@@ -601,7 +601,7 @@ def _lwr_cols_predict(points, lo, hi, skip, query, settings, scratch, out):
     _lwr_combine(Xg, Yg, query, scratch, m, settings, out)
 
 
-@jit
+@jit_inline
 def _clipped(settings, n):
     """``settings`` with ``k`` clipped to ``1 .. n`` sample points, and fresh scratch
     for that many neighbours (no column-major buffer)."""

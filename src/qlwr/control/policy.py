@@ -64,7 +64,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from qlwr._numba import jit
+from qlwr._numba import jit, jit_inline
 from qlwr.approx._kernels import (
     ColumnPoints,
     LWRSettings,
@@ -168,7 +168,7 @@ def _regress(Xb, Yb, query, reg, settings, scratch, out):
         _nw_predict_one(Xb, Yb, query, settings.kernel_id, settings.param, out)
 
 
-@jit
+@jit_inline
 def _regress_rows(spec, lo, hi, skip, query, settings, scratch, out):
     """:func:`_regress` on rows ``lo:hi`` of the spec's sample points, with the spec's
     method; LWR searches them column-major (``spec.XT``, bit for bit the same
@@ -214,7 +214,7 @@ def _mlp_forward(x, sizes, wflat, act, buf_a, buf_b, out):
         pos = bias + n_out
 
 
-@jit
+@jit_inline
 def _policy_action(obs, rng, spec, work, iwork):
     """The controller's action on ``obs``; its Q-values go to ``work[:n_actions]``.
 

@@ -36,7 +36,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from qlwr._numba import jit
+from qlwr._numba import jit, jit_inline
 from qlwr.learn.quantize import Quantizer, _state_of
 from qlwr.learn.rewards import DEFAULT_REWARDS, R_COLLISION, reward_vector
 from qlwr.sim import World, place, step_robot
@@ -227,7 +227,7 @@ class LearnerArrays(NamedTuple):
     sample_state: np.ndarray
 
 
-@jit
+@jit_inline
 def _record(lrn, obs, pose, s2, collided, step, n_collisions, n_ir):
     """What every learning kernel keeps of a step that ended in state ``s2``: the IR sum
     and visit count of ``s2`` (its centroid), the coverage cell, the collision ring

@@ -39,7 +39,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from qlwr._numba import jit
+from qlwr._numba import jit, jit_inline
 
 BUMP_MODES: tuple[str, ...] = ("any", "each")
 """How the switches enter the state: one bit for any press, or one bit per switch."""
@@ -112,7 +112,7 @@ def _nearest_state(obs, points, grid_state, n_ir_states):
     return grid_state if best < 0 else best
 
 
-@jit
+@jit_inline
 def _state_of(obs, quant):
     """State index of one observation under the quantiser ``quant`` (a
     :class:`QuantizerArrays`)."""

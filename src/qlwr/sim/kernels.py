@@ -20,7 +20,7 @@ import math
 import numpy as np
 from numba import prange
 
-from qlwr._numba import jit, jit_parallel
+from qlwr._numba import jit, jit_inline, jit_parallel
 from qlwr.sim.packed import (
     CACHE_LEN,
     CACHE_THETA,
@@ -215,7 +215,7 @@ def _press_switch(cx, cy, x, y, theta, bump_dir, bumps):
     bumps[k_best] = 1.0
 
 
-@jit
+@jit_inline
 def _move(world, pose, dist, dtheta, bumps):
     """Translate the robot by ``dist`` metres along its heading (an arc when the wheel
     bias is on) with collision detection and extraction. Returns 1 on a collision.
@@ -392,7 +392,7 @@ def _fan_hits(cx, cy, ex, ey, pax, pay, rf, length, best, refl):
         refl[j] = rf if hit else refl[j]
 
 
-@jit
+@jit_inline
 def _ir_scan(world, pose, rng, out, scratch):
     """Fill ``out[:S]`` with the IR readings at ``pose``.
 
@@ -493,7 +493,7 @@ def _ir_scan(world, pose, rng, out, scratch):
         out[k] = v
 
 
-@jit
+@jit_inline
 def sense_robot(world, robot):
     """Release the robot's switches and read its IR sensors where it stands."""
     n_ir = world.ir_origin.shape[0]
@@ -502,7 +502,7 @@ def sense_robot(world, robot):
     _ir_scan(world, robot.pose, robot.rng, robot.obs, robot.scratch)
 
 
-@jit
+@jit_inline
 def step_robot(world, robot, action):
     """Apply ``action`` (0 forward, 1 left, 2 right, 3 back up) to the robot in place,
     then sense. ``robot.obs`` receives the IR readings followed by the switch states.
