@@ -68,11 +68,11 @@ def jit_inline(func=None, **overrides):
     For the helpers a kernel calls once or more per step with packed arguments (the
     NamedTuples of a world's, a robot's, a learner's or a controller's arrays). Called
     as a function, such a helper receives every array of each tuple across the call,
-    which cost the literal robot's single-robot kernel a sixth of its rate and its
-    trainer a quarter (BENCHMARKS.md, "Packed arguments inlined"). Inlined, the
-    arithmetic is the same (the result hashes of ``qlwr bench --hashes`` do not
-    change); compiling takes longer (``qlwr warmup``: about 46 s of CPU before, 78 s
-    after).
+    which cost the literal robot's single-robot kernel about 15% of its rate; inlined,
+    that kernel runs 30% faster and its trainer 40% (BENCHMARKS.md, "Packed arguments
+    inlined"). The arithmetic is the same (the result hashes of ``qlwr bench
+    --hashes`` do not change); compiling takes longer (``qlwr warmup``: about 46 s of
+    CPU before, 78 s after).
     """
     return jit(func, inline="always", **overrides)
 
