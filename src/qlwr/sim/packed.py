@@ -25,7 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from qlwr._numba import jit
+from qlwr._numba import jit_inline
 
 # Offsets of the scan cache inside the scratch array, after the 2R ray entries.
 CACHE_X = 0
@@ -94,7 +94,7 @@ class RobotState(NamedTuple):
     """Work space of the scan: ray hits and the cached candidate lists (see above)."""
 
 
-@jit
+@jit_inline
 def robot_at(robots, m):
     """Robot ``m`` of a batch: a :class:`RobotState` of views into its rows."""
     return RobotState(robots.pose[m], robots.rng[m], robots.obs[m], robots.scratch[m])
