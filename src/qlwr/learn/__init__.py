@@ -6,7 +6,8 @@
   the averaged representative Q-table, centroids (vector quantisation), coverage,
   collision positions and bit-identical checkpoint/resume; :func:`load_run` reads
   a finished run.
-* :func:`train_seeds`: several seeds in parallel on the local cores.
+* :func:`train_seeds`: several seeds in parallel on the local cores;
+  :class:`SeedsAccount` sums their progress up (done, left, ETA).
 * :class:`DiscreteStateWrapper`: the same states for any Gymnasium agent.
 * :func:`kearns_singh_transitions`, :func:`levelling_off_step`,
   :func:`plot_convergence`: predicted vs. observed convergence (5.1).
@@ -24,7 +25,7 @@ from qlwr.learn.convergence import (
     plot_convergence,
 )
 from qlwr.learn.lloyd import LloydResult, lloyd_iterations
-from qlwr.learn.parallel import train_seeds
+from qlwr.learn.parallel import SeedsAccount, SeedsProgress, train_seeds
 from qlwr.learn.qlearning import QLearner, QLearningConfig
 from qlwr.learn.quantize import Quantizer
 from qlwr.learn.trainer import (
@@ -46,6 +47,8 @@ __all__ = [
     "QLearner",
     "QLearningConfig",
     "Quantizer",
+    "SeedsAccount",
+    "SeedsProgress",
     "TrainConfig",
     "TrainProgress",
     "TrainResult",
