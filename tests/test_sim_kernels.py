@@ -318,4 +318,4 @@ def test_cached_candidate_lists_never_change_readings(name):
         fresh, fresh_t = _scan(world, pose)
         np.testing.assert_array_equal(obs[: world.sensors.n_ir], fresh)
         np.testing.assert_array_equal(scratch[: world.sensors.n_rays], fresh_t)
-    assert 50 < rebuilt < 2000  # the lists were both reused and refreshed
+    assert 20 < rebuilt < 2000  # the lists were both reused and refreshed (8 cm, 16 deg)

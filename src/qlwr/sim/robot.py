@@ -160,9 +160,14 @@ def pack_params(robot: RobotConfig, sensors, scan_cache: bool = True) -> np.ndar
     p[P_RAY_LENGTH] = sensors.ray_length_m
     p[P_CONTACT_TOL] = 1e-9
     # The IR scan keeps per-sensor candidate segment lists valid while the sensor moves
-    # less than 2 cm and turns less than 8 degrees (see kernels._scan_candidates).
-    p[P_SCAN_CACHE_M] = 0.02
-    p[P_SCAN_CACHE_RAD] = math.radians(8.0)
+    # less than 8 cm and turns less than 16 degrees (see kernels._scan_candidates). The
+    # readings do not depend on these margins, only the time does: wider lists cost
+    # every step, a rebuild costs the step that needs it. With the default robot's
+    # 1 cm steps and their heading noise, 2 cm and 8 degrees rebuilt every other step;
+    # 8 cm and 16 degrees train 10% faster and keep the literal robot's rate
+    # (BENCHMARKS.md, "Scan-cache margins").
+    p[P_SCAN_CACHE_M] = 0.08
+    p[P_SCAN_CACHE_RAD] = math.radians(16.0)
     if not scan_cache:
         # No bounding circle is out of reach, and no move or turn (at most pi once
         # wrapped) leaves the lists' validity.
