@@ -273,6 +273,29 @@ def test_resume_refuses_changed_parameters_and_a_changed_world(tmp_path):
         Trainer.from_checkpoint(tmp_path / "other.npz")
 
 
+def test_resume_ignores_the_scan_cache_margins_but_not_the_model(tmp_path):
+    # A checkpoint written with other scan-cache margins (a speed setting: the readings
+    # are the same) resumes and continues bit for bit; one whose IR gain differs does not.
+    from qlwr.sim.robot import P_IR_GAIN, P_SCAN_CACHE_M, P_SCAN_CACHE_RAD
+
+    cfg = small_config()
+    straight = Trainer(cfg)
+    straight.run()
+    half = Trainer(cfg)
+    half.run(until=27_500)
+    arrays, attrs = load_npz(half.save_checkpoint(tmp_path / "mid.npz"), kind="checkpoint")
+    params = arrays["world_params"].copy()
+    params[P_SCAN_CACHE_M], params[P_SCAN_CACHE_RAD] = 0.02, np.radians(8.0)
+    save_npz(tmp_path / "margins.npz", {**arrays, "world_params": params}, "checkpoint", attrs)
+    resumed = Trainer.from_checkpoint(tmp_path / "margins.npz", out_dir=tmp_path / "run")
+    resumed.run()
+    assert_same_run(straight, resumed)
+    params[P_IR_GAIN] *= 1.5
+    save_npz(tmp_path / "gain.npz", {**arrays, "world_params": params}, "checkpoint", attrs)
+    with pytest.raises(CheckpointError, match="robot/sensor model differs"):
+        Trainer.from_checkpoint(tmp_path / "gain.npz", out_dir=tmp_path / "run2")
+
+
 def test_corrupt_checkpoint_stops_resume_and_is_not_overwritten(tmp_path):
     cfg = small_config(steps=20_000)
     run = tmp_path / "run"

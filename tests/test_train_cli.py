@@ -323,3 +323,27 @@ def test_the_reproduction_counts_a_resumed_table_from_its_checkpoint(tmp_path, m
     lines: list[str] = []
     reproduce.train_stage(cfg, tmp_path, log=lines.append)
     assert any("arena1: 16.7%  1,000 updates/s  ETA 25 s" in x for x in lines), lines
+
+
+def test_a_failed_seed_is_reported_while_the_others_train(tmp_path, caplog):
+    # Seed 1's folder is held by another writer, so it fails at once; the failure is
+    # logged while seed 0 still trains, and raised with its reason at the end.
+    from qlwr._workers import FolderLock
+    from qlwr.learn.parallel import run_dir_for, train_seeds
+
+    cfg = TrainConfig.from_preset(
+        "default", steps=60_000, history_every=10_000, checkpoint_every=10_000
+    )
+    lock = FolderLock(run_dir_for(dataclasses.replace(cfg, seed=1), tmp_path), "a test")
+    seen: list[tuple[int, int]] = []
+
+    def progress(latest):
+        failed = sum("seed 1 failed" in r.getMessage() for r in caplog.records)
+        seen.extend((failed, p.step) for s, p in latest.items() if s == 0 and p.step < p.target)
+
+    try:
+        with pytest.raises(RuntimeError, match="seed 1: FolderLockedError"):
+            train_seeds(cfg, [1, 0], tmp_path, workers=1, progress=progress)
+    finally:
+        lock.release()
+    assert any(failed for failed, _ in seen), seen

@@ -11,6 +11,7 @@ what the whole call has done and has left (:class:`SeedsProgress`).
 
 from __future__ import annotations
 
+import logging
 import math
 import multiprocessing as mp
 import os
@@ -26,6 +27,7 @@ from qlwr._workers import stop_process_pool, worker_initializer
 from qlwr.learn.trainer import TrainConfig, TrainProgress, checkpoint_step, open_run
 
 _REPORT_EVERY_S = 0.5  # seconds between progress messages from one worker
+_LOG = logging.getLogger(__name__)
 
 
 def run_dir_for(config: TrainConfig, out_dir: os.PathLike[str] | str) -> Path:
@@ -227,6 +229,8 @@ def train_many(
                     results[seed] = fut.result()
                 except Exception as exc:  # report every failed seed, not just the first
                     errors[seed] = exc
+                    # Said now, not only when the other seeds are done hours later.
+                    _LOG.error("seed %d failed: %s: %s", seed, type(exc).__name__, exc)
             if progress is not None and latest:
                 progress(dict(latest))
         _drain(report, latest)

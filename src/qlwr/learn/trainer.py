@@ -93,7 +93,7 @@ from qlwr.learn.train_config import (
     parts_from_dict,
     sensors_from_dict,
 )
-from qlwr.sim.robot import N_ACTIONS
+from qlwr.sim.robot import N_ACTIONS, model_params
 
 
 @dataclass(frozen=True)
@@ -338,9 +338,10 @@ class Trainer:
             config = replace(config, steps=int(steps))
         trainer = cls(config, path.parent if out_dir is None else out_dir)
         world = trainer.world
-        if not np.array_equal(arrays["world_params"], world.params) or not np.array_equal(
-            arrays["arena_segments"], world.arena.segments
-        ):
+        same_model = np.array_equal(
+            model_params(arrays["world_params"]), model_params(world.params)
+        )
+        if not same_model or not np.array_equal(arrays["arena_segments"], world.arena.segments):
             raise CheckpointError(
                 path,
                 f"the arena {config.arena!r} or the robot/sensor model differs from the one "

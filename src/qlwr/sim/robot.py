@@ -35,6 +35,19 @@ P_SCAN_CACHE_M = 13
 P_SCAN_CACHE_RAD = 14
 N_PARAMS = 15
 
+SPEED_PARAMS = (P_SCAN_CACHE_M, P_SCAN_CACHE_RAD)
+"""Entries that set only how fast the kernels run (the IR scan cache's margins): every
+reading and result is the same for any value of them."""
+
+
+def model_params(params: np.ndarray) -> np.ndarray:
+    """``params`` without the :data:`SPEED_PARAMS`: the entries results depend on.
+
+    A checkpoint resumes only in a world whose model parameters equal its own; a
+    change of the scan cache's margins does not stop it.
+    """
+    return np.delete(np.asarray(params), SPEED_PARAMS)
+
 
 class Action(IntEnum):
     """The four discrete actions of the TJ Pro controller (thesis 4.1)."""
