@@ -8,10 +8,14 @@ import math
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from qlwr._counts import parse_count
 from qlwr.cli import output_arg
 from qlwr.learn.methods import get_method, methods
+
+if TYPE_CHECKING:
+    from qlwr.learn.parallel import SeedsProgress
 
 DEFAULT_ARENA = "arena1"
 DEFAULT_STEPS = 650_000_000
@@ -326,7 +330,7 @@ def _single(args: argparse.Namespace) -> int:
     return 0
 
 
-def parallel_progress(summary) -> str:
+def parallel_progress(summary: SeedsProgress) -> str:
     """The progress line of several seeds from a
     :class:`~qlwr.learn.parallel.SeedsProgress`."""
     running = summary.running
