@@ -323,6 +323,13 @@ def test_the_reproduction_counts_a_resumed_table_from_its_checkpoint(tmp_path, m
     lines: list[str] = []
     reproduce.train_stage(cfg, tmp_path, log=lines.append)
     assert any("arena1: 16.7%  1,000 updates/s  ETA 25 s" in x for x in lines), lines
+    # The checkpoint makes the stage one that continues an earlier run; without it, not.
+    assert any("(continued from an earlier run)" in x for x in lines), lines
+    lines.clear()
+    reproduce.train_stage(cfg, tmp_path / "fresh", log=lines.append)
+    assert not any("continued" in x for x in lines) and any(
+        "stage train_arena1" in x for x in lines
+    )
 
 
 def test_a_failed_seed_is_reported_while_the_others_train(tmp_path, caplog):

@@ -70,7 +70,7 @@ def train_stage(
     """
     from qlwr.experiments.protocol import control_seeds
     from qlwr.learn.parallel import SeedsAccount, run_dir_for, train_seeds
-    from qlwr.learn.trainer import CHECKPOINT_FILE, TrainConfig
+    from qlwr.learn.trainer import TrainConfig
 
     main = cfg.arenas[0]
     needed = [main] + ([a for a in cfg.arenas if a != main] if cfg.train_in_each_arena else [])
@@ -82,26 +82,25 @@ def train_stage(
                 cfg.preset, arena=arena, steps=cfg.train_steps, seed=cfg.seeds[0]
             )
             seeds = cfg.seeds if arena == main else control_seeds(cfg)
-            todo, begun = [], 0
+            todo = []
             for seed in seeds:
                 wanted = replace(base, seed=seed)
                 d = run_dir_for(wanted, runs_dir)
                 run_dirs[(arena, seed)] = str(d)
                 if not is_trained(wanted, d):
                     todo.append(seed)
-                    begun += (d / CHECKPOINT_FILE).exists()
             if not todo:
                 log(f"training {prefix}{arena}: {len(seeds)} tables already trained")
                 stage.status = ALREADY_DONE
                 continue
-            if begun or len(todo) < len(seeds):
-                stage.status = CONTINUED
-            log(f"training {prefix}{arena}: seeds {todo}, {cfg.train_steps:,} updates each ...")
-            last = [0.0]
             # Seeds resumed from a checkpoint count from it.
             account = SeedsAccount.of_runs(
                 [replace(base, seed=s) for s in todo], runs_dir, resume=True
             )
+            if any(account.start.values()) or len(todo) < len(seeds):
+                stage.status = CONTINUED
+            log(f"training {prefix}{arena}: seeds {todo}, {cfg.train_steps:,} updates each ...")
+            last = [0.0]
 
             def progress(latest, arena=arena, last=last, account=account):
                 now = time.perf_counter()
