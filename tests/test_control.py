@@ -245,7 +245,7 @@ def test_specs_share_one_type_signature(controllers):
     specs.append(TableController(np.zeros((qz.n_states, 4)), voronoi).kernel_spec())
     sigs = {numba.typeof(s) for s in specs}
     assert len(sigs) == 1
-    assert all(len(s) == 16 for s in specs)
+    assert all(len(s) == 19 for s in specs)
 
 
 def test_rule_of_thumb_network_is_small(controllers, run):

@@ -81,6 +81,18 @@ def sorted_insert(d2, i, pos, idx, dist):
     return idx, dist
 
 
+def insert_ranked(d2, i, pos, idx, dist):
+    """Copies of ``idx``, ``dist`` with ``(d2, i)`` inserted at slot ``pos`` or lower,
+    ordered by distance, then index."""
+    idx, dist = np.array(idx), np.array(dist)
+    keys = list(zip(dist[:pos].tolist(), idx[:pos].tolist(), strict=True))
+    where = sum(1 for key in keys if key < (d2, i))
+    dist[where + 1 : pos + 1] = dist[where:pos].copy()
+    idx[where + 1 : pos + 1] = idx[where:pos].copy()
+    dist[where], idx[where] = d2, i
+    return idx, dist
+
+
 def knn_indices(X, query, k):
     """``(indices, distances)`` of the ``min(k, n)`` nearest rows, stable in ties."""
     d2 = sq_dists(X, query)
@@ -99,6 +111,16 @@ def knn_indices_cols(XT, lo, hi, skip, query, k, scratch=None):
     query's in every row) contributes exact zeros, so it is simply part of the sum.
     ``scratch`` is not read."""
     return knn_indices(np.ascontiguousarray(XT.T[lo:hi]), query, k)
+
+
+def knn_indices_listed(X, rows, skip, query, k, scratch=None):
+    """:func:`knn_indices` among ``rows`` of ``X``: the ``min(k, n)`` nearest of them by
+    distance, then row (column ``skip`` contributes exact zeros). ``scratch`` is not
+    read."""
+    rows = np.asarray(rows, dtype=np.int64)
+    d2 = sq_dists(X[rows], query)
+    order = np.lexsort((rows, d2))[: min(k, X.shape[0])]
+    return rows[order], np.sqrt(d2[order])
 
 
 def knn_indices_batch(X, Q, k):
@@ -241,6 +263,12 @@ def lwr_neighbours_predict(X, Y, query, settings, scratch=None):
 
 
 def lwr_cols_predict(points, lo, hi, skip, query, settings, scratch=None):
+    return _predict_with(points.X[lo:hi], points.Y[lo:hi], query, settings)
+
+
+def lwr_listed_predict(points, lo, hi, rows, skip, query, settings, scratch=None):
+    """:func:`lwr_cols_predict`: the listed rows hold the neighbours, so the group's
+    prediction."""
     return _predict_with(points.X[lo:hi], points.Y[lo:hi], query, settings)
 
 

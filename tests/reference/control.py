@@ -160,3 +160,31 @@ def stuck_windows(xy, window_steps, extent_m) -> tuple[np.ndarray, int]:
         [np.ptp(xy[w * window_steps : (w + 1) * window_steps], axis=0).max() for w in range(n)]
     )
     return ext, int((ext < extent_m).sum())
+
+
+def cell_lists(X, offsets, n_ir, mean, scale, k, edges):
+    """``(starts, rows)`` of the candidate rows per reading cell
+    (:mod:`qlwr.control.cells`), cell by cell with NumPy."""
+    edges = np.asarray(edges, dtype=np.float64)
+    n_bins = len(edges) - 1
+    lo = (edges[None, :-1] - mean[:n_ir, None]) / scale[:n_ir, None]
+    hi = (edges[None, 1:] - mean[:n_ir, None]) / scale[:n_ir, None]
+    counts, rows = [0], []
+    for g in range(len(offsets) - 1):
+        Xg = X[offsets[g] : offsets[g + 1], :n_ir]
+        m = min(k, len(Xg))
+        for cell in range(n_bins**n_ir):
+            b = [(cell // n_bins**a) % n_bins for a in range(n_ir)]
+            near = np.zeros(len(Xg))
+            far = np.zeros(len(Xg))
+            centre = np.zeros(len(Xg))
+            for a in range(n_ir):  # summed reading by reading, as the kernel does
+                x, blo, bhi = Xg[:, a], lo[a, b[a]], hi[a, b[a]]
+                near += np.where(x < blo, blo - x, np.where(x > bhi, x - bhi, 0.0)) ** 2
+                far += np.maximum(np.abs(x - blo), np.abs(x - bhi)) ** 2
+                centre += (x - 0.5 * (blo + bhi)) ** 2
+            bound = np.sort(far)[m - 1] * (1.0 + 1e-9) if m else -1.0
+            listed = np.flatnonzero(near <= bound)
+            rows.extend(listed[np.argsort(centre[listed], kind="stable")])
+            counts.append(len(listed))
+    return np.cumsum(counts), np.array(rows, dtype=np.int32)

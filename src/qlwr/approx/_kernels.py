@@ -305,6 +305,61 @@ def _knn_indices_cols(XT, lo, hi, skip, query, k, scratch):
     return _select_nearest(d2s, n, m, scratch.idx, scratch.dist)
 
 
+@jit_inline
+def _insert_ranked(d2, i, pos, out_idx, out_dist):
+    """:func:`_sorted_insert` ordering by ``(d2, i)``: equal distances by row, whatever
+    the order the rows come in."""
+    while pos > 0 and (
+        d2 < out_dist[pos - 1] or (d2 == out_dist[pos - 1] and i < out_idx[pos - 1])
+    ):
+        out_dist[pos] = out_dist[pos - 1]
+        out_idx[pos] = out_idx[pos - 1]
+        pos -= 1
+    out_dist[pos] = d2
+    out_idx[pos] = i
+
+
+@jit_inline
+def _knn_indices_listed(X, rows, skip, query, k, scratch):
+    """:func:`_knn_indices` among the rows ``rows`` of ``X`` (in any order), into
+    ``scratch.idx`` and ``scratch.dist`` (``d2s`` of ``>= len(rows)`` entries).
+
+    The caller guarantees that the ``min(k, len(X))`` nearest rows are among ``rows``
+    and that column ``skip`` (-1 for none) equals the query's in every row (see
+    :func:`_knn_indices_cols`). Each squared distance is summed feature by feature in
+    the same order as there, and the rows are ranked by distance, then row, so the
+    neighbours and distances are those of the full scan, bit for bit. Rows that come
+    nearest first make the later ones rarely enter the running ``k`` nearest, which
+    keeps the branches predictable (:mod:`qlwr.control.cells` orders them so).
+    """
+    m = min(k, X.shape[0])
+    if m <= 0:
+        return 0
+    d2s = scratch.d2s
+    out_idx = scratch.idx
+    out_dist = scratch.dist
+    n = rows.shape[0]
+    for c in range(n):
+        i = rows[c]
+        s = 0.0
+        for j in range(X.shape[1]):
+            if j == skip:
+                continue
+            diff = X[i, j] - query[j]
+            s += diff * diff
+        d2s[c] = s
+    for c in range(m):
+        _insert_ranked(d2s[c], rows[c], c, out_idx, out_dist)
+    for c in range(m, n):
+        d2 = d2s[c]
+        worst = out_dist[m - 1]
+        if d2 < worst or (d2 == worst and rows[c] < out_idx[m - 1]):
+            _insert_ranked(d2, rows[c], m - 1, out_idx, out_dist)
+    for j in range(m):
+        out_dist[j] = np.sqrt(out_dist[j])
+    return m
+
+
 @jit
 def _knn_indices_batch(X, Q, k, out_idx, out_dist):
     """:func:`_knn_indices` for every row of ``Q``; outputs are ``(n_queries, k)``."""
@@ -595,6 +650,20 @@ def _lwr_cols_predict(points, lo, hi, skip, query, settings, scratch, out):
     Xg = points.X[lo:hi]
     Yg = points.Y[lo:hi]
     m = _knn_indices_cols(points.XT, lo, hi, skip, query, settings.k, scratch)
+    if _coincident_mean(Xg, Yg, query, scratch.idx, scratch.dist, m, out) > 0:
+        return
+    _lwr_weights(scratch.dist, m, settings.kernel_id, settings.param, scratch.w)
+    _lwr_combine(Xg, Yg, query, scratch, m, settings, out)
+
+
+@jit_inline
+def _lwr_listed_predict(points, lo, hi, rows, skip, query, settings, scratch, out):
+    """:func:`_lwr_cols_predict` with the neighbours searched among ``rows`` (relative
+    to ``lo``) by :func:`_knn_indices_listed`; the same result, bit for bit, when the
+    nearest rows are among them."""
+    Xg = points.X[lo:hi]
+    Yg = points.Y[lo:hi]
+    m = _knn_indices_listed(Xg, rows, skip, query, settings.k, scratch)
     if _coincident_mean(Xg, Yg, query, scratch.idx, scratch.dist, m, out) > 0:
         return
     _lwr_weights(scratch.dist, m, settings.kernel_id, settings.param, scratch.w)

@@ -4,14 +4,16 @@
 neighbour regression, neural network) so that the evaluation kernels of
 :mod:`qlwr.control.evaluate` drive any built-in controller inside one compiled loop,
 with no Python per step. A controller describes itself to the kernel by a
-:class:`ControllerSpec`, a ``typing.NamedTuple`` of 16 arrays with the same types for
+:class:`ControllerSpec`, a ``typing.NamedTuple`` of 19 arrays with the same types for
 every kind (unused arrays are tiny placeholders), so one compiled evaluation kernel
 serves all controllers::
 
     cparams, q, thresholds, X, Y, offsets, groups, X_fallback, mean, scale,
-    mlp_sizes, mlp_w, y_mean, y_scale, points, XT
+    mlp_sizes, mlp_w, y_mean, y_scale, points, XT, cell_edges, cell_starts, cell_rows
 
-(``XT`` is ``X`` transposed, C-ordered, for the column-major neighbour search.)
+(``XT`` is ``X`` transposed, C-ordered, for the column-major neighbour search; the
+``cell_*`` arrays are an LWR controller's candidate rows per reading cell,
+:mod:`qlwr.control.cells`.)
 
 ``cparams`` is a float64 parameter vector indexed by the ``C_*`` constants below
 (kind, number of actions, bump mode, group column, neighbours, regression kind,
@@ -40,7 +42,9 @@ What each kind computes:
   (``REG_LWR``), the uniform k-NN mean (``REG_KNN``) or Nadaraya-Watson kernel
   regression over all points (``REG_NW``), calling the very kernels of
   :mod:`qlwr.approx._kernels` the estimators use, so the Q-values are exactly the
-  estimators' ``predict_one``.
+  estimators' ``predict_one``. LWR with the bump code as its group column searches
+  only its reading cell's candidate rows (:mod:`qlwr.control.cells`): the same
+  neighbours, bit for bit.
 * ``KIND_MLP``: the same query standardised, a forward pass through the layers
   (``mlp_sizes`` are the layer widths from input to output; ``mlp_w`` holds each
   layer's weights, row-major ``(n_in, n_out)``, then its biases), de-standardised
@@ -71,9 +75,11 @@ from qlwr.approx._kernels import (
     NeighbourScratch,
     _knn_mean_one,
     _lwr_cols_predict,
+    _lwr_listed_predict,
     _lwr_neighbours_predict,
     _nw_predict_one,
 )
+from qlwr.control.cells import _reading_cell, cell_lists, no_cells
 from qlwr.learn.quantize import _grid_state, _nearest_state
 from qlwr.sim.rng import rand_int
 
@@ -285,6 +291,15 @@ def _policy_action(obs, rng, spec, work, iwork):
         lo = spec.offsets[j]
         hi = spec.offsets[j + 1]
         skip = gc
+        n_lists = spec.cell_starts.shape[0] - 1
+        if n_lists > 0:
+            cell = _reading_cell(obs, n_ir, spec.cell_edges)
+            if cell >= 0:
+                at = j * (n_lists // groups.shape[0]) + cell
+                rows = spec.cell_rows[spec.cell_starts[at] : spec.cell_starts[at + 1]]
+                points = ColumnPoints(spec.X, spec.XT, spec.Y)
+                _lwr_listed_predict(points, lo, hi, rows, skip, query, settings, scratch, out)
+                return _argmax(out)
     _regress_rows(spec, lo, hi, skip, query, settings, scratch, out)
     return _argmax(out)
 
@@ -396,6 +411,9 @@ class ControllerSpec(NamedTuple):
     y_scale: np.ndarray
     points: np.ndarray
     XT: np.ndarray
+    cell_edges: np.ndarray
+    cell_starts: np.ndarray
+    cell_rows: np.ndarray
 
     @classmethod
     def make(
@@ -513,7 +531,10 @@ class ControllerSpec(NamedTuple):
             )
         arrays = (q_arr, thr, X_arr, Y_arr, off, grp, Xf, mean_arr, scale_arr, sizes, w_arr)
         XT = np.ascontiguousarray(X_arr.T)
-        return cls(cparams, *arrays, ym, ys, pts, XT)
+        cells = no_cells()
+        if kind == KIND_REGRESSION and reg.reg == REG_LWR and group_col == n_ir and grp.size:
+            cells = cell_lists(X_arr, off, n_ir, mean_arr, scale_arr, k)
+        return cls(cparams, *arrays, ym, ys, pts, XT, *cells)
 
     @property
     def kind(self) -> int:
