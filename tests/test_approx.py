@@ -390,8 +390,8 @@ def test_helper_kernels_match_reference(problem, degree):
             pos = min(i, m - 1)
             if i >= m and not d2 < sorted_d[-1]:
                 continue
-            K._sorted_insert(d2, i, pos, sorted_idx, sorted_d)
-            r_idx, r_d = ref.sorted_insert(d2, i, pos, r_idx, r_d)
+            K._insert_ranked(d2, i, pos, sorted_idx, sorted_d)
+            r_idx, r_d = ref.insert_ranked(d2, i, pos, r_idx, r_d)
             assert_array_equal(sorted_idx, r_idx)
             assert_array_equal(sorted_d, r_d)
 

@@ -71,16 +71,6 @@ def sq_dists(X, query):
     return s
 
 
-def sorted_insert(d2, i, pos, idx, dist):
-    """Copies of ``idx``, ``dist`` with ``(d2, i)`` inserted stably at slot ``pos`` or lower."""
-    idx, dist = np.array(idx), np.array(dist)
-    where = int(np.searchsorted(dist[:pos], d2, side="right"))
-    dist[where + 1 : pos + 1] = dist[where:pos].copy()
-    idx[where + 1 : pos + 1] = idx[where:pos].copy()
-    dist[where], idx[where] = d2, i
-    return idx, dist
-
-
 def insert_ranked(d2, i, pos, idx, dist):
     """Copies of ``idx``, ``dist`` with ``(d2, i)`` inserted at slot ``pos`` or lower,
     ordered by distance, then index."""

@@ -222,14 +222,17 @@ def _sq_dists(X, query, out):
             out[i] += diff * diff
 
 
-@jit
-def _sorted_insert(d2, i, pos, out_idx, out_dist):
+@jit_inline
+def _insert_ranked(d2, i, pos, out_idx, out_dist):
     """Insert ``(d2, i)`` at slot ``pos`` or lower of the sorted ``out_dist``, ``out_idx``.
 
-    Entries from ``pos`` on shift up by one; the entry at ``pos`` is overwritten.
-    Equal distances stay behind the earlier entries (stable).
+    Entries from ``pos`` on shift up by one; the entry at ``pos`` is overwritten. The
+    order is by distance, then index, whatever the order the entries come in (rows
+    offered in ascending order keep equal distances in that order).
     """
-    while pos > 0 and d2 < out_dist[pos - 1]:
+    while pos > 0 and (
+        d2 < out_dist[pos - 1] or (d2 == out_dist[pos - 1] and i < out_idx[pos - 1])
+    ):
         out_dist[pos] = out_dist[pos - 1]
         out_idx[pos] = out_idx[pos - 1]
         pos -= 1
@@ -243,12 +246,12 @@ def _select_nearest(d2s, n, m, out_idx, out_dist):
     distances, ``out_dist``: sorted, ties broken by the lower index (a partial
     insertion sort). Returns ``m``."""
     for i in range(m):
-        _sorted_insert(d2s[i], i, i, out_idx, out_dist)
+        _insert_ranked(d2s[i], i, i, out_idx, out_dist)
     worst = out_dist[m - 1]
     for i in range(m, n):
         d2 = d2s[i]
         if d2 < worst:
-            _sorted_insert(d2, i, m - 1, out_idx, out_dist)
+            _insert_ranked(d2, i, m - 1, out_idx, out_dist)
             worst = out_dist[m - 1]
     for j in range(m):
         out_dist[j] = np.sqrt(out_dist[j])
@@ -303,20 +306,6 @@ def _knn_indices_cols(XT, lo, hi, skip, query, k, scratch):
             diff = col[i] - qj
             d2s[i] += diff * diff
     return _select_nearest(d2s, n, m, scratch.idx, scratch.dist)
-
-
-@jit_inline
-def _insert_ranked(d2, i, pos, out_idx, out_dist):
-    """:func:`_sorted_insert` ordering by ``(d2, i)``: equal distances by row, whatever
-    the order the rows come in."""
-    while pos > 0 and (
-        d2 < out_dist[pos - 1] or (d2 == out_dist[pos - 1] and i < out_idx[pos - 1])
-    ):
-        out_dist[pos] = out_dist[pos - 1]
-        out_idx[pos] = out_idx[pos - 1]
-        pos -= 1
-    out_dist[pos] = d2
-    out_idx[pos] = i
 
 
 @jit_inline
