@@ -380,6 +380,12 @@ def test_helper_kernels_match_reference(problem, degree):
         K._lwr_combine(X, Y, q, scratch, m, settings, out)
         expected = ref.lwr_combine(X, Y, q, scratch, m, settings)
         assert_allclose(out, expected, rtol=1e-6, atol=1e-6 * (1 + np.abs(expected).max()))
+        if ref.coincident_mean(X, Y, q, idx[:m], dist[:m])[0] == 0:
+            fit = np.empty_like(out)
+            K._lwr_fit(X, Y, q, scratch, m, settings, fit)
+            assert_array_equal(fit, out)  # no coinciding point: the fit is the combination
+            expected = ref.lwr_fit(X, Y, q, scratch, m, settings)
+            assert_allclose(fit, expected, rtol=1e-6, atol=1e-6 * (1 + np.abs(expected).max()))
         scratch = K.new_scratch(m)
         K._lwr_neighbours_predict(X, Y, q, settings, scratch, out)
         expected = ref.lwr_neighbours_predict(X, Y, q, settings, scratch)

@@ -217,6 +217,16 @@ def _combine(X, Y, query, idx, dist, w, degree, ridge):
     return local_linear(X, Y, query, idx, w, ridge)[0]
 
 
+def lwr_fit(X, Y, query, scratch, m, settings):
+    """:func:`lwr_combine` for a query that coincides with no neighbour."""
+    idx, dist, w = scratch.idx[:m], scratch.dist[:m], scratch.w[:m]
+    if not seq_scalar_sum(w) > 0:
+        return nearest_mean(Y, idx, dist)
+    if settings.degree == 0:
+        return weighted_mean(Y, idx, w)[0]
+    return local_linear(X, Y, query, idx, w, settings.ridge)[0]
+
+
 def lwr_combine(X, Y, query, scratch, m, settings):
     """The first ``m`` neighbours of ``scratch`` combined with ``settings``' degree."""
     idx, dist, w = scratch.idx[:m], scratch.dist[:m], scratch.w[:m]

@@ -384,7 +384,7 @@ def _weight(d, kernel_id, param, d0):
     return t * t * t
 
 
-@jit
+@jit_inline
 def _lwr_weights(dist, m, kernel_id, param, out_w):
     """Weights of ``m`` sorted neighbour distances (``dist[0] > 0``) into ``out_w``."""
     h = param
@@ -396,7 +396,7 @@ def _lwr_weights(dist, m, kernel_id, param, out_w):
 
 
 # --------------------------------------------------------------------------- combining
-@jit
+@jit_inline
 def _coincident_mean(X, Y, query, idx, dist, m, out):
     """Mean target of the sample points coinciding with ``query``; returns their count.
 
@@ -595,20 +595,12 @@ def _local_linear(X, Y, query, idx, w, m, ridge, out):
 
 
 @jit_inline
-def _lwr_combine(X, Y, query, scratch, m, settings, out):
-    """Combine ``m`` sorted neighbours into the prediction ``out``.
-
-    ``scratch`` (a :class:`NeighbourScratch`) holds the neighbours' rows, distances
-    and weights; ``settings`` (an :class:`LWRSettings`) the degree and ridge. Applies,
-    in order: the coinciding-point rule, the all-zero-weight rule (mean of the nearest
-    ties), then the weighted mean (``degree == 0``) or the local linear fit
-    (``degree == 1``).
-    """
+def _lwr_fit(X, Y, query, scratch, m, settings, out):
+    """:func:`_lwr_combine` once the query is known to coincide with no neighbour (the
+    callers that searched the neighbours have checked it before weighting them)."""
     idx = scratch.idx
     dist = scratch.dist
     w = scratch.w
-    if _coincident_mean(X, Y, query, idx, dist, m, out) > 0:
-        return
     sw = 0.0
     for j in range(m):
         sw += w[j]
@@ -620,6 +612,21 @@ def _lwr_combine(X, Y, query, scratch, m, settings, out):
         _local_linear(X, Y, query, idx, w, m, settings.ridge, out)
 
 
+@jit_inline
+def _lwr_combine(X, Y, query, scratch, m, settings, out):
+    """Combine ``m`` sorted neighbours into the prediction ``out``.
+
+    ``scratch`` (a :class:`NeighbourScratch`) holds the neighbours' rows, distances
+    and weights; ``settings`` (an :class:`LWRSettings`) the degree and ridge. Applies,
+    in order: the coinciding-point rule, the all-zero-weight rule (mean of the nearest
+    ties), then the weighted mean (``degree == 0``) or the local linear fit
+    (``degree == 1``).
+    """
+    if _coincident_mean(X, Y, query, scratch.idx, scratch.dist, m, out) > 0:
+        return
+    _lwr_fit(X, Y, query, scratch, m, settings, out)
+
+
 # --------------------------------------------------------------------------- LWR
 @jit
 def _lwr_neighbours_predict(X, Y, query, settings, scratch, out):
@@ -629,7 +636,7 @@ def _lwr_neighbours_predict(X, Y, query, settings, scratch, out):
     if _coincident_mean(X, Y, query, scratch.idx, scratch.dist, m, out) > 0:
         return
     _lwr_weights(scratch.dist, m, settings.kernel_id, settings.param, scratch.w)
-    _lwr_combine(X, Y, query, scratch, m, settings, out)
+    _lwr_fit(X, Y, query, scratch, m, settings, out)
 
 
 @jit_inline
@@ -642,7 +649,7 @@ def _lwr_cols_predict(points, lo, hi, skip, query, settings, scratch, out):
     if _coincident_mean(Xg, Yg, query, scratch.idx, scratch.dist, m, out) > 0:
         return
     _lwr_weights(scratch.dist, m, settings.kernel_id, settings.param, scratch.w)
-    _lwr_combine(Xg, Yg, query, scratch, m, settings, out)
+    _lwr_fit(Xg, Yg, query, scratch, m, settings, out)
 
 
 @jit_inline
@@ -656,7 +663,7 @@ def _lwr_listed_predict(points, lo, hi, rows, skip, query, settings, scratch, ou
     if _coincident_mean(Xg, Yg, query, scratch.idx, scratch.dist, m, out) > 0:
         return
     _lwr_weights(scratch.dist, m, settings.kernel_id, settings.param, scratch.w)
-    _lwr_combine(Xg, Yg, query, scratch, m, settings, out)
+    _lwr_fit(Xg, Yg, query, scratch, m, settings, out)
 
 
 @jit_inline
