@@ -334,7 +334,9 @@ def test_the_reproduction_counts_a_resumed_table_from_its_checkpoint(tmp_path, m
 
 def test_a_failed_seed_is_reported_while_the_others_train(tmp_path, caplog):
     # Seed 1's folder is held by another writer, so it fails at once; the failure is
-    # logged while seed 0 still trains, and raised with its reason at the end.
+    # logged before seed 0 has finished (its run folder's run.json is written last),
+    # and raised with its reason at the end. Timing seed 0's end by its file, not by
+    # a progress message, holds however fast seed 0 trains.
     from qlwr._workers import FolderLock
     from qlwr.learn.parallel import run_dir_for, train_seeds
 
@@ -342,15 +344,12 @@ def test_a_failed_seed_is_reported_while_the_others_train(tmp_path, caplog):
         "default", steps=60_000, history_every=10_000, checkpoint_every=10_000
     )
     lock = FolderLock(run_dir_for(dataclasses.replace(cfg, seed=1), tmp_path), "a test")
-    seen: list[tuple[int, int]] = []
-
-    def progress(latest):
-        failed = sum("seed 1 failed" in r.getMessage() for r in caplog.records)
-        seen.extend((failed, p.step) for s, p in latest.items() if s == 0 and p.step < p.target)
-
     try:
         with pytest.raises(RuntimeError, match="seed 1: FolderLockedError"):
-            train_seeds(cfg, [1, 0], tmp_path, workers=1, progress=progress)
+            train_seeds(cfg, [1, 0], tmp_path, workers=1)
     finally:
         lock.release()
-    assert any(failed for failed, _ in seen), seen
+    failed = [r.created for r in caplog.records if "seed 1 failed" in r.getMessage()]
+    assert len(failed) == 1
+    seed0_done = (run_dir_for(dataclasses.replace(cfg, seed=0), tmp_path) / "run.json").stat()
+    assert failed[0] < seed0_done.st_mtime
