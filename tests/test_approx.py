@@ -388,6 +388,14 @@ def test_helper_kernels_match_reference(problem, degree):
             assert_allclose(fit, expected, rtol=1e-6, atol=1e-6 * (1 + np.abs(expected).max()))
         scratch = K.new_scratch(m)
         K._lwr_neighbours_predict(X, Y, q, settings, scratch, out)
+        found = K.NeighbourScratch(
+            scratch.idx.copy(), scratch.dist.copy(), np.empty(m), np.empty(0)
+        )
+        again = np.empty_like(out)
+        K._lwr_predict_from(X, Y, q, m, settings, found, again)
+        assert_array_equal(again, out)  # the search's neighbours give its prediction
+        expected = ref.lwr_predict_from(X, Y, q, m, settings, found)
+        assert_allclose(again, expected, rtol=1e-6, atol=1e-6 * (1 + np.abs(expected).max()))
         expected = ref.lwr_neighbours_predict(X, Y, q, settings, scratch)
         assert_allclose(out, expected, rtol=1e-6, atol=1e-6 * (1 + np.abs(expected).max()))
         sorted_idx, sorted_d = np.zeros(m, dtype=np.int64), np.zeros(m)

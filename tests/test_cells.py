@@ -153,12 +153,11 @@ def test_listed_prediction_is_the_scans(degree):
             at = g * n_cells + _reading_cell(raw, 4, cells.edges)
             rows = cells.rows[cells.starts[at] : cells.starts[at + 1]]
             listed, scan = np.empty(4), np.empty(4)
-            K._lwr_listed_predict(
-                points, lo, hi, rows, 4, q, settings, K.new_scratch(10, hi - lo), listed
-            )
+            Xg, Yg = X[lo:hi], Y[lo:hi]
+            K._lwr_listed_predict(Xg, Yg, rows, 4, q, settings, K.new_scratch(10, hi - lo), listed)
             K._lwr_cols_predict(points, lo, hi, 4, q, settings, K.new_scratch(10, hi - lo), scan)
             assert_array_equal(listed, scan)
-            twin = ref_approx.lwr_listed_predict(points, lo, hi, rows, 4, q, settings)
+            twin = ref_approx.lwr_listed_predict(Xg, Yg, rows, 4, q, settings)
             tol = 0.0 if degree == 0 else 1e-6
             np.testing.assert_allclose(listed, twin, rtol=tol, atol=tol * (1 + np.abs(twin).max()))
 

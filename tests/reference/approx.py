@@ -266,10 +266,21 @@ def lwr_cols_predict(points, lo, hi, skip, query, settings, scratch=None):
     return _predict_with(points.X[lo:hi], points.Y[lo:hi], query, settings)
 
 
-def lwr_listed_predict(points, lo, hi, rows, skip, query, settings, scratch=None):
-    """:func:`lwr_cols_predict`: the listed rows hold the neighbours, so the group's
-    prediction."""
-    return _predict_with(points.X[lo:hi], points.Y[lo:hi], query, settings)
+def lwr_listed_predict(X, Y, rows, skip, query, settings, scratch=None):
+    """:func:`lwr_neighbours_predict`: the listed rows hold the neighbours, so the
+    prediction over all of ``X``."""
+    return _predict_with(X, Y, query, settings)
+
+
+def lwr_predict_from(X, Y, query, m, settings, scratch):
+    """The prediction from the first ``m`` neighbours of ``scratch`` (its rows and
+    distances): the coinciding-point rule, then weights and the fit."""
+    idx, dist = scratch.idx[:m], scratch.dist[:m]
+    c, mean = coincident_mean(X, Y, query, idx, dist)
+    if c:
+        return mean
+    w = lwr_weights(dist, settings.kernel_id, settings.param)
+    return _combine(X, Y, query, idx, dist, w, settings.degree, settings.ridge)
 
 
 def lwr_predict_one(X, Y, query, k, power, degree, ridge):

@@ -628,15 +628,24 @@ def _lwr_combine(X, Y, query, scratch, m, settings, out):
 
 
 # --------------------------------------------------------------------------- LWR
+@jit_inline
+def _lwr_predict_from(X, Y, query, m, settings, scratch, out):
+    """The LWR prediction from the ``m`` sorted neighbours a search left in
+    ``scratch.idx`` and ``scratch.dist``: the coinciding-point rule, then the weights
+    (into ``scratch.w``) and :func:`_lwr_fit`; the scan, the column-major and the listed
+    search all end here."""
+    if _coincident_mean(X, Y, query, scratch.idx, scratch.dist, m, out) > 0:
+        return
+    _lwr_weights(scratch.dist, m, settings.kernel_id, settings.param, scratch.w)
+    _lwr_fit(X, Y, query, scratch, m, settings, out)
+
+
 @jit
 def _lwr_neighbours_predict(X, Y, query, settings, scratch, out):
     """One LWR query with the caller's ``scratch`` (``idx``, ``dist``, ``w`` of
     ``>= min(settings.k, n)`` entries)."""
     m = _knn_indices(X, query, settings.k, scratch.idx, scratch.dist)
-    if _coincident_mean(X, Y, query, scratch.idx, scratch.dist, m, out) > 0:
-        return
-    _lwr_weights(scratch.dist, m, settings.kernel_id, settings.param, scratch.w)
-    _lwr_fit(X, Y, query, scratch, m, settings, out)
+    _lwr_predict_from(X, Y, query, m, settings, scratch, out)
 
 
 @jit_inline
@@ -646,24 +655,16 @@ def _lwr_cols_predict(points, lo, hi, skip, query, settings, scratch, out):
     Xg = points.X[lo:hi]
     Yg = points.Y[lo:hi]
     m = _knn_indices_cols(points.XT, lo, hi, skip, query, settings.k, scratch)
-    if _coincident_mean(Xg, Yg, query, scratch.idx, scratch.dist, m, out) > 0:
-        return
-    _lwr_weights(scratch.dist, m, settings.kernel_id, settings.param, scratch.w)
-    _lwr_fit(Xg, Yg, query, scratch, m, settings, out)
+    _lwr_predict_from(Xg, Yg, query, m, settings, scratch, out)
 
 
 @jit_inline
-def _lwr_listed_predict(points, lo, hi, rows, skip, query, settings, scratch, out):
-    """:func:`_lwr_cols_predict` with the neighbours searched among ``rows`` (relative
-    to ``lo``) by :func:`_knn_indices_listed`; the same result, bit for bit, when the
+def _lwr_listed_predict(X, Y, rows, skip, query, settings, scratch, out):
+    """:func:`_lwr_neighbours_predict` with the neighbours searched among ``rows`` of
+    ``X`` by :func:`_knn_indices_listed`; the same result, bit for bit, when the
     nearest rows are among them."""
-    Xg = points.X[lo:hi]
-    Yg = points.Y[lo:hi]
-    m = _knn_indices_listed(Xg, rows, skip, query, settings.k, scratch)
-    if _coincident_mean(Xg, Yg, query, scratch.idx, scratch.dist, m, out) > 0:
-        return
-    _lwr_weights(scratch.dist, m, settings.kernel_id, settings.param, scratch.w)
-    _lwr_fit(Xg, Yg, query, scratch, m, settings, out)
+    m = _knn_indices_listed(X, rows, skip, query, settings.k, scratch)
+    _lwr_predict_from(X, Y, query, m, settings, scratch, out)
 
 
 @jit_inline

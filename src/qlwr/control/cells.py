@@ -37,6 +37,7 @@ from typing import NamedTuple
 import numpy as np
 
 from qlwr._numba import jit, jit_inline
+from qlwr.approx._kernels import _insert_ranked
 from qlwr.sim.sensors import SensorConfig
 
 READING_MAX = SensorConfig().ir_max
@@ -148,6 +149,7 @@ def _cell_rows(X, offsets, n_ir, box_lo, box_hi, k, bounds, starts, rows, fill):
         far = np.empty(n)
         centre = np.empty(n)
         worst = np.empty(max(m, 1))
+        worst_rows = np.zeros(max(m, 1), dtype=np.int64)
         for cell in range(n_cells):
             c = cell
             for a in range(n_ir):
@@ -168,13 +170,8 @@ def _cell_rows(X, offsets, n_ir, box_lo, box_hi, k, bounds, starts, rows, fill):
                 for j in range(m):  # the m smallest far distances, ascending
                     worst[j] = np.inf
                 for i in range(n):
-                    df = far[i]
-                    if m > 0 and df < worst[m - 1]:
-                        j = m - 1
-                        while j > 0 and df < worst[j - 1]:
-                            worst[j] = worst[j - 1]
-                            j -= 1
-                        worst[j] = df
+                    if m > 0 and far[i] < worst[m - 1]:
+                        _insert_ranked(far[i], i, m - 1, worst_rows, worst)
                 bounds[at] = worst[m - 1] * (1.0 + MARGIN) if m > 0 else -1.0
             bound = bounds[at]
             count = 0

@@ -297,8 +297,9 @@ def _policy_action(obs, rng, spec, work, iwork):
             if cell >= 0:
                 at = j * (n_lists // groups.shape[0]) + cell
                 rows = spec.cell_rows[spec.cell_starts[at] : spec.cell_starts[at + 1]]
-                points = ColumnPoints(spec.X, spec.XT, spec.Y)
-                _lwr_listed_predict(points, lo, hi, rows, skip, query, settings, scratch, out)
+                Xg = spec.X[lo:hi]
+                Yg = spec.Y[lo:hi]
+                _lwr_listed_predict(Xg, Yg, rows, skip, query, settings, scratch, out)
                 return _argmax(out)
     _regress_rows(spec, lo, hi, skip, query, settings, scratch, out)
     return _argmax(out)
