@@ -176,6 +176,7 @@ def _run_headless(args: argparse.Namespace) -> int:
             f"pose ({x:.3f}, {y:.3f}, {math.degrees(th):+.1f} deg)"
         )
         if args.screenshot:
+            app.measured_rate = rate  # the panel's "measured" line: this run's rate
             print(f"wrote {app.screenshot(args.screenshot)}")
     finally:
         if recorder is not None:
