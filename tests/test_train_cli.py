@@ -253,8 +253,9 @@ def test_resume_compares_an_edited_preset_by_value(tmp_path, capsys):
 
 
 def test_parallel_eta_counts_the_queued_seeds():
-    # Two seeds of 100 running at 10 updates/s each, two more queued: 400 updates in
-    # all, 40 done, so 360 left at 20/s is 18 s, not the running seeds' 9 s.
+    # Two seeds of 100 running at 10 updates/s each, two more queued: each worker is
+    # free after 8 s and trains a queued seed for 10 s, so 18 s, not the running
+    # seeds' 8 s.
     from qlwr.cli.train_cmd import parallel_progress
     from qlwr.learn.parallel import SeedsAccount
     from qlwr.learn.trainer import TrainProgress
@@ -265,19 +266,25 @@ def test_parallel_eta_counts_the_queued_seeds():
     four = SeedsAccount(dict.fromkeys(range(4), 100))
     line = parallel_progress(four({0: p(20), 1: p(20)}))
     assert "ETA 0m18s" in line and "s0:20% s1:20%" in line and " 10.0%" in line
-    # A finished seed adds its updates but neither rate nor a progress entry.
+    # A finished seed adds its updates but neither rate nor a progress entry. Seed 3
+    # waits for one of the two workers (5 s), then runs alone at 10/s: 15 s, though
+    # the 200 updates left at today's 20/s would take 10.
     line = parallel_progress(four({0: p(100), 1: p(50), 2: p(50)}))
-    assert "ETA 0m10s" in line and "s0:" not in line and "s1:50% s2:50%" in line
+    assert "ETA 0m15s" in line and "s0:" not in line and "s1:50% s2:50%" in line
     assert "ETA ?" in parallel_progress(four({0: p(100)}))
     # The last seed started late: 99 updates at its own 10/s, though both run at 20/s.
     three = SeedsAccount(dict.fromkeys(range(3), 100))
     assert three({0: p(100), 1: p(88), 2: p(1)}).eta_s == pytest.approx(9.9)
     # Resumed seeds count from their checkpoints: seeds 0 and 1 resume at 60 of 100,
-    # seed 2 (queued) at 60 too, so this call trains 120 updates and has made 20.
+    # seed 2 (queued) at 60 too, so this call trains 120 updates and has made 20; seed 2
+    # starts when a worker is free (3 s) and needs 4 s more.
     resumed = SeedsAccount(dict.fromkeys(range(3), 100), dict.fromkeys(range(3), 60))
     s = resumed({0: p(70), 1: p(70)})
-    assert (s.done, s.total) == (20, 120) and s.eta_s == pytest.approx(5.0)
+    assert (s.done, s.total) == (20, 120) and s.eta_s == pytest.approx(7.0)
     assert " 16.7%" in parallel_progress(s)
+    # With a third worker seed 2 runs beside them (not yet reported): 4 s.
+    three_workers = SeedsAccount(dict.fromkeys(range(3), 100), dict.fromkeys(range(3), 60), 3)
+    assert three_workers({0: p(70), 1: p(70)}).eta_s == pytest.approx(4.0)
 
 
 def test_a_resume_counts_each_seed_from_its_checkpoint(tmp_path):

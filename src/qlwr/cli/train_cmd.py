@@ -355,7 +355,7 @@ def _parallel(args: argparse.Namespace) -> int:
     _check_lloyd(configs[0], args)
     line = _ProgressLine(not args.quiet)
     t0 = time.perf_counter()
-    account = SeedsAccount.of_runs(configs, args.out, args.resume)
+    account = SeedsAccount.of_runs(configs, args.out, args.resume, args.workers)
 
     def progress(latest) -> None:
         line.show(parallel_progress(account(latest)))

@@ -11,6 +11,7 @@ what the whole call has done and has left (:class:`SeedsProgress`).
 
 from __future__ import annotations
 
+import heapq
 import logging
 import math
 import multiprocessing as mp
@@ -47,9 +48,10 @@ class SeedsProgress(NamedTuple):
     steps_per_s
         The running seeds' rates together.
     eta_s
-        What is left of ``total`` at ``steps_per_s`` or, when longer, what the slowest
-        running seed has left at its own rate (a seed runs on one core, however many
-        are free at the end); NaN before any rate is known.
+        When the last seed ends if the queued seeds start, in order, on the first
+        worker to come free: each running seed's remaining updates at its own rate,
+        each queued seed's at the running seeds' mean rate (a seed runs on one core,
+        however many are free at the end); NaN before any rate is known.
     running
         The latest progress of every seed still running, by seed.
     """
@@ -73,26 +75,34 @@ class SeedsAccount:
     Parameters
     ----------
     targets
-        The update every seed trains to, by seed.
+        The update every seed trains to, by seed, in the order the seeds are started.
     start
         The update every seed starts from, by seed (0 for a fresh seed).
+    workers
+        The processes training the seeds (0: as many as are running at the moment).
     """
 
     targets: dict[int, int]
     start: dict[int, int] = field(default_factory=dict)
+    workers: int = 0
 
     @classmethod
     def of_runs(
-        cls, configs: Sequence[TrainConfig], out_dir: os.PathLike[str] | str, resume: bool
+        cls,
+        configs: Sequence[TrainConfig],
+        out_dir: os.PathLike[str] | str,
+        resume: bool,
+        workers: int | None = None,
     ) -> SeedsAccount:
-        """The account of training ``configs`` below ``out_dir``; on a resume each seed
-        starts from its checkpoint (a finished seed has nothing left to do)."""
+        """The account of training ``configs`` below ``out_dir`` on ``workers``
+        processes (as :func:`train_many` counts them); on a resume each seed starts
+        from its checkpoint (a finished seed has nothing left to do)."""
         targets = {c.seed: c.steps for c in configs}
         start = {
             c.seed: min(checkpoint_step(run_dir_for(c, out_dir)), c.steps) if resume else 0
             for c in configs
         }
-        return cls(targets, start)
+        return cls(targets, start, n_workers(len(configs), workers))
 
     @property
     def total(self) -> int:
@@ -104,12 +114,23 @@ class SeedsAccount:
         done = sum(p.step - self.start.get(s, 0) for s, p in latest.items())
         running = {s: p for s, p in sorted(latest.items()) if p.step < p.target}
         rate = sum(p.steps_per_s for p in running.values())
-        total = self.total
-        eta = (total - done) / rate if rate > 0 else math.nan
-        for p in running.values():
-            if p.steps_per_s > 0:
-                eta = max(eta, (p.target - p.step) / p.steps_per_s)
-        return SeedsProgress(done, total, rate, eta, running)
+        queued = [t - self.start.get(s, 0) for s, t in self.targets.items() if s not in latest]
+        return SeedsProgress(done, self.total, rate, self._eta(running, queued), running)
+
+    def _eta(self, running: dict[int, TrainProgress], queued: list[int]) -> float:
+        """Seconds until the last seed ends: the queued seeds' updates (in start
+        order) each go to the first worker to come free."""
+        rates = [p.steps_per_s for p in running.values() if p.steps_per_s > 0]
+        if not rates:
+            return math.nan
+        per_seed = sum(rates) / len(rates)
+        free = [(p.target - p.step) / (p.steps_per_s or per_seed) for p in running.values()]
+        free += [0.0] * (max(self.workers, len(free)) - len(free))
+        heapq.heapify(free)
+        for left in queued:
+            if left > 0:
+                heapq.heappush(free, heapq.heappop(free) + left / per_seed)
+        return max(free)
 
 
 _REPORT: Any = None  # a worker's progress queue (set by _init_worker)
@@ -191,6 +212,12 @@ def train_seeds(
     return train_many(configs, out_dir, resume, workers, progress)
 
 
+def n_workers(n_seeds: int, workers: int | None = None) -> int:
+    """The processes :func:`train_many` starts for ``n_seeds`` seeds: ``workers``, or
+    one per core, and never more than the seeds."""
+    return max(1, min(n_seeds, workers or os.cpu_count() or 1))
+
+
 def train_many(
     configs: Sequence[TrainConfig],
     out_dir: os.PathLike[str] | str,
@@ -202,7 +229,6 @@ def train_many(
     seeds = [c.seed for c in configs]
     if not seeds or len(set(seeds)) != len(seeds):
         raise ValueError(f"configs: expected distinct seeds, got {seeds}")
-    n_workers = min(len(seeds), workers or os.cpu_count() or 1)
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     ctx = mp.get_context("spawn")
     latest: dict[int, TrainProgress] = {}
@@ -212,7 +238,10 @@ def train_many(
     # process that could outlive a killed parent).
     report = ctx.Queue()
     pool = ProcessPoolExecutor(
-        n_workers, mp_context=ctx, initializer=_init_worker, initargs=(report, os.getpid())
+        n_workers(len(seeds), workers),
+        mp_context=ctx,
+        initializer=_init_worker,
+        initargs=(report, os.getpid()),
     )
     try:
         futures = {}
