@@ -307,9 +307,14 @@ def test_a_resume_counts_each_seed_from_its_checkpoint(tmp_path):
     assert (last.done, last.total, last.fraction, last.running) == (30_000, 30_000, 1.0, {})
 
 
-def test_the_reproduction_counts_a_resumed_table_from_its_checkpoint(tmp_path, monkeypatch):
+@pytest.mark.parametrize(("cores", "eta"), [(1, "25 s"), (2, "20 s")])
+def test_the_reproduction_counts_a_resumed_table_from_its_checkpoint(
+    tmp_path, monkeypatch, cores, eta
+):
     # The training stage of `qlwr reproduce` resumes seed 0 at 10,000 of 20,000 updates
     # and trains seed 1 afresh: 30,000 updates, so 5,000 more of seed 0 are a sixth.
+    # On one core seed 1 waits for seed 0 (5 s at 1,000/s) and then takes 20 s; on two
+    # it trains beside seed 0 (not yet reported), so 20 s.
     from qlwr.experiments import reproduce
     from qlwr.experiments.protocol import ProtocolConfig
     from qlwr.learn import parallel
@@ -327,9 +332,10 @@ def test_the_reproduction_counts_a_resumed_table_from_its_checkpoint(tmp_path, m
         return []
 
     monkeypatch.setattr(parallel, "train_seeds", fake)
+    monkeypatch.setattr(parallel.os, "cpu_count", lambda: cores)
     lines: list[str] = []
     reproduce.train_stage(cfg, tmp_path, log=lines.append)
-    assert any("arena1: 16.7%  1,000 updates/s  ETA 25 s" in x for x in lines), lines
+    assert any(f"arena1: 16.7%  1,000 updates/s  ETA {eta}" in x for x in lines), lines
     # The checkpoint makes the stage one that continues an earlier run; without it, not.
     assert any("(continued from an earlier run)" in x for x in lines), lines
     lines.clear()
