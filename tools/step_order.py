@@ -25,17 +25,18 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=400_000, help="robot-steps per timing")
     args = parser.parse_args()
 
+    from qlwr._numba import jit
     from qlwr.presets import load_preset
     from qlwr.sim import BatchSimulator, robot_at
     from qlwr.sim.kernels import step_robot
 
-    @numba.njit
+    @jit
     def in_turn(world, robots, actions, collided):
         for t in range(actions.shape[0]):
             for m in range(robots.pose.shape[0]):
                 collided[m] = step_robot(world, robot_at(robots, m), actions[t, m])
 
-    @numba.njit
+    @jit
     def one_after_another(world, robots, actions, collided):
         for m in range(robots.pose.shape[0]):
             robot = robot_at(robots, m)

@@ -234,13 +234,17 @@ def lwr_combine(X, Y, query, scratch, m, settings):
 
 
 # --------------------------------------------------------------------------- LWR
-def _predict(X, Y, query, k, kernel_id, param, degree, ridge):
-    idx, dist = knn_indices(X, query, k)
+def _from_neighbours(X, Y, query, idx, dist, kernel_id, param, degree, ridge):
     c, mean = coincident_mean(X, Y, query, idx, dist)
     if c:
         return mean
     w = lwr_weights(dist, kernel_id, param)
     return _combine(X, Y, query, idx, dist, w, degree, ridge)
+
+
+def _predict(X, Y, query, k, kernel_id, param, degree, ridge):
+    idx, dist = knn_indices(X, query, k)
+    return _from_neighbours(X, Y, query, idx, dist, kernel_id, param, degree, ridge)
 
 
 def _predict_with(X, Y, query, s):
@@ -275,12 +279,9 @@ def lwr_listed_predict(X, Y, rows, skip, query, settings, scratch=None):
 def lwr_predict_from(X, Y, query, m, settings, scratch):
     """The prediction from the first ``m`` neighbours of ``scratch`` (its rows and
     distances): the coinciding-point rule, then weights and the fit."""
+    s = settings
     idx, dist = scratch.idx[:m], scratch.dist[:m]
-    c, mean = coincident_mean(X, Y, query, idx, dist)
-    if c:
-        return mean
-    w = lwr_weights(dist, settings.kernel_id, settings.param)
-    return _combine(X, Y, query, idx, dist, w, settings.degree, settings.ridge)
+    return _from_neighbours(X, Y, query, idx, dist, s.kernel_id, s.param, s.degree, s.ridge)
 
 
 def lwr_predict_one(X, Y, query, k, power, degree, ridge):
