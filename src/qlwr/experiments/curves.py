@@ -22,6 +22,7 @@ hundreds of times more), so they join the curves at the budgets they reach.
 
 from __future__ import annotations
 
+import heapq
 import json
 import math
 import time
@@ -191,31 +192,83 @@ def train_jobs(
     seconds: dict[str, list[float]] = {}
     with pool:
         futures = {pool.submit(_train_job, j, cfg.preset, cfg.arenas[0]): j for j in jobs}
-        left = list(jobs)
+        # The pool starts the jobs in order, each when a worker comes free.
+        started = {id(j): t0 for j in jobs[:n]}
+        queued = list(jobs[n:])
         for k, f in enumerate(as_completed(futures), 1):
             job = futures[f]
             done = f.result()
-            left.remove(job)
+            now = time.perf_counter()
+            started.pop(id(job))
+            if queued:
+                started[id(queued.pop(0))] = now
             seconds.setdefault(job.method.method, []).append(done["seconds"])
-            eta = _eta(left, seconds) / n
+            running = [(j, now - started[id(j)]) for j in jobs if id(j) in started]
+            eta, untimed = training_eta(running, queued, seconds, n)
             log(
                 f"curves: trained {k}/{len(jobs)}: {job.method.label}, seed {job.seed}, "
                 f"{done['steps']:,} steps in {done['seconds']:,.0f} s "
                 f"({done['steps'] / max(done['seconds'], 1e-9):,.0f} steps/s); elapsed "
-                f"{(time.perf_counter() - t0) / 60:.1f} min, ETA "
-                f"{'?' if not math.isfinite(eta) else f'{eta / 60:.1f} min'}"
+                f"{(now - t0) / 60:.1f} min, ETA {_eta_text(eta, untimed)}"
             )
 
 
-def _eta(left: Sequence[CurveJob], seconds: Mapping[str, list[float]]) -> float:
-    """Seconds of the jobs left: each at its method's mean so far (unknown: inf)."""
-    total = 0.0
-    for job in left:
+def training_eta(
+    running: Sequence[tuple[CurveJob, float]],
+    queued: Sequence[CurveJob],
+    seconds: Mapping[str, list[float]],
+    workers: int,
+) -> tuple[float, dict[str, int]]:
+    """Seconds until the last timed job ends, and the jobs of untimed methods.
+
+    Parameters
+    ----------
+    running
+        The jobs being trained, each with its seconds so far.
+    queued
+        The jobs not started, in the order the pool starts them.
+    seconds
+        Method -> the wall seconds of its finished jobs.
+    workers
+        The pool's processes.
+
+    Returns
+    -------
+    eta, untimed
+        Each timed job takes its method's mean so far (a running one what is left of
+        it, at least nothing); the queued ones each go to the first worker to come
+        free. A job of a method with no finished job cannot be timed: it is left out
+        of ``eta`` and counted in ``untimed`` (method label -> jobs), so ``eta`` is
+        then a lower bound.
+    """
+    untimed: dict[str, int] = {}
+
+    def cost(job: CurveJob) -> float | None:
         seen = seconds.get(job.method.method)
         if not seen:
-            return math.inf
-        total += float(np.mean(seen))
-    return total
+            untimed[job.method.label] = untimed.get(job.method.label, 0) + 1
+            return None
+        return float(np.mean(seen))
+
+    free = []
+    for job, elapsed in running:
+        c = cost(job)
+        free.append(0.0 if c is None else max(c - elapsed, 0.0))
+    free += [0.0] * (max(workers, len(free)) - len(free))
+    heapq.heapify(free)
+    for job in queued:
+        c = cost(job)
+        if c is not None:
+            heapq.heappush(free, heapq.heappop(free) + c)
+    return max(free), untimed
+
+
+def _eta_text(eta: float, untimed: Mapping[str, int]) -> str:
+    """``12.5 min``, or ``at least 12.5 min + 5 DQN runs not yet timed``."""
+    if not untimed:
+        return f"{eta / 60:.1f} min"
+    runs = ", ".join(f"{k} {label}" for label, k in untimed.items())
+    return f"at least {eta / 60:.1f} min + {runs} run(s) not yet timed"
 
 
 def build_curve_conditions(cfg: ProtocolConfig, jobs: Sequence[CurveJob]) -> list[PlannedCondition]:
