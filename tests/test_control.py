@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import zipfile
+from dataclasses import replace
 from pathlib import Path
 
 import numba
@@ -24,10 +25,12 @@ from qlwr.control import (
     NNController,
     RandomController,
     TableController,
+    first_collision_runs,
     load_controller,
     load_controller_file,
     load_qsource,
     save_controller,
+    start_poses,
 )
 from qlwr.control import io as cio
 from qlwr.control.policy import _policy_actions
@@ -520,3 +523,47 @@ def test_a_damaged_run_record_is_named_in_one_line(run_dir, tmp_path, text, mess
             load(copy)
         assert str(copy / "run.json") in str(info.value) and message in str(info.value)
         assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("activation", ["relu", "tanh"])
+def test_network_kind_equals_its_numpy_twin_and_runs_in_the_kernels(activation: str) -> None:
+    """``KIND_NET`` (the deep baselines' policies, any network on the observation):
+    the kernel's scores and actions are the NumPy forward pass, and the evaluation's
+    compiled loops give the same runs as its Python loop calling the controller."""
+    from itertools import pairwise
+
+    from qlwr.control.base import KernelController
+    from qlwr.control.policy import ACTIVATION_IDS, KIND_NET, ControllerSpec, Network
+    from qlwr.presets import load_preset
+
+    rng = np.random.default_rng(5)
+    sizes = [8, 16, 12, 4]
+    layers = [(rng.normal(size=(a, b)), rng.normal(size=b)) for a, b in pairwise(sizes)]
+    high = np.array([255.0] * 4 + [1.0] * 4)
+    net = Network(
+        sizes=np.array(sizes),
+        weights=np.concatenate([np.concatenate([W.ravel(), b]) for W, b in layers]),
+        activation=ACTIVATION_IDS[activation],
+        mean=np.zeros(8),
+        scale=high,
+    )
+    controller = KernelController(
+        ControllerSpec.make(KIND_NET, np.zeros((1, 1)), False, 4, network=net), n_obs=8
+    )
+    world = load_preset("default").world("arena1")
+    actions = set()
+    for obs in ref.visited_observations(world, controller, high):
+        scores = ref.net_forward(layers, activation, obs / high)
+        assert controller(obs) == ref.greedy(scores)
+        actions.add(controller(obs))
+        assert_allclose(controller._work[:4], scores, rtol=1e-12, atol=1e-12)
+    assert len(actions) > 1  # the net is not a constant policy: the test can tell
+    poses = start_poses(world, 6, seed=2)
+    fast = first_collision_runs(world, controller, poses, max_steps=3_000)
+    slow = first_collision_runs(world, lambda o: controller(o), poses, max_steps=3_000)
+    assert_array_equal(fast.steps, slow.steps)
+    assert_array_equal(fast.metres, slow.metres)
+    with pytest.raises(ValueError, match="mean, scale: expected shape"):
+        ControllerSpec.make(
+            KIND_NET, np.zeros((1, 1)), False, 4, network=replace(net, mean=np.zeros(7))
+        )

@@ -29,6 +29,9 @@ from qlwr.baselines.dqn import (
 from qlwr.control import first_collision_runs, load_controller, recovery_run, start_poses
 from qlwr.presets import load_preset
 
+from reference import control as ref_control
+from reference.control import visited_observations
+
 DEEP_REASON = "needs the optional extra qlwr[deep] (pip install qlwr[deep], or make test-deep)"
 
 # A tiny run that still trains: updates start after 500 random steps, not 5,000.
@@ -120,6 +123,21 @@ def test_controller_matches_sb3_predict(tiny_run: Path) -> None:
         assert controller(obs) == int(want)
     with pytest.raises(ValueError, match="expected shape"):
         controller(np.zeros(5))
+
+
+@pytest.mark.deep
+def test_kernel_network_equals_its_numpy_twin_and_torch(tiny_run: Path, world: Any) -> None:
+    controller = DQNController.from_run(tiny_run)
+    observations = visited_observations(world, controller, controller.high)
+    for obs in observations:
+        want, q_ref = ref_control.policy(controller, obs, None)
+        q = controller.q_values(obs)
+        np.testing.assert_array_equal(q, controller.scores(obs))
+        np.testing.assert_allclose(q, q_ref, rtol=1e-12, atol=1e-12)
+        assert controller(obs) == want
+        # PyTorch's float32 pass: the same scores to float32 rounding, the same action.
+        np.testing.assert_allclose(controller.torch_scores(obs), q, rtol=1e-4, atol=1e-4)
+        assert int(np.argmax(controller.torch_scores(obs))) == want
 
 
 @pytest.mark.deep

@@ -23,6 +23,9 @@ from qlwr.control.registry import get_controller_kind
 from qlwr.learn.methods import get_method
 from qlwr.presets import load_preset
 
+from reference import control as ref_control
+from reference.control import visited_observations
+
 DEEP_REASON = "needs the optional extra qlwr[deep] (pip install qlwr[deep], or make test-deep)"
 
 # 4 robots x 64 steps: rollouts of 256 env steps, 4 epochs of 4 minibatches each.
@@ -93,6 +96,23 @@ def test_controller_is_greedy_and_runs_under_the_evaluation(tiny_run: Path) -> N
     world = load_preset("default").world("arena1")
     res = first_collision_runs(world, controller, start_poses(world, 2, seed=0), max_steps=200)
     assert res.steps.shape == (2,) and (res.steps >= 1).all()
+
+
+@pytest.mark.deep
+def test_kernel_network_equals_its_numpy_twin_and_torch(tiny_run: Path) -> None:
+    controller = PPOController.from_run(tiny_run)
+    world = load_preset("default").world("arena1")
+    for obs in visited_observations(world, controller, controller.high):
+        want, logits_ref = ref_control.policy(controller, obs, None)
+        logits = controller.scores(obs)
+        np.testing.assert_allclose(logits, logits_ref, rtol=1e-12, atol=1e-12)
+        assert controller(obs) == want == int(np.argmax(controller.probabilities(obs)))
+        # PyTorch's float32 pass (SB3's logits, normalised): the same action.
+        torch_logits = controller.torch_scores(obs)
+        np.testing.assert_allclose(
+            torch_logits - torch_logits.max(), logits - logits.max(), rtol=1e-4, atol=1e-4
+        )
+        assert int(np.argmax(torch_logits)) == want
 
 
 class _Stop(Exception):

@@ -80,6 +80,35 @@ def mlp_q(est: MLPApproximator, x) -> np.ndarray:
     return a * est.y_scale_ + est.y_mean_
 
 
+def net_scores(controller, obs) -> np.ndarray:
+    """A Stable-Baselines3 controller's scores with NumPy, from its PyTorch modules
+    (``controller._layers()``) in float64, on ``obs`` divided by its bounds."""
+    from torch import nn
+
+    layers, activation = [], None
+    for m in controller._layers():
+        if isinstance(m, nn.Linear):
+            W = m.weight.detach().numpy().astype(np.float64).T
+            layers.append((W, m.bias.detach().numpy().astype(np.float64)))
+        else:
+            activation = {nn.Tanh: "tanh", nn.ReLU: "relu"}[type(m)]
+    x = np.asarray(obs, dtype=np.float64) / np.asarray(controller.high, dtype=np.float64)
+    return net_forward(layers, activation, x)
+
+
+def net_forward(layers, activation, x) -> np.ndarray:
+    """``x`` through ``layers`` (``(W, b)`` pairs, ``W`` of shape ``(n_in, n_out)``)
+    with ``activation`` (``"relu"``, ``"tanh"`` or ``None``) between them."""
+    a = np.asarray(x, dtype=np.float64)
+    for i, (W, b) in enumerate(layers):
+        a = a @ W + b
+        if i < len(layers) - 1 and activation == "tanh":
+            a = np.tanh(a)
+        elif i < len(layers) - 1 and activation == "relu":
+            a = np.maximum(a, 0.0)
+    return a
+
+
 def greedy(q) -> int:
     """Lowest index of the largest value."""
     return ref_learn.greedy(np.asarray(q))
@@ -90,6 +119,9 @@ def policy(controller, obs, rng) -> tuple[int, np.ndarray | None]:
 
     ``rng`` is the xoshiro state the random controller draws from.
     """
+    if hasattr(controller, "torch_scores"):  # a Stable-Baselines3 policy
+        q = net_scores(controller, obs)
+        return greedy(q), q
     kind = controller.kind
     if kind == "random":
         return rand_int(rng, controller.n_actions), None
@@ -151,6 +183,24 @@ def positions(world, controller, pose, n_steps, rng_state):
         obs, hits[t] = sim.step(controller(obs))
         xy[t] = sim.pose[:2]
     return xy, hits
+
+
+def visited_observations(world, controller, high, n_steps=400, n_random=200, seed=0):
+    """Observations a controller meets: ``n_steps`` of it driving from a free pose
+    (:class:`Simulator`), then ``n_random`` drawn over the whole observation range
+    (each entry an integer from 0 to its bound in ``high``: IR counts, switches), so
+    every part of a network's input is seen."""
+    sim = Simulator(world, seed=seed)
+    sim.reset()
+    sim.sense()
+    seen = [np.array(sim.observation)]
+    for _ in range(n_steps - 1):
+        obs, _ = sim.step(controller(seen[-1]))
+        seen.append(np.array(obs))
+    rng = np.random.default_rng(seed)
+    high = np.asarray(high)
+    drawn = rng.integers(0, high.astype(np.int64) + 1, (n_random, high.shape[0]))
+    return np.concatenate([np.array(seen), drawn.astype(np.float64)])
 
 
 def stuck_windows(xy, window_steps, extent_m) -> tuple[np.ndarray, int]:

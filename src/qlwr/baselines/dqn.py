@@ -170,9 +170,9 @@ def load_run_info(run_dir: os.PathLike[str] | str) -> dict[str, Any]:
 class DQNController(SB3Controller):
     """The greedy policy of a trained DQN: the action of the largest Q-value.
 
-    Runs through the evaluation's Python loop (one network call per step). Its
-    observations are scaled as in training; ties go to the lowest action, as
-    ``torch.argmax`` (and SB3's ``predict(deterministic=True)``) choose.
+    Runs inside the evaluation kernels (see :class:`SB3Controller`). Its observations
+    are scaled as in training; ties go to the lowest action, as ``torch.argmax`` (and
+    SB3's ``predict(deterministic=True)``) choose.
 
     Parameters
     ----------
@@ -192,14 +192,11 @@ class DQNController(SB3Controller):
     q_kind = "lwr"
     algorithm = ALGORITHM
 
-    def _scores(self, batch: Any) -> Any:
+    def _layers(self) -> list[Any]:
+        return list(self.model.q_net.q_net)
+
+    def _torch_scores(self, batch: Any) -> Any:
         return self.model.q_net(batch)[0]
-
-    def q_values(self, obs: Any) -> Any:
-        """The network's Q-value of every action on ``obs`` (shape ``(4,)``, float64)."""
-        import numpy as np
-
-        return self._scored(obs).numpy().astype(np.float64)
 
 
 __all__ = [

@@ -116,7 +116,9 @@ class PPOController(SB3Controller):
     """The greedy policy of a trained PPO: the action of the largest logit.
 
     That is the most probable action of the policy, SB3's
-    ``predict(deterministic=True)``; ties go to the lowest action.
+    ``predict(deterministic=True)``; ties go to the lowest action. Runs inside the
+    evaluation kernels (see :class:`SB3Controller`): the policy network and its
+    action layer; the value network plays no part.
 
     Parameters
     ----------
@@ -134,16 +136,19 @@ class PPOController(SB3Controller):
     name = "ppo"
     algorithm = ALGORITHM
 
-    def _scores(self, batch: Any) -> Any:
+    def _layers(self) -> list[Any]:
+        policy = self.model.policy
+        return [*policy.mlp_extractor.policy_net, policy.action_net]
+
+    def _torch_scores(self, batch: Any) -> Any:
         return self.model.policy.get_distribution(batch).distribution.logits[0]
 
     def probabilities(self, obs: Any) -> Any:
-        """The policy's probability of every action on ``obs`` (shape ``(4,)``, float64)."""
-        import numpy as np
+        """The policy's probability of every action on ``obs`` (shape ``(4,)``, float64):
+        the softmax of its logits."""
+        from scipy.special import softmax
 
-        with self._torch.inference_mode():
-            dist = self.model.policy.get_distribution(self._batch(obs))
-            return dist.distribution.probs[0].numpy().astype(np.float64)
+        return softmax(self.scores(obs))
 
 
 __all__ = [

@@ -45,7 +45,15 @@ import numpy as np
 
 from qlwr._provenance import now_utc
 from qlwr.baselines import require_deep
-from qlwr.control.base import Controller
+from qlwr.control.base import KernelController
+from qlwr.control.policy import (
+    ACT_IDENTITY,
+    ACT_RELU,
+    ACT_TANH,
+    KIND_NET,
+    ControllerSpec,
+    Network,
+)
 from qlwr.learn.run_folder import SNAPSHOT_DIR, snapshot_dir
 
 RUN_FILE = "run.json"
@@ -462,13 +470,67 @@ def scale_observation(obs: Any, high: np.ndarray) -> np.ndarray:
     return np.asarray(obs, dtype=np.float32) / high
 
 
-class SB3Controller(Controller):
-    """The greedy policy of a trained SB3 model, one network call per step.
+def network_of(modules: Sequence[Any], high: np.ndarray) -> Network:
+    """The layers of a policy as a ``KIND_NET`` :class:`~qlwr.control.policy.Network`.
 
-    Observations are scaled as in training; the action is the largest of
-    :meth:`scores` (ties to the lowest action, as ``torch.argmax`` and SB3's
-    ``predict(deterministic=True)`` choose). Subclasses set ``algorithm`` and
-    :meth:`_scores`.
+    Parameters
+    ----------
+    modules
+        The PyTorch modules from the (flattened) observation to the scores, in order:
+        ``Linear``, then an activation and a ``Linear`` per further layer; every
+        activation ``ReLU`` or every one ``Tanh``.
+    high
+        The observation bounds the network's inputs are divided by.
+
+    Raises
+    ------
+    ValueError
+        If the modules are not such a stack.
+    """
+    from torch import nn
+
+    linear = [m for m in modules[0::2]]
+    acts = [m for m in modules[1::2]]
+    kinds = {type(m) for m in acts}
+    if (
+        not linear
+        or not all(isinstance(m, nn.Linear) for m in linear)
+        or len(acts) != len(linear) - 1
+        or len(kinds) > 1
+        or not kinds <= {nn.ReLU, nn.Tanh}
+    ):
+        names = ", ".join(type(m).__name__ for m in modules)
+        raise ValueError(
+            "policy: expected Linear layers with ReLU or Tanh between them, got " + names
+        )
+    weights = []
+    for m in linear:
+        w = m.weight.detach().cpu().numpy().astype(np.float64)  # (n_out, n_in)
+        weights += [w.T.ravel(), m.bias.detach().cpu().numpy().astype(np.float64)]
+    sizes = [linear[0].in_features] + [m.out_features for m in linear]
+    act = ACT_TANH if kinds == {nn.Tanh} else ACT_RELU if kinds else ACT_IDENTITY
+    n = sizes[0]
+    return Network(
+        sizes=np.array(sizes),
+        weights=np.concatenate(weights),
+        activation=act,
+        mean=np.zeros(n),
+        scale=np.asarray(high, dtype=np.float64),
+    )
+
+
+class SB3Controller(KernelController):
+    """The greedy policy of a trained SB3 model, run inside the kernels.
+
+    At load the policy's layers are copied out of PyTorch into a ``KIND_NET``
+    :class:`~qlwr.control.policy.ControllerSpec` (:func:`network_of`), so the
+    evaluation runs the network in its compiled loops, in parallel over runs, as it
+    runs the tables. The forward pass is the network's on ``obs / high`` (the
+    observation scaled as in training), in float64; the action is the lowest one of
+    the largest score. PyTorch's own float32 pass, SB3's ``predict(deterministic=True)``,
+    stays as the reference (:meth:`torch_scores`): the two choose the same action
+    except where two scores lie within float32 rounding of each other.
+    Subclasses set ``algorithm`` and :meth:`_layers`.
 
     Parameters
     ----------
@@ -497,6 +559,11 @@ class SB3Controller(Controller):
         if self.high.shape != (n,):
             raise ValueError(f"obs_high: expected {n} bounds, got shape {self.high.shape}")
         self.model.policy.set_training_mode(False)
+        net = network_of(self._layers(), self.high)
+        n_actions = int(self.model.action_space.n)
+        # A network reads no quantiser: the spec's thresholds are a placeholder.
+        spec = ControllerSpec.make(KIND_NET, np.zeros((1, 1)), False, n_actions, network=net)
+        super().__init__(spec, n_obs=n)
         self.source = str(model_path)
 
     @classmethod
@@ -517,23 +584,28 @@ class SB3Controller(Controller):
         controller.source = str(run_dir)
         return controller
 
-    def _batch(self, obs: Any) -> Any:
+    def _layers(self) -> list[Any]:
+        """The PyTorch modules from the observation to the scores (see :func:`network_of`)."""
+        raise NotImplementedError
+
+    def scores(self, obs: np.ndarray) -> np.ndarray:
+        """The network's score of every action on ``obs`` (shape ``(4,)``, float64):
+        what the action is the largest of."""
+        self._run(obs)
+        return self._work[: self.n_actions].copy()
+
+    def torch_scores(self, obs: np.ndarray) -> np.ndarray:
+        """The same scores from PyTorch's float32 forward pass (the reference)."""
         x = np.asarray(obs)
         if x.shape != self.high.shape:
             raise ValueError(f"obs: expected shape {self.high.shape}, got {x.shape}")
-        return self._torch.from_numpy(scale_observation(x, self.high)[None])
-
-    def _scores(self, batch: Any) -> Any:
-        """The network's score of each action for a batch of one (a tensor of 4)."""
-        raise NotImplementedError
-
-    def _scored(self, obs: Any) -> Any:
+        batch = self._torch.from_numpy(scale_observation(x, self.high)[None])
         with self._torch.inference_mode():
-            return self._scores(self._batch(obs))
+            return self._torch_scores(batch).numpy().astype(np.float64)
 
-    def __call__(self, obs: np.ndarray) -> int:
-        """The action (``0..3``) of the largest score on ``obs``."""
-        return int(self._scored(obs).argmax())
+    def _torch_scores(self, batch: Any) -> Any:
+        """The scores of a batch of one, as a tensor of 4."""
+        raise NotImplementedError
 
 
 def print_progress(p: BaselineProgress) -> None:

@@ -10,8 +10,9 @@ of a good controller that it covers all of the reachable area (4.1).
 * :func:`first_collision_runs`: one run per start pose, in parallel over runs.
 * :func:`recovery_run`: one long run with collisions, coverage and stuck windows.
 
-Built-in controllers run inside the numba kernels here (no Python per step). Any
-other callable ``obs -> action`` runs in a Python loop with the same semantics:
+Built-in controllers, and any other :class:`~qlwr.control.base.KernelController`
+such as the deep baselines' policies, run inside the numba kernels here (no Python
+per step). Any other callable ``obs -> action`` runs in a Python loop with the same semantics:
 same sensing, same order of random draws, same results for the same controller.
 
 Every run has its own xoshiro generator (``make_states(seed, n)``, one per start

@@ -49,15 +49,19 @@ What each kind computes:
   (``mlp_sizes`` are the layer widths from input to output; ``mlp_w`` holds each
   layer's weights, row-major ``(n_in, n_out)``, then its biases), de-standardised
   with ``y_scale`` and ``y_mean``.
+* ``KIND_NET``: a network on the whole observation (IR readings and switches, no
+  quantiser): ``(obs - mean) / scale``, then the same forward pass; its outputs are
+  the scores (a policy network's logits, a Q-network's values) as they are.
 
 The action is the lowest-index action with the largest Q-value (ties broken
 deterministically, as in the trainer's greedy policy).
 
 Work layout: ``work[0:A]`` Q-values (``A`` actions), ``work[A:A + d]`` the query
-(``d = n_ir + 1``), then ``2 * max(k, widest hidden layer)`` entries for neighbour
-distances and weights, or the two activation buffers of the network, then (from
-``cparams[C_D2]``) one squared distance per sample point for the neighbour search;
-``iwork`` holds ``k`` neighbour indices.
+(``d = n_ir + 1``; for ``KIND_NET`` the network's inputs), then
+``2 * max(k, widest hidden layer)`` entries for neighbour distances and weights, or
+the two activation buffers of the network, then (from ``cparams[C_D2]``) one squared
+distance per sample point for the neighbour search; ``iwork`` holds ``k`` neighbour
+indices.
 """
 
 from __future__ import annotations
@@ -89,6 +93,7 @@ KIND_FORWARD = 1
 KIND_TABLE = 2
 KIND_REGRESSION = 3
 KIND_MLP = 4
+KIND_NET = 5
 
 # Regression kinds (cparams[C_REG]).
 REG_LWR = 0
@@ -220,6 +225,21 @@ def _mlp_forward(x, sizes, wflat, act, buf_a, buf_b, out):
         pos = bias + n_out
 
 
+@jit
+def _net_action(obs, spec, n_actions, work):
+    """``KIND_NET``: the lowest action of the largest score of the network on ``obs``."""
+    n_in = spec.mlp_sizes[0]
+    query = work[n_actions : n_actions + n_in]
+    for j in range(n_in):
+        query[j] = (obs[j] - spec.mean[j]) / spec.scale[j]
+    rest = work[n_actions + n_in : int(spec.cparams[C_D2])]
+    half = rest.shape[0] // 2
+    out = work[:n_actions]
+    act = int(spec.cparams[C_ACTIVATION])
+    _mlp_forward(query, spec.mlp_sizes, spec.mlp_w, act, rest[:half], rest[half:], out)
+    return _argmax(out)
+
+
 @jit_inline
 def _policy_action(obs, rng, spec, work, iwork):
     """The controller's action on ``obs``; its Q-values go to ``work[:n_actions]``.
@@ -235,6 +255,8 @@ def _policy_action(obs, rng, spec, work, iwork):
         return rand_int(rng, n_actions)
     if kind == KIND_FORWARD:
         return 0
+    if kind == KIND_NET:
+        return _net_action(obs, spec, n_actions, work)
     n_levels = thresholds.shape[1] + 1
     n_ir = thresholds.shape[0]
     n_ir_states = n_levels**n_ir
@@ -371,7 +393,7 @@ class Regression:
 
 @dataclass(frozen=True)
 class Network:
-    """The layers of a network controller (``KIND_MLP``)."""
+    """The layers of a network controller (``KIND_MLP``, ``KIND_NET``)."""
 
     sizes: np.ndarray | None = None
     """Units per layer, inputs first."""
@@ -458,7 +480,8 @@ class ControllerSpec(NamedTuple):
         net = Network() if network is None else network
         X, Y, offsets, groups = smp.X, smp.Y, smp.offsets, smp.groups
         X_fallback, group_col = smp.X_fallback, smp.group_col
-        mean, scale = (net.mean, net.scale) if kind == KIND_MLP else (smp.mean, smp.scale)
+        on_net = kind in (KIND_MLP, KIND_NET)
+        mean, scale = (net.mean, net.scale) if on_net else (smp.mean, smp.scale)
         mlp_sizes, mlp_w, activation = net.sizes, net.weights, net.activation
         y_mean, y_scale = net.y_mean, net.y_scale
         k = reg.k
@@ -489,6 +512,10 @@ class ControllerSpec(NamedTuple):
         w_arr = np.zeros(0) if mlp_w is None else _f64(mlp_w, 1)
         ym = np.zeros(n_actions) if y_mean is None else _f64(y_mean, 1)
         ys = np.ones(n_actions) if y_scale is None else _f64(y_scale, 1)
+        if kind == KIND_NET:
+            d = int(sizes[0])  # the network's inputs: the whole observation
+            if mean_arr.shape != (d,) or scale_arr.shape != (d,):
+                raise ValueError(f"mean, scale: expected shape ({d},) for {d} inputs")
         if kind in (KIND_REGRESSION, KIND_MLP):
             if mean_arr.shape != (d,) or scale_arr.shape != (d,):
                 raise ValueError(f"mean, scale: expected shape ({d},) for {n_ir} IR readings")
@@ -499,7 +526,7 @@ class ControllerSpec(NamedTuple):
                 raise ValueError(f"Y: expected shape ({X_arr.shape[0]}, {n_actions})")
             if off.shape != (grp.shape[0] + 1,) and grp.shape[0]:
                 raise ValueError("offsets: expected one more entry than groups")
-        if kind == KIND_MLP:
+        if kind in (KIND_MLP, KIND_NET):
             n_w = int(sum((a + 1) * b for a, b in pairwise(sizes.tolist())))
             if sizes[0] != d or sizes[-1] != n_actions or w_arr.shape != (n_w,):
                 raise ValueError(
