@@ -82,20 +82,20 @@ def test_training_eta_schedules_queued_jobs_and_counts_untimed_ones() -> None:
     def jobs(method, *seeds):
         return [CurveJob(method, s, (10,), f"run{s}") for s in seeds]
 
-    seconds = {"qlearning": [100.0, 80.0]}  # 90 s per job
+    rates = {"qlearning": 10 / 90}  # 90 s per job of 10 steps
     # Two workers: one job 30 s in (60 s left), three queued at 90 s each. Worker A
     # (free at 0) takes the first, worker B (free at 60) the second, A the third.
     eta, untimed = training_eta(
-        [(jobs(qlearning, 2)[0], 30.0)], jobs(qlearning, 3, 4, 5), seconds, 2
+        [(jobs(qlearning, 2)[0], 30.0)], jobs(qlearning, 3, 4, 5), rates, 2
     )
     assert (eta, untimed) == (180.0, {})
     # Dividing the work left by the workers would say (60 + 270) / 2 = 165 s.
     # A job overdue by its mean has nothing left; one worker runs the queue in turn.
-    eta, _ = training_eta([(jobs(qlearning, 2)[0], 500.0)], jobs(qlearning, 3), seconds, 1)
+    eta, _ = training_eta([(jobs(qlearning, 2)[0], 500.0)], jobs(qlearning, 3), rates, 1)
     assert eta == 90.0
     # PPO has no finished job: its runs are counted, not guessed, and the ETA is a bound.
     eta, untimed = training_eta(
-        [(jobs(ppo, 0)[0], 10.0)], jobs(qlearning, 3) + jobs(ppo, 1, 2), seconds, 2
+        [(jobs(ppo, 0)[0], 10.0)], jobs(qlearning, 3) + jobs(ppo, 1, 2), rates, 2
     )
     assert eta == 90.0
     assert untimed == {ppo.label: 3}

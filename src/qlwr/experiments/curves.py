@@ -142,20 +142,25 @@ def plan_jobs(cfg: ProtocolConfig, plan: CurvesPlan, runs_dir: Path, deep: bool)
 
 
 def _train_job(job: CurveJob, preset: str, arena: str) -> dict[str, Any]:
-    """Train one job with its snapshots (in a worker process); its wall seconds."""
+    """Train one job with its snapshots (in a worker process); the env steps it
+    trained in this call (0 for a run already finished) and its wall seconds."""
     t0 = time.perf_counter()
+    target = job.budgets[-1]
     if job.method.algorithm is not None:
         import importlib
 
-        from qlwr.baselines.sb3_run import train_sb3
+        from qlwr.baselines import _sb3
+        from qlwr.baselines.sb3_run import CHECKPOINT_FILE, train_sb3
 
+        ckpt = Path(job.run_dir) / CHECKPOINT_FILE
+        start = int(_sb3.read_meta(ckpt).get("step", 0)) if ckpt.is_file() else 0
         module, _, attr = job.method.algorithm.partition(":")
         train_sb3(
             getattr(importlib.import_module(module), attr),
             job.run_dir,
             preset=preset,
             arena=arena,
-            total_steps=job.budgets[-1],
+            total_steps=target,
             seed=job.seed,
             resume=True,
             snapshots=job.budgets,
@@ -163,12 +168,14 @@ def _train_job(job: CurveJob, preset: str, arena: str) -> dict[str, Any]:
     else:
         from qlwr.learn.snapshots import train_with_snapshots
         from qlwr.learn.train_config import TrainConfig
+        from qlwr.learn.trainer import checkpoint_step
 
+        start = checkpoint_step(job.run_dir) if Path(job.run_dir).is_dir() else 0
         config = TrainConfig.from_preset(
-            preset, arena=arena, steps=job.budgets[-1], method=job.method.method, seed=job.seed
+            preset, arena=arena, steps=target, method=job.method.method, seed=job.seed
         )
         train_with_snapshots(config, job.run_dir, job.budgets)
-    return {"seconds": time.perf_counter() - t0, "steps": job.budgets[-1]}
+    return {"seconds": time.perf_counter() - t0, "steps": max(target - start, 0)}
 
 
 def train_jobs(
@@ -189,7 +196,7 @@ def train_jobs(
     pool = ProcessPoolExecutor(
         n, mp_context=ctx, initializer=worker_initializer, initargs=(os.getpid(),)
     )
-    seconds: dict[str, list[float]] = {}
+    rates: dict[str, list[float]] = {}  # method -> [steps, seconds] trained in this call
     with pool:
         futures = {pool.submit(_train_job, j, cfg.preset, cfg.arenas[0]): j for j in jobs}
         # The pool starts the jobs in order, each when a worker comes free.
@@ -202,21 +209,29 @@ def train_jobs(
             started.pop(id(job))
             if queued:
                 started[id(queued.pop(0))] = now
-            seconds.setdefault(job.method.method, []).append(done["seconds"])
+            if done["steps"]:
+                seen = rates.setdefault(job.method.method, [0.0, 0.0])
+                seen[0] += done["steps"]
+                seen[1] += done["seconds"]
+                what = (
+                    f"{done['steps']:,} steps in {done['seconds']:,.0f} s "
+                    f"({done['steps'] / max(done['seconds'], 1e-9):,.0f} steps/s)"
+                )
+            else:
+                what = f"already trained to {job.budgets[-1]:,} steps"
             running = [(j, now - started[id(j)]) for j in jobs if id(j) in started]
-            eta, untimed = training_eta(running, queued, seconds, n)
+            per_s = {m: steps / max(sec, 1e-9) for m, (steps, sec) in rates.items()}
+            eta, untimed = training_eta(running, queued, per_s, n)
             log(
                 f"curves: trained {k}/{len(jobs)}: {job.method.label}, seed {job.seed}, "
-                f"{done['steps']:,} steps in {done['seconds']:,.0f} s "
-                f"({done['steps'] / max(done['seconds'], 1e-9):,.0f} steps/s); elapsed "
-                f"{(now - t0) / 60:.1f} min, ETA {_eta_text(eta, untimed)}"
+                f"{what}; elapsed {(now - t0) / 60:.1f} min, ETA {_eta_text(eta, untimed)}"
             )
 
 
 def training_eta(
     running: Sequence[tuple[CurveJob, float]],
     queued: Sequence[CurveJob],
-    seconds: Mapping[str, list[float]],
+    steps_per_s: Mapping[str, float],
     workers: int,
 ) -> tuple[float, dict[str, int]]:
     """Seconds until the last timed job ends, and the jobs of untimed methods.
@@ -227,28 +242,30 @@ def training_eta(
         The jobs being trained, each with its seconds so far.
     queued
         The jobs not started, in the order the pool starts them.
-    seconds
-        Method -> the wall seconds of its finished jobs.
+    steps_per_s
+        Method -> the env steps per wall second its jobs trained at so far (a method
+        with none yet is missing).
     workers
         The pool's processes.
 
     Returns
     -------
     eta, untimed
-        Each timed job takes its method's mean so far (a running one what is left of
-        it, at least nothing); the queued ones each go to the first worker to come
-        free. A job of a method with no finished job cannot be timed: it is left out
+        Each timed job takes its largest budget at its method's rate (a running one
+        what is left of that, at least nothing; a queued one in full, though a resumed
+        study may find it partly trained); the queued ones each go to the first worker
+        to come free. A job of a method with no finished job cannot be timed: it is left out
         of ``eta`` and counted in ``untimed`` (method label -> jobs), so ``eta`` is
         then a lower bound.
     """
     untimed: dict[str, int] = {}
 
     def cost(job: CurveJob) -> float | None:
-        seen = seconds.get(job.method.method)
-        if not seen:
+        rate = steps_per_s.get(job.method.method)
+        if not rate:
             untimed[job.method.label] = untimed.get(job.method.label, 0) + 1
             return None
-        return float(np.mean(seen))
+        return job.budgets[-1] / rate
 
     free = []
     for job, elapsed in running:
