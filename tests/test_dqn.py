@@ -141,6 +141,24 @@ def test_kernel_network_equals_its_numpy_twin_and_torch(tiny_run: Path, world: A
 
 
 @pytest.mark.deep
+def test_only_linear_stacks_with_one_activation_become_kernel_networks(sb3: Any) -> None:
+    from torch import nn
+
+    from qlwr.baselines.sb3_run import network_of
+
+    high = np.array([255.0] * 4 + [1.0] * 4)
+    net = network_of([nn.Linear(8, 5), nn.Tanh(), nn.Linear(5, 4)], high)
+    assert net.sizes.tolist() == [8, 5, 4] and net.weights.shape == (8 * 5 + 5 + 5 * 4 + 4,)
+    for bad in (
+        [nn.Linear(8, 5), nn.Sigmoid(), nn.Linear(5, 4)],
+        [nn.Linear(8, 5), nn.ReLU(), nn.Linear(5, 5), nn.Tanh(), nn.Linear(5, 4)],
+        [nn.Linear(8, 5), nn.ReLU()],
+    ):
+        with pytest.raises(ValueError, match="expected Linear layers with ReLU or Tanh"):
+            network_of(bad, high)
+
+
+@pytest.mark.deep
 def test_resume_extends_a_finished_run(sb3: Any, tmp_path: Path) -> None:
     out = tmp_path / "run"
     train_dqn(out, total_steps=2_000, checkpoint_every=CHECKPOINT_EVERY, hyperparameters=TINY)

@@ -489,8 +489,7 @@ def network_of(modules: Sequence[Any], high: np.ndarray) -> Network:
     """
     from torch import nn
 
-    linear = [m for m in modules[0::2]]
-    acts = [m for m in modules[1::2]]
+    linear, acts = list(modules[0::2]), list(modules[1::2])
     kinds = {type(m) for m in acts}
     if (
         not linear
