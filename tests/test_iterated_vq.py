@@ -70,18 +70,23 @@ def test_one_episode_is_the_thesis_q_learning():
     assert not a.quantizer.nearest and a.episodes_done == 1
 
 
-def test_an_episode_end_redraws_the_states_and_keeps_the_table():
+def test_an_episode_end_shows_the_episode_then_redraws_the_states_and_keeps_the_table():
     lrn = ivq(1, 3000, 3)
-    lrn.run(1000)  # exactly the end of episode 0
+    lrn.run(1000)  # exactly the end of episode 0: the run still shows episode 0
+    assert len(lrn.episodes()) == 0 and lrn.quantizer.points is None
+    q0, visits0, centroids0 = lrn.q.copy(), lrn.visits.copy(), lrn.centroids()
+    assert visits0.sum() == 1000  # what a snapshot at this step holds
+    lrn.run(1)  # the next episode starts: the states are redrawn before its first step
     ep = lrn.episodes()
     assert len(ep) == 1 and ep.ends.tolist() == [1000]
-    seen = ep.visits[0] > 0
-    np.testing.assert_array_equal(lrn.quantizer.points[seen], ep.centroids[0][seen])
+    np.testing.assert_array_equal(ep.visits[0], visits0)
+    np.testing.assert_array_equal(ep.centroids[0], centroids0)
+    np.testing.assert_array_equal(ep.q[0], q0)
+    seen = visits0 > 0
+    np.testing.assert_array_equal(lrn.quantizer.points[seen], centroids0[seen])
     assert np.isnan(lrn.quantizer.points[~seen]).all()
-    np.testing.assert_array_equal(lrn.q, ep.q[0])  # the table carries over unchanged
-    assert lrn.visits.sum() == 0 and not lrn.ir_sum.any()  # the sums restart
-    assert lrn.state == lrn.quantizer.encode(lrn.obs)  # the state is re-read
-    lrn.run(2000)
+    assert lrn.visits.sum() == 1  # the sums restarted: only the new episode's step
+    lrn.run(1999)
     moved = lrn.method_summary()["movement"]
     assert [m["episode"] for m in moved] == [1, 2]
     assert all(m["states"] > 0 and m["max"] >= m["mean"] > 0 for m in moved)
@@ -175,3 +180,24 @@ def test_train_command_refuses_episodes_without_the_method(tmp_path, capsys):
     assert main(["train", "--out", str(out), "--steps", "10k", "--episodes", "2"]) == 2
     assert "--episodes: only applies with --method iterated-vq" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_snapshot_at_an_episode_end_is_that_episode(tmp_path):
+    """The learning curves' snapshot at an episode end is the episode as it ended (its
+    table, visits and centroids, on the partition it was learned on), not the next
+    episode's redrawn states with no visits yet."""
+    from qlwr.learn.iterated_vq import load_episodes
+    from qlwr.learn.run_folder import load_run
+    from qlwr.learn.snapshots import train_with_snapshots
+    from qlwr.learn.train_config import TrainConfig
+
+    cfg = TrainConfig.from_preset("default", steps=8_000, method="iterated-vq", seed=2)
+    snaps = train_with_snapshots(cfg, tmp_path / "run", (2_000, 3_000, 8_000))
+    episodes = load_episodes(tmp_path / "run")
+    assert episodes.ends.tolist() == [2_000, 4_000, 6_000, 8_000]
+    at_end = load_run(snaps[2_000])
+    np.testing.assert_array_equal(at_end.visits, episodes.visits[0])
+    np.testing.assert_array_equal(at_end.q, episodes.q[0])
+    assert at_end.points is None  # still the grid of episode 0
+    inside = load_run(snaps[3_000])  # inside episode 1: its own partition, fresh visits
+    assert inside.points is not None and inside.visits.sum() == 1_000

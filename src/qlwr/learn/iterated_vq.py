@@ -196,11 +196,17 @@ class IteratedVQLearner(QLearner):
             e = self.episodes_done
             if e >= self.vq.episodes:
                 raise ValueError(f"n_steps: the run ends at step {self.total_steps}")
+            if self.step == self.episode_end(e):
+                # Episode e ended in an earlier call. Its states are redrawn only now,
+                # when the next one starts, so that what the run shows at that step
+                # (its outputs, a snapshot) is episode e as it ended.
+                self._close_episode(e)
+                continue
             todo = min(n, self.episode_end(e) - self.step)
             super()._call(todo)
             n -= todo
-            if self.step == self.episode_end(e):
-                self._close_episode(e)
+            if self.step == self.total_steps:
+                self._close_episode(e)  # the last: nothing to redraw
 
     def _close_episode(self, e: int) -> None:
         """Record episode ``e``; unless it was the last, redraw the states for the next."""
