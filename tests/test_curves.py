@@ -85,9 +85,7 @@ def test_training_eta_schedules_queued_jobs_and_counts_untimed_ones() -> None:
     rates = {"qlearning": 10 / 90}  # 90 s per job of 10 steps
     # Two workers: one job 30 s in (60 s left), three queued at 90 s each. Worker A
     # (free at 0) takes the first, worker B (free at 60) the second, A the third.
-    eta, untimed = training_eta(
-        [(jobs(qlearning, 2)[0], 30.0)], jobs(qlearning, 3, 4, 5), rates, 2
-    )
+    eta, untimed = training_eta([(jobs(qlearning, 2)[0], 30.0)], jobs(qlearning, 3, 4, 5), rates, 2)
     assert (eta, untimed) == (180.0, {})
     # Dividing the work left by the workers would say (60 + 270) / 2 = 165 s.
     # A job overdue by its mean has nothing left; one worker runs the queue in turn.
