@@ -6,6 +6,9 @@
   as (part of) its initializer.
 * :func:`stop_process_pool`: cancel a pool's pending work and terminate its workers
   at once, for a driver that was interrupted.
+* :func:`pool_finish_s`: when a pool's last job ends, from what its busy workers
+  have left and the queued jobs' lengths (the ETA of a pool that starts its jobs in
+  order, each on the first worker to come free).
 * :class:`FolderLock`: an OS file lock (``flock``) on ``FOLDER/.qlwr.lock`` held for as
   long as a command writes into the folder. The OS releases it when the holder
   dies, however it dies; a second writer is refused with the holder's PID.
@@ -14,15 +17,37 @@
 from __future__ import annotations
 
 import contextlib
+import heapq
 import os
 import signal
 import threading
 import time
+from collections.abc import Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 LOCK_FILE = ".qlwr.lock"
 POLL_S = 1.0
+
+
+def pool_finish_s(busy: Sequence[float], queued: Iterable[float], workers: int) -> float:
+    """Seconds until a pool's last job ends.
+
+    Parameters
+    ----------
+    busy
+        The seconds each running job has left.
+    queued
+        The seconds of each job not started, in the order the pool starts them: each
+        goes to the first worker to come free.
+    workers
+        The pool's processes (at least as many as ``busy`` are taken).
+    """
+    free = list(busy) + [0.0] * (max(workers, len(busy)) - len(busy))
+    heapq.heapify(free)
+    for seconds in queued:
+        heapq.heappush(free, heapq.heappop(free) + seconds)
+    return max(free, default=0.0)
 
 
 def exit_with_parent(parent: int | None = None, poll_s: float = POLL_S) -> None:

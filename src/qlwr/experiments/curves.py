@@ -22,7 +22,6 @@ hundreds of times more), so they join the curves at the budgets they reach.
 
 from __future__ import annotations
 
-import heapq
 import json
 import math
 import time
@@ -33,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from qlwr._workers import pool_finish_s, worker_initializer
 from qlwr.experiments.protocol import PlannedCondition, ProtocolConfig, main_arena_pair
 
 SWEEP_ID = "curves"
@@ -186,8 +186,6 @@ def train_jobs(
     import os
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    from qlwr._workers import worker_initializer
-
     if not jobs:
         return
     t0 = time.perf_counter()
@@ -267,17 +265,12 @@ def training_eta(
             return None
         return job.budgets[-1] / rate
 
-    free = []
+    busy = []
     for job, elapsed in running:
         c = cost(job)
-        free.append(0.0 if c is None else max(c - elapsed, 0.0))
-    free += [0.0] * (max(workers, len(free)) - len(free))
-    heapq.heapify(free)
-    for job in queued:
-        c = cost(job)
-        if c is not None:
-            heapq.heappush(free, heapq.heappop(free) + c)
-    return max(free), untimed
+        busy.append(0.0 if c is None else max(c - elapsed, 0.0))
+    waiting = [c for c in map(cost, queued) if c is not None]
+    return pool_finish_s(busy, waiting, workers), untimed
 
 
 def _eta_text(eta: float, untimed: Mapping[str, int]) -> str:

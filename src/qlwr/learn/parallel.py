@@ -11,7 +11,6 @@ what the whole call has done and has left (:class:`SeedsProgress`).
 
 from __future__ import annotations
 
-import heapq
 import logging
 import math
 import multiprocessing as mp
@@ -24,7 +23,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from qlwr._workers import stop_process_pool, worker_initializer
+from qlwr._workers import pool_finish_s, stop_process_pool, worker_initializer
 from qlwr.learn.trainer import TrainConfig, TrainProgress, checkpoint_step, open_run
 
 _REPORT_EVERY_S = 0.5  # seconds between progress messages from one worker
@@ -124,13 +123,8 @@ class SeedsAccount:
         if not rates:
             return math.nan
         per_seed = sum(rates) / len(rates)
-        free = [(p.target - p.step) / (p.steps_per_s or per_seed) for p in running.values()]
-        free += [0.0] * (max(self.workers, len(free)) - len(free))
-        heapq.heapify(free)
-        for left in queued:
-            if left > 0:
-                heapq.heappush(free, heapq.heappop(free) + left / per_seed)
-        return max(free)
+        busy = [(p.target - p.step) / (p.steps_per_s or per_seed) for p in running.values()]
+        return pool_finish_s(busy, (left / per_seed for left in queued if left > 0), self.workers)
 
 
 _REPORT: Any = None  # a worker's progress queue (set by _init_worker)
