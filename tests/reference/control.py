@@ -67,17 +67,8 @@ def regression_q(est, x) -> np.ndarray:
 def mlp_q(est: MLPApproximator, x) -> np.ndarray:
     """Forward pass of the network, layer by layer, with NumPy."""
     a = (np.asarray(x, dtype=np.float64) - est.x_mean_) / est.x_scale_
-    last = len(est.coefs_) - 1
-    for i, (W, b) in enumerate(zip(est.coefs_, est.intercepts_, strict=True)):
-        a = a @ W + b
-        if i < last:
-            if est.activation == "tanh":
-                a = np.tanh(a)
-            elif est.activation == "logistic":
-                a = 1.0 / (1.0 + np.exp(-a))
-            elif est.activation == "relu":
-                a = np.maximum(a, 0.0)
-    return a * est.y_scale_ + est.y_mean_
+    layers = list(zip(est.coefs_, est.intercepts_, strict=True))
+    return net_forward(layers, est.activation, a) * est.y_scale_ + est.y_mean_
 
 
 def net_scores(controller, obs) -> np.ndarray:
@@ -98,13 +89,18 @@ def net_scores(controller, obs) -> np.ndarray:
 
 def net_forward(layers, activation, x) -> np.ndarray:
     """``x`` through ``layers`` (``(W, b)`` pairs, ``W`` of shape ``(n_in, n_out)``)
-    with ``activation`` (``"relu"``, ``"tanh"`` or ``None``) between them."""
+    with ``activation`` (``"relu"``, ``"tanh"``, ``"logistic"``, or ``None`` or
+    ``"identity"`` for none) between them."""
     a = np.asarray(x, dtype=np.float64)
     for i, (W, b) in enumerate(layers):
         a = a @ W + b
-        if i < len(layers) - 1 and activation == "tanh":
+        if i == len(layers) - 1:
+            break
+        if activation == "tanh":
             a = np.tanh(a)
-        elif i < len(layers) - 1 and activation == "relu":
+        elif activation == "logistic":
+            a = 1.0 / (1.0 + np.exp(-a))
+        elif activation == "relu":
             a = np.maximum(a, 0.0)
     return a
 
