@@ -12,8 +12,8 @@ of a good controller that it covers all of the reachable area (4.1).
 
 Built-in controllers, and any other :class:`~qlwr.control.base.KernelController`
 such as the deep baselines' policies, run inside the numba kernels here (no Python
-per step). Any other callable ``obs -> action`` runs in a Python loop with the same semantics:
-same sensing, same order of random draws, same results for the same controller.
+per step). Any other callable ``obs -> action`` runs in a Python loop with the same
+semantics: same sensing, same order of random draws, same results for the same controller.
 
 Every run has its own xoshiro generator (``make_states(seed, n)``, one per start
 pose), used for the simulator's noise and by the random controller, so results do
