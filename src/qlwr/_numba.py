@@ -14,6 +14,19 @@ cache lives in ``qlwr/__pycache__/numba/<digest>``, or under ``$QLWR_NUMBA_CACHE
 
 ``fastmath`` stays off: the kernels are compared bit-for-bit against their NumPy
 reference twins and resumed training must be bit-identical to an uninterrupted run.
+
+The kernels on the per-step path (a step of the simulator, a learner's update, a
+controller's action, and the loops over them) are compiled by :func:`jit_step` and
+:func:`jit_parallel_step`, without numba's reference-counting runtime (NRT). With it,
+every array a helper receives, slices or returns is counted by atomic increments and
+decrements, and numba's pruning of those counts does not reach across the helpers'
+loops and branches: the training kernel compiled without them ran 2.1x faster, bit for
+bit (BENCHMARKS.md, "Now"). Such a kernel
+must not allocate (numba refuses to compile an allocation there) and must not return
+an array; it may call a kernel that allocates and frees its own scratch. Kernels that
+allocate per run (a controller's work arrays, say) do so in a thin wrapper compiled
+with the runtime and hand the arrays to a step kernel. ``tests/test_step_runtime.py``
+checks both rules and that no step kernel's machine code counts references.
 """
 
 from __future__ import annotations
@@ -50,8 +63,13 @@ _configure_cache()
 # case at 1.5 ms and costs nothing measurable idle. A user's own setting wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-JIT_OPTIONS: dict[str, bool] = {"cache": True, "nogil": True, "fastmath": False}
-"""Options shared by every serial kernel."""
+JIT_OPTIONS: dict[str, bool] = {"cache": True, "nogil": True, "fastmath": False, "_nrt": True}
+"""Options shared by every serial kernel. The runtime is asked for explicitly: numba
+compiles a kernel that leaves it unset with its first caller's setting, so a kernel
+that allocates would otherwise fail to compile when first called from a step kernel."""
+
+STEP_OPTIONS: dict[str, bool] = {**JIT_OPTIONS, "_nrt": False}
+"""The options of a kernel on the per-step path: no reference-counting runtime."""
 
 
 def jit(func=None, **overrides):
@@ -75,6 +93,26 @@ def jit_inline(func=None, **overrides):
     CPU before, 78 s after).
     """
     return jit(func, inline="always", **overrides)
+
+
+def jit_step(func=None, **overrides):
+    """Decorate ``func`` as a serial kernel on the per-step path (no NRT; see above)."""
+    return jit(func, **{**STEP_OPTIONS, **overrides})
+
+
+def jit_parallel_step(func=None, **overrides):
+    """Decorate ``func`` as a parallel kernel on the per-step path (no NRT)."""
+    return jit_parallel(func, **{**STEP_OPTIONS, **overrides})
+
+
+def uses_runtime(kernel) -> bool:
+    """Whether the numba dispatcher ``kernel`` is compiled with the NRT."""
+    return kernel.targetoptions.get("_nrt", True) is not False
+
+
+def sets_runtime(kernel) -> bool:
+    """Whether ``kernel`` states its runtime setting rather than inheriting its caller's."""
+    return "_nrt" in kernel.targetoptions
 
 
 def jit_parallel(func=None, **overrides):

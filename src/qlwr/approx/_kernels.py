@@ -62,7 +62,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from qlwr._numba import jit, jit_inline
+from qlwr._numba import jit, jit_inline, jit_step
 
 ZERO_DISTANCE = 1e-12
 """A query nearer than this to a sample point reproduces the point's value exactly."""
@@ -195,7 +195,7 @@ class GroupedPoints(NamedTuple):
 
 
 # --------------------------------------------------------------------------- neighbours
-@jit
+@jit_step
 def _sq_dist(X, i, query):
     """Squared Euclidean distance between row ``i`` of ``X`` and ``query``."""
     s = 0.0
@@ -205,7 +205,7 @@ def _sq_dist(X, i, query):
     return s
 
 
-@jit
+@jit_step
 def _sq_dists(X, query, out):
     """Squared distances of every row of ``X`` to ``query`` into ``out`` (``(n,)``).
 
@@ -240,7 +240,7 @@ def _insert_ranked(d2, i, pos, out_idx, out_dist):
     out_idx[pos] = i
 
 
-@jit
+@jit_step
 def _select_nearest(d2s, n, m, out_idx, out_dist):
     """The ``m`` smallest of ``d2s[:n]`` (squared distances) into ``out_idx`` and, as
     distances, ``out_dist``: sorted, ties broken by the lower index (a partial
@@ -359,7 +359,7 @@ def _knn_indices_batch(X, Q, k, out_idx, out_dist):
 
 
 # --------------------------------------------------------------------------- weights
-@jit
+@jit_step
 def _weight(d, kernel_id, param, d0):
     """Weight of a neighbour at distance ``d``, relative to the nearest one at ``d0``.
 
@@ -428,7 +428,7 @@ def _coincident_mean(X, Y, query, idx, dist, m, out):
     return c
 
 
-@jit
+@jit_step
 def _nearest_mean(Y, idx, dist, m, out):
     """Mean target of the neighbours tied at the nearest distance ``dist[0]``."""
     n_out = Y.shape[1]
@@ -445,7 +445,7 @@ def _nearest_mean(Y, idx, dist, m, out):
         out[o] /= c
 
 
-@jit
+@jit_step
 def _weighted_mean(Y, idx, w, m, out):
     """Weighted mean of the neighbours' targets into ``out``; returns the weight sum.
 
@@ -640,7 +640,7 @@ def _lwr_predict_from(X, Y, query, m, settings, scratch, out):
     _lwr_fit(X, Y, query, scratch, m, settings, out)
 
 
-@jit
+@jit_step
 def _lwr_neighbours_predict(X, Y, query, settings, scratch, out):
     """One LWR query with the caller's ``scratch`` (``idx``, ``dist``, ``w`` of
     ``>= min(settings.k, n)`` entries)."""
@@ -789,7 +789,7 @@ def _knn_mean_batch(X, Y, Q, k, out):
 
 
 # --------------------------------------------------------------------------- kernel regression
-@jit
+@jit_step
 def _nw_predict_one(X, Y, query, kernel_id, param, out):
     """Nadaraya-Watson value at ``query``: weighted mean over *all* sample points.
 

@@ -32,7 +32,7 @@ import numba
 import numpy as np
 from numba import prange
 
-from qlwr._numba import jit, jit_parallel
+from qlwr._numba import jit, jit_parallel, jit_step
 from qlwr.control.policy import C_IWORK, C_WORK, _policy_action
 from qlwr.sim import (
     Arena,
@@ -61,7 +61,7 @@ T_STORED = 1
 
 
 # --------------------------------------------------------------------------- kernels
-@jit
+@jit_step
 def _tail_box(t, max_steps, tail_steps, x, y, box):
     """Grow ``box`` (``xmin, xmax, ymin, ymax``) by ``(x, y)`` if step ``t`` is one of
     the last ``tail_steps`` of a run capped at ``max_steps``."""
@@ -84,12 +84,21 @@ def _first_collision_one(world, robot, max_steps, spec, track):
     ends where it stopped. ``track`` receives the metres travelled (the sum of the
     straight distances between consecutive positions) and, for a run that reaches
     the cap, the largest side of the bounding box of its last ``track[1]`` positions
-    (given on entry as a step count; see :func:`_tail_box`)."""
+    (given on entry as a step count; see :func:`_tail_box`).
+
+    This wrapper allocates the controller's work arrays; the steps run in
+    :func:`_first_collision_steps`, without reference counting."""
     work = np.zeros(int(spec.cparams[C_WORK]))
     iwork = np.zeros(int(spec.cparams[C_IWORK]), dtype=np.int64)
+    box = np.zeros(4)
+    return _first_collision_steps(world, robot, max_steps, spec, track, work, iwork, box)
+
+
+@jit_step
+def _first_collision_steps(world, robot, max_steps, spec, track, work, iwork, box):
+    """The steps of :func:`_first_collision_one`, on its work arrays."""
     pose = robot.pose
     tail = min(int(track[1]), max_steps)
-    box = np.zeros(4)
     metres = 0.0
     track[1] = math.nan
     sense_robot(world, robot)
@@ -134,7 +143,7 @@ class RecoveryTrack(NamedTuple):
     """int64 ``T_COLLISIONS``, ``T_STORED``."""
 
 
-@jit
+@jit_step
 def _track(t, x, y, hit, rec):
     """Book-keeping of step ``t`` of a recovery run, the robot now at ``(x, y)``.
 
@@ -177,7 +186,7 @@ def _track(t, x, y, hit, rec):
             extents[w] = max(box[1] - box[0], box[3] - box[2])
 
 
-@jit
+@jit_step
 def _track_chunk(t0, xy, hits, n, rec):
     """:func:`_track` for the first ``n`` steps of a chunk starting at step ``t0``."""
     for i in range(n):
@@ -187,9 +196,16 @@ def _track_chunk(t0, xy, hits, n, rec):
 @jit
 def _recovery(world, robot, n_steps, spec, rec):
     """Drive ``robot`` for ``n_steps`` from where it stands with the controller,
-    tracking coverage, collisions and stuck windows into ``rec`` (see :func:`_track`)."""
+    tracking coverage, collisions and stuck windows into ``rec`` (see :func:`_track`).
+    The steps run in :func:`_recovery_steps` on the work arrays allocated here."""
     work = np.zeros(int(spec.cparams[C_WORK]))
     iwork = np.zeros(int(spec.cparams[C_IWORK]), dtype=np.int64)
+    _recovery_steps(world, robot, n_steps, spec, rec, work, iwork)
+
+
+@jit_step
+def _recovery_steps(world, robot, n_steps, spec, rec, work, iwork):
+    """The steps of :func:`_recovery`, on its work arrays, without reference counting."""
     pose = robot.pose
     sense_robot(world, robot)
     for t in range(n_steps):

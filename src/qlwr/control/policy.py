@@ -72,7 +72,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from qlwr._numba import jit, jit_inline
+from qlwr._numba import jit, jit_inline, jit_step
 from qlwr.approx._kernels import (
     ColumnPoints,
     LWRSettings,
@@ -131,7 +131,7 @@ N_CPARAMS = 14
 
 
 # --------------------------------------------------------------------------- kernels
-@jit
+@jit_step
 def _argmax(values):
     """Index of the largest entry, the lowest index among ties."""
     best = values[0]
@@ -143,7 +143,7 @@ def _argmax(values):
     return a
 
 
-@jit
+@jit_step
 def _spec_settings(cparams):
     """The regression's :class:`~qlwr.approx._kernels.LWRSettings`, from ``cparams``.
 
@@ -161,7 +161,7 @@ def _spec_settings(cparams):
     )
 
 
-@jit
+@jit_step
 def _regress(Xb, Yb, query, reg, settings, scratch, out):
     """Q-values at ``query`` from the sample points ``Xb``, ``Yb`` into ``out``.
 
@@ -192,7 +192,7 @@ def _regress_rows(spec, lo, hi, skip, query, settings, scratch, out):
         _regress(spec.X[lo:hi], spec.Y[lo:hi], query, reg, settings, scratch, out)
 
 
-@jit
+@jit_step
 def _activate(v, act):
     if act == ACT_TANH:
         return np.tanh(v)
@@ -203,7 +203,7 @@ def _activate(v, act):
     return v
 
 
-@jit
+@jit_step
 def _mlp_forward(x, sizes, wflat, act, buf_a, buf_b, out):
     """Forward pass of a fully connected network from ``x`` into ``out``."""
     n_layers = sizes.shape[0] - 1
@@ -225,7 +225,7 @@ def _mlp_forward(x, sizes, wflat, act, buf_a, buf_b, out):
         pos = bias + n_out
 
 
-@jit
+@jit_step
 def _net_action(obs, spec, n_actions, work):
     """``KIND_NET``: the lowest action of the largest score of the network on ``obs``."""
     n_in = spec.mlp_sizes[0]
@@ -329,11 +329,17 @@ def _policy_action(obs, rng, spec, work, iwork):
 
 @jit
 def _policy_actions(obs, rng, spec, actions, q_out):
-    """:func:`_policy_action` for every row of ``obs`` (``q_out`` is ``(n, n_actions)``)."""
-    cparams = spec.cparams
-    work = np.zeros(int(cparams[C_WORK]))
-    iwork = np.zeros(int(cparams[C_IWORK]), dtype=np.int64)
-    n_actions = int(cparams[C_N_ACTIONS])
+    """:func:`_policy_action` for every row of ``obs`` (``q_out`` is ``(n, n_actions)``),
+    on work arrays allocated here (the rows run in :func:`_policy_rows`)."""
+    work = np.zeros(int(spec.cparams[C_WORK]))
+    iwork = np.zeros(int(spec.cparams[C_IWORK]), dtype=np.int64)
+    _policy_rows(obs, rng, spec, actions, q_out, work, iwork)
+
+
+@jit_step
+def _policy_rows(obs, rng, spec, actions, q_out, work, iwork):
+    """The rows of :func:`_policy_actions`, without reference counting."""
+    n_actions = int(spec.cparams[C_N_ACTIONS])
     for m in range(obs.shape[0]):
         work[:n_actions] = np.nan
         actions[m] = _policy_action(obs[m], rng, spec, work, iwork)

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from qlwr._numba import jit
+from qlwr._numba import jit, jit_step
 from qlwr.approx import LWRRegressor
 from qlwr.control.controllers import LWRController
 from qlwr.control.policy import C_IWORK, C_WORK, ControllerSpec, _policy_action
@@ -67,7 +67,16 @@ _TARGET = 2
 def _online_chunk(n_steps, world, robot, lrn, quant, spec, mode):
     """``n_steps`` of Q-learning whose greedy action (and, in ``_TARGET`` mode, whose
     bootstrap target) comes from the controller ``spec``; otherwise exactly
-    :func:`qlwr.learn.qlearning._train_chunk`."""
+    :func:`qlwr.learn.qlearning._train_chunk`. The steps run in :func:`_online_steps`,
+    without reference counting, on the controller's work arrays allocated here."""
+    work = np.zeros(int(spec.cparams[C_WORK]))
+    iwork = np.zeros(int(spec.cparams[C_IWORK]), dtype=np.int64)
+    _online_steps(n_steps, world, robot, lrn, quant, spec, mode, work, iwork)
+
+
+@jit_step
+def _online_steps(n_steps, world, robot, lrn, quant, spec, mode, work, iwork):
+    """The steps of :func:`_online_chunk`."""
     pose = robot.pose
     obs = robot.obs
     counters = lrn.counters
@@ -80,8 +89,6 @@ def _online_chunk(n_steps, world, robot, lrn, quant, spec, mode):
     epsilon = lrn.learn[L_EPSILON]
     r_collision = rewards[R_COLLISION]
     r_agent = lrn.rng[RNG_AGENT]
-    work = np.zeros(int(spec.cparams[C_WORK]))
-    iwork = np.zeros(int(spec.cparams[C_IWORK]), dtype=np.int64)
     s = counters[CNT_STATE]
     step = counters[CNT_STEP]
     n_collisions = counters[CNT_COLLISIONS]

@@ -36,7 +36,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from qlwr._numba import jit, jit_inline
+from qlwr._numba import jit_inline, jit_step
 from qlwr.learn.quantize import Quantizer, _state_of
 from qlwr.learn.rewards import DEFAULT_REWARDS, R_COLLISION, reward_vector
 from qlwr.sim import World, place, step_robot
@@ -139,7 +139,7 @@ class QLearningConfig:
 
 
 # --------------------------------------------------------------------------- kernels
-@jit
+@jit_step
 def _greedy(q, s):
     """The lowest-index action with the largest Q-value in row ``s``."""
     best = q[s, 0]
@@ -151,7 +151,7 @@ def _greedy(q, s):
     return a
 
 
-@jit
+@jit_step
 def _row_max(q, s):
     best = q[s, 0]
     for k in range(1, q.shape[1]):
@@ -160,7 +160,7 @@ def _row_max(q, s):
     return best
 
 
-@jit
+@jit_step
 def _reservoir_skip(rng, w):
     """Observations to pass over before the next one the reservoir takes (Algorithm L)."""
     u = 1.0 - rand_uniform(rng)  # (0, 1]
@@ -168,7 +168,7 @@ def _reservoir_skip(rng, w):
     return int(min(skip, _MAX_SKIP))
 
 
-@jit
+@jit_step
 def _reservoir_offer(obs, s, counters, fstate, rng, sample_obs, sample_state):
     """Offer one observation to the reservoir of ``sample_obs.shape[0]`` slots.
 
@@ -263,7 +263,7 @@ def _record(lrn, obs, pose, s2, collided, step, n_collisions, n_ir):
     return n_collisions
 
 
-@jit
+@jit_step
 def _train_chunk(n_steps, world, robot, lrn, quant):
     """Run ``n_steps`` of epsilon-greedy Q-learning on the simulated robot.
 

@@ -39,7 +39,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from qlwr._numba import jit, jit_inline
+from qlwr._numba import jit_inline, jit_step
 
 BUMP_MODES: tuple[str, ...] = ("any", "each")
 """How the switches enter the state: one bit for any press, or one bit per switch."""
@@ -62,7 +62,7 @@ class QuantizerArrays(NamedTuple):
     bump_each: bool
 
 
-@jit
+@jit_step
 def _grid_state(obs, thresholds, n_levels, bump_each):
     """State of one observation (IR readings then switch states) on the grid of levels."""
     n_ir = thresholds.shape[0]
@@ -88,7 +88,7 @@ def _grid_state(obs, thresholds, n_levels, bump_each):
     return state + place * code
 
 
-@jit
+@jit_step
 def _nearest_state(obs, points, grid_state, n_ir_states):
     """The state whose point is nearest to the IR readings (squared Euclidean distance,
     lowest index on ties) among the states of ``grid_state``'s bump code; the grid
@@ -122,7 +122,7 @@ def _state_of(obs, quant):
     return _nearest_state(obs, quant.points, s, quant.n_levels ** quant.thresholds.shape[0])
 
 
-@jit
+@jit_step
 def _states_of(obs, quant, out):
     """Fill ``out[m]`` with the state of row ``m`` of ``obs``."""
     for m in range(obs.shape[0]):

@@ -30,7 +30,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from qlwr._numba import jit
+from qlwr._numba import jit_step
 from qlwr.learn.qlearning import (
     ARRAY_NAMES,
     CNT_COLLISIONS,
@@ -107,7 +107,7 @@ class TraceArrays(NamedTuple):
     """float64 ``SP_LAMBDA``, ``SP_CUTOFF``."""
 
 
-@jit
+@jit_step
 def _choose(q, s, epsilon, rng, n_actions):
     """Epsilon-greedy: one uniform draw, then a random action or the lowest-index best."""
     if rand_uniform(rng) < epsilon:
@@ -115,7 +115,7 @@ def _choose(q, s, epsilon, rng, n_actions):
     return _greedy(q, s)
 
 
-@jit
+@jit_step
 def _sarsa_chunk(n_steps, world, robot, lrn, quant, tr):
     """Run ``n_steps`` of SARSA(lambda) on the simulated robot (see the module docstring).
 

@@ -20,7 +20,7 @@ import math
 import numpy as np
 from numba import prange
 
-from qlwr._numba import jit, jit_inline, jit_parallel
+from qlwr._numba import jit_inline, jit_parallel_step, jit_step
 from qlwr.sim.packed import (
     CACHE_LEN,
     CACHE_THETA,
@@ -59,7 +59,7 @@ _MIN_RAY_T = 1e-6  # metres; a hit closer than this saturates the sensor anyway
 
 
 # --------------------------------------------------------------------------- geometry
-@jit
+@jit_step
 def _point_segment_dist2(px, py, x1, y1, x2, y2):
     """Squared distance from point ``p`` to segment ``(x1, y1)-(x2, y2)``."""
     ex = x2 - x1
@@ -79,7 +79,7 @@ def _point_segment_dist2(px, py, x1, y1, x2, y2):
     return dx * dx + dy * dy
 
 
-@jit
+@jit_step
 def _closest_point(px, py, x1, y1, x2, y2):
     """Closest point to ``p`` on the segment, as ``(cx, cy)``."""
     ex = x2 - x1
@@ -92,7 +92,7 @@ def _closest_point(px, py, x1, y1, x2, y2):
     return x1 + t * ex, y1 + t * ey
 
 
-@jit
+@jit_step
 def _segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
     """True when segments ab and cd cross at a single interior point."""
     d1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
@@ -104,7 +104,7 @@ def _segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
     )
 
 
-@jit
+@jit_step
 def _segment_segment_dist2(ax, ay, bx, by, cx, cy, dx, dy):
     """Squared distance between segments ab and cd (0 when they touch or cross)."""
     if _segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
@@ -115,7 +115,7 @@ def _segment_segment_dist2(ax, ay, bx, by, cx, cy, dx, dy):
     return min(d, _point_segment_dist2(dx, dy, ax, ay, bx, by))
 
 
-@jit
+@jit_step
 def _ray_segment_t(ox, oy, ux, uy, x1, y1, x2, y2):
     """Distance along the unit ray ``o + t u`` to the segment, or ``inf``."""
     px = x1 - ox
@@ -132,7 +132,7 @@ def _ray_segment_t(ox, oy, ux, uy, x1, y1, x2, y2):
     return np.inf
 
 
-@jit
+@jit_step
 def _cast_ray(ox, oy, ux, uy, seg, max_len):
     """Closest hit of a ray over all segments: ``(t, index)``; ``(inf, -1)`` if none."""
     best = np.inf
@@ -145,7 +145,7 @@ def _cast_ray(ox, oy, ux, uy, seg, max_len):
     return best, idx
 
 
-@jit
+@jit_step
 def _contact_time(px, py, dx, dy, r, x1, y1, x2, y2):
     """First ``t`` in ``[0, 1]`` at which a circle of radius ``r`` moving from ``p`` by
     ``d`` touches the segment; 0 if it already touches, 2.0 if it never does."""
@@ -189,14 +189,14 @@ def _contact_time(px, py, dx, dy, r, x1, y1, x2, y2):
     return best
 
 
-@jit
+@jit_step
 def _wrap_angle(theta):
     """Wrap an angle to ``[-pi, pi)``."""
     return (theta + np.pi) % (2.0 * np.pi) - np.pi
 
 
 # --------------------------------------------------------------------------- motion
-@jit
+@jit_step
 def _press_switch(cx, cy, x, y, theta, bump_dir, bumps):
     """Press the switch whose centre angle is nearest the contact at ``(cx, cy)``."""
     vx = cx - x
@@ -302,7 +302,7 @@ def _move(world, pose, dist, dtheta, bumps):
 
 
 # --------------------------------------------------------------------------- sensing
-@jit
+@jit_step
 def _scan_candidates(world, x, y, theta, scratch):
     """Refresh the per-sensor candidate lists kept in ``scratch`` (see ``_ir_scan``).
 
@@ -344,20 +344,22 @@ def _scan_candidates(world, x, y, theta, scratch):
             my = seg_aux[i, 1] - oy
             half = seg_aux[i, 2] + grow
             fx = mx * ux + my * uy
-            if fx < -half:
-                continue
             fy = my * ux - mx * uy
-            if ch * fy - sh * fx > half or ch * fy + sh * fx < -half:
-                continue
             reach = length + half
-            if mx * mx + my * my > reach * reach:
-                continue  # beyond the rays' length
+            drop = (
+                (fx < -half)
+                | (ch * fy - sh * fx > half)
+                | (ch * fy + sh * fx < -half)
+                | (mx * mx + my * my > reach * reach)  # beyond the rays' length
+            )
+            # Written whether kept or not (the list has room for every segment), then
+            # kept by moving on: no branch to mispredict.
             scratch[w] = seg[i, 0]
             scratch[w + 1] = seg[i, 1]
             scratch[w + 2] = seg[i, 2]
             scratch[w + 3] = seg[i, 3]
             scratch[w + 4] = world.refl[i]
-            w += CAND_LEN
+            w += 0 if drop else CAND_LEN
         scratch[row] = (w - row - 1) // CAND_LEN
     scratch[cache + CACHE_X] = x
     scratch[cache + CACHE_Y] = y
@@ -365,31 +367,63 @@ def _scan_candidates(world, x, y, theta, scratch):
     scratch[cache + CACHE_VALID] = 1.0
 
 
-@jit(error_model="numpy")
-def _fan_hits(cx, cy, ex, ey, pax, pay, rf, length, best, refl):
-    """Let one segment, ``(pax, pay) + u (ex, ey)`` for ``0 <= u <= 1`` in the sensor's
-    frame, shorten the rays ``(cx[j], cy[j])`` it hits: ``best[j]`` is each ray's nearest
-    hit so far (at most ``length``), ``refl[j]`` the reflectivity ``rf`` of what it hit.
+@jit_step(error_model="numpy")
+def _fan_scan(cx, cy, best, refl, scratch, row, ox, oy, ux, uy, ch, sh, length):
+    """Cast one fan's lanes against the candidate list at ``scratch[row]``.
 
-    Ray j hits at ``t = nt / det``, ``u = nu / det``. The numerator of t is the same for
-    every ray; multiplying ``det`` and ``nu`` by its sign turns the tests ``t > 0`` and
+    ``cx``, ``cy`` are the fan's lane directions in its sensor's frame (a multiple of
+    four: the rays, then padding lanes of direction (0, 0)); ``best`` receives each
+    lane's nearest hit (``inf`` for none, at most ``length``), ``refl`` the
+    reflectivity of what it hit. The sensor's apex is ``(ox, oy)``, its direction
+    ``(ux, uy)``, its half field of view has cosine ``ch`` and sine ``sh``.
+
+    A segment behind the sensor or wholly outside the fan is skipped. Otherwise, in
+    the sensor's frame, it is ``(pax, pay) + u (ex, ey)`` for ``0 <= u <= 1`` and lane
+    j hits it at ``t = nt / det``, ``u = nu / det``. The numerator of t is the same for
+    every lane; multiplying ``det`` and ``nu`` by its sign turns the tests ``t > 0`` and
     ``0 <= u <= 1`` into ``det > 0`` and ``0 <= nu <= det`` (exact sign flips), and
-    ``|nt| / det`` is exactly ``nt / det`` then. Written without branches, over
-    contiguous arrays, the loop runs four rays at a time (AVX2); a ray whose ``det`` is
-    0 divides by zero (hence numpy's error model) and is rejected by ``det > 0``.
+    ``|nt| / det`` is exactly ``nt / det`` then. Written without branches over a
+    multiple of four lanes, the lane loop runs as whole AVX2 vectors with no scalar
+    remainder; a padding lane's ``det`` is 0: it divides by zero (hence numpy's error
+    model) and is rejected by ``det > 0``. The lanes are the rays of the old per-ray
+    test, in the same order with the same arithmetic, so every reading is bit for bit
+    what it was.
     """
-    nt = ex * pay - ey * pax
-    if nt == 0.0:
-        return  # the segment's line passes through the sensor: no ray has t > 0
-    sgn = 1.0 if nt > 0.0 else -1.0
-    ant = abs(nt)
-    for j in range(cx.shape[0]):
-        det = (ex * cy[j] - ey * cx[j]) * sgn
-        nu = (cx[j] * pay - cy[j] * pax) * sgn
-        t = ant / det
-        hit = (det > 0.0) & (nu >= 0.0) & (nu <= det) & (t < best[j]) & (t <= length)
-        best[j] = t if hit else best[j]
-        refl[j] = rf if hit else refl[j]
+    n_lanes = best.shape[0]
+    for j in range(n_lanes):
+        best[j] = np.inf
+        refl[j] = 0.0
+    for q in range(int(scratch[row])):
+        e = row + 1 + CAND_LEN * q
+        ax = scratch[e] - ox
+        ay = scratch[e + 1] - oy
+        bx = scratch[e + 2] - ox
+        by = scratch[e + 3] - oy
+        rf = scratch[e + 4]
+        pax = ax * ux + ay * uy
+        pbx = bx * ux + by * uy
+        pay = ay * ux - ax * uy
+        pby = by * ux - bx * uy
+        if pax <= 0.0 and pbx <= 0.0:
+            continue  # behind the sensor
+        if ch * pay - sh * pax > 0.0 and ch * pby - sh * pbx > 0.0:
+            continue  # left of the fan
+        if ch * pay + sh * pax < 0.0 and ch * pby + sh * pbx < 0.0:
+            continue  # right of the fan
+        ex = pbx - pax
+        ey = pby - pay
+        nt = ex * pay - ey * pax
+        if nt == 0.0:
+            continue  # the segment's line passes through the sensor: no ray has t > 0
+        sgn = 1.0 if nt > 0.0 else -1.0
+        ant = abs(nt)
+        for j in range(n_lanes):
+            det = (ex * cy[j] - ey * cx[j]) * sgn
+            nu = (cx[j] * pay - cy[j] * pax) * sgn
+            t = ant / det
+            hit = (det > 0.0) & (nu >= 0.0) & (nu <= det) & (t < best[j]) & (t <= length)
+            best[j] = t if hit else best[j]
+            refl[j] = rf if hit else refl[j]
 
 
 @jit_inline
@@ -398,19 +432,19 @@ def _ir_scan(world, pose, rng, out, scratch):
 
     ``scratch`` is the robot's own work array (layout in :mod:`qlwr.sim.packed`): the
     rays' hit distances and reflectivities, the pose at which the per-sensor candidate
-    lists were built, and the lists. ``world.seg_aux`` holds each segment's midpoint
-    and half-length (its bounding circle). The candidate lists only skip segments
-    that no ray can reach, so the readings are exactly those of testing every
-    segment against every ray.
+    lists were built, the lists, and the lanes of :func:`_fan_scan`.
+    ``world.seg_aux`` holds each segment's midpoint and half-length (its bounding
+    circle). The candidate lists only skip segments that no ray can reach, so the
+    readings are exactly those of testing every segment against every ray. The
+    sensors' noise is drawn after all the rays, one draw per sensor in sensor order.
     """
     x = pose[0]
     y = pose[1]
     theta = pose[2]
     params = world.params
-    ray_dir = world.ray_dir
     n_ir = world.ir_origin.shape[0]
     n_seg = world.seg.shape[0]
-    n_rays = ray_dir.shape[0]
+    n_rays = world.ray_dir.shape[0]
     cache = 2 * n_rays
     alpha = params[P_SCAN_CACHE_RAD]
     dth = abs(theta - scratch[cache + CACHE_THETA])
@@ -429,6 +463,9 @@ def _ir_scan(world, pose, rng, out, scratch):
     ):
         _scan_candidates(world, x, y, theta, scratch)
     base = cache + CACHE_LEN
+    stride = 1 + CAND_LEN * n_seg
+    n_lanes = world.lane_dx.shape[0]
+    lanes = base + n_ir * stride
     c = math.cos(theta)
     s = math.sin(theta)
     length = params[P_RAY_LENGTH]
@@ -441,50 +478,37 @@ def _ir_scan(world, pose, rng, out, scratch):
         oy = y + s * world.ir_origin[k, 0] + c * world.ir_origin[k, 1]
         ux = c * world.ir_dir[k, 0] - s * world.ir_dir[k, 1]
         uy = s * world.ir_dir[k, 0] + c * world.ir_dir[k, 1]
-        ch = world.ir_cone[k, 0]
-        sh = world.ir_cone[k, 1]
+        l0 = world.lane_start[k]
+        l1 = world.lane_start[k + 1]
+        _fan_scan(
+            world.lane_dx[l0:l1],
+            world.lane_dy[l0:l1],
+            scratch[lanes + l0 : lanes + l1],
+            scratch[lanes + n_lanes + l0 : lanes + n_lanes + l1],
+            scratch,
+            base + k * stride,
+            ox,
+            oy,
+            ux,
+            uy,
+            world.ir_cone[k, 0],
+            world.ir_cone[k, 1],
+            length,
+        )
         r0 = world.ray_start[k]
         r1 = world.ray_start[k + 1]
-        for j in range(r0, r1):
-            scratch[j] = np.inf
-            scratch[n_rays + j] = 0.0
-        row = base + k * (1 + CAND_LEN * n_seg)
-        for q in range(int(scratch[row])):
-            e = row + 1 + CAND_LEN * q
-            ax = scratch[e] - ox
-            ay = scratch[e + 1] - oy
-            bx = scratch[e + 2] - ox
-            by = scratch[e + 3] - oy
-            rf = scratch[e + 4]
-            pax = ax * ux + ay * uy
-            pbx = bx * ux + by * uy
-            pay = ay * ux - ax * uy
-            pby = by * ux - bx * uy
-            if pax <= 0.0 and pbx <= 0.0:
-                continue  # behind the sensor
-            if ch * pay - sh * pax > 0.0 and ch * pby - sh * pbx > 0.0:
-                continue  # left of the fan
-            if ch * pay + sh * pax < 0.0 and ch * pby + sh * pbx < 0.0:
-                continue  # right of the fan
-            _fan_hits(
-                world.ray_dx[r0:r1],
-                world.ray_dy[r0:r1],
-                pbx - pax,
-                pby - pay,
-                pax,
-                pay,
-                rf,
-                length,
-                scratch[r0:r1],
-                scratch[n_rays + r0 : n_rays + r1],
-            )
         acc = 0.0
-        for j in range(r0, r1):
-            tj = scratch[j]
+        for j in range(r1 - r0):
+            tj = scratch[lanes + l0 + j]
+            rj = scratch[lanes + n_lanes + l0 + j]
+            scratch[r0 + j] = tj
+            scratch[n_rays + r0 + j] = rj
             d = max(tj, _MIN_RAY_T)
-            ret = scratch[n_rays + j] / (d * d)  # 0 for a ray that saw nothing
+            ret = rj / (d * d)  # 0 for a ray that saw nothing
             acc += ret if tj <= length else 0.0
-        v = gain * acc / (r1 - r0)
+        out[k] = gain * acc / (r1 - r0)
+    for k in range(n_ir):
+        v = out[k]
         if noise > 0.0:
             v += noise * rand_normal(rng)
         v = min(max(v, 0.0), vmax)
@@ -531,7 +555,7 @@ def step_robot(world, robot, action):
 
 
 # --------------------------------------------------------------------------- placement
-@jit
+@jit_step
 def _is_free(x, y, r, seg):
     """True when a robot of radius ``r`` centred at ``(x, y)`` lies in free space.
 
@@ -554,7 +578,7 @@ def _is_free(x, y, r, seg):
     return crossings % 2 == 1
 
 
-@jit
+@jit_step
 def _sample_free_pose(rng, bounds, r, seg, pose):
     """Draw a uniformly random collision-free pose into ``pose``; False on failure."""
     for _ in range(100000):
@@ -569,7 +593,7 @@ def _sample_free_pose(rng, bounds, r, seg, pose):
 
 
 # --------------------------------------------------------------------------- loops
-@jit
+@jit_step
 def _run_random(world, robot, n_steps):
     """Drive one robot with uniformly random actions for ``n_steps``; returns the
     number of collisions. The raw-kernel benchmark and the soak tests use it."""
@@ -580,21 +604,21 @@ def _run_random(world, robot, n_steps):
     return collisions
 
 
-@jit_parallel
+@jit_parallel_step
 def _step_batch(world, robots, actions, collided):
     """Step every robot ``m`` by ``actions[m]``, in parallel over robots."""
     for m in prange(robots.pose.shape[0]):
         collided[m] = step_robot(world, robot_at(robots, m), actions[m])
 
 
-@jit_parallel
+@jit_parallel_step
 def _run_random_batch(world, robots, n_steps, collisions):
     """Drive every robot with random actions for ``n_steps``, in parallel."""
     for m in prange(robots.pose.shape[0]):
         collisions[m] = _run_random(world, robot_at(robots, m), n_steps)
 
 
-@jit_parallel
+@jit_parallel_step
 def _sense_batch(world, robots):
     """Read every robot's IR sensors without moving; switches read released."""
     for m in prange(robots.pose.shape[0]):

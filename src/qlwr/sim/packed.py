@@ -16,7 +16,10 @@ segments; see :func:`qlwr.sim.kernels._ir_scan`):
 * ``[2R, 2R + CACHE_LEN)``: the pose at which the candidate lists were built and a
   valid flag (offsets ``CACHE_X``, ``CACHE_Y``, ``CACHE_THETA``, ``CACHE_VALID``);
 * then per sensor a count and up to ``N`` candidate segments of ``CAND_LEN`` floats
-  (``x1, y1, x2, y2, reflectivity``).
+  (``x1, y1, x2, y2, reflectivity``);
+* then the scan's lanes (``L`` of them, each fan's rays padded to a multiple of
+  ``qlwr.sim.sensors.LANES``): each lane's nearest hit, then its reflectivity. The
+  real rays' values are copied to ``[0, 2R)`` after each scan.
 """
 
 from __future__ import annotations
@@ -71,10 +74,13 @@ class WorldArrays(NamedTuple):
     """``(S + 1,)`` offsets of each sensor's rays in ``ray_dir``."""
     ray_dir: np.ndarray
     """``(R, 2)`` each ray's unit direction in its sensor's frame."""
-    ray_dx: np.ndarray
-    """``(R,)`` the first column of ``ray_dir``, contiguous (the scan's vector loop)."""
-    ray_dy: np.ndarray
-    """``(R,)`` the second column of ``ray_dir``, contiguous."""
+    lane_start: np.ndarray
+    """``(S + 1,)`` offsets of each sensor's lanes in ``lane_dx``: its rays, then padding
+    up to a multiple of ``qlwr.sim.sensors.LANES``."""
+    lane_dx: np.ndarray
+    """``(L,)`` each lane's ray direction in its sensor's frame, x (0 for padding)."""
+    lane_dy: np.ndarray
+    """``(L,)`` the same, y (0 for padding: a ray of direction (0, 0) never hits)."""
     bump_dir: np.ndarray
     """``(B, 2)`` each bump switch's centre direction in the robot frame."""
     params: np.ndarray

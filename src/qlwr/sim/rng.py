@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from qlwr._numba import jit
+from qlwr._numba import jit_step
 
 _U53 = 1.0 / 9007199254740992.0  # 2**-53
 
@@ -41,12 +41,12 @@ def make_states(seed: int | np.random.SeedSequence | None, n: int) -> np.ndarray
     )
 
 
-@jit
+@jit_step
 def _rotl(x, k):
     return (x << np.uint64(k)) | (x >> np.uint64(64 - k))
 
 
-@jit
+@jit_step
 def _next_u64(s):
     """Advance state ``s`` (uint64[4]) in place and return the next 64-bit output."""
     result = _rotl(s[1] * np.uint64(5), 7) * np.uint64(9)
@@ -60,19 +60,19 @@ def _next_u64(s):
     return result
 
 
-@jit
+@jit_step
 def rand_uniform(s):
     """A float64 uniform on [0, 1) with 53 random bits."""
     return float(_next_u64(s) >> np.uint64(11)) * _U53
 
 
-@jit
+@jit_step
 def rand_int(s, n):
     """An integer uniform on ``0 .. n - 1`` (n < 2**53)."""
     return int(rand_uniform(s) * n)
 
 
-@jit
+@jit_step
 def rand_normal(s):
     """A standard normal deviate (Box-Muller, one of the pair)."""
     u1 = 1.0 - rand_uniform(s)  # (0, 1]
@@ -80,7 +80,7 @@ def rand_normal(s):
     return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
 
 
-@jit
+@jit_step
 def _fill_uniform(s, out):
     for i in range(out.shape[0]):
         out[i] = rand_uniform(s)

@@ -29,6 +29,11 @@ import numpy as np
 MAX_RAYS = 1_000
 """The most rays of one IR fan (each is cast on every step)."""
 
+LANES = 4
+"""The scan tests a segment against the rays of a fan this many at a time (one AVX2
+vector of doubles): each fan's rays are padded to a multiple of it with rays of
+direction (0, 0), which never hit (see ``qlwr.sim.kernels._fan_scan``)."""
+
 MAX_BUMP_SWITCHES = 16
 """The most bump switches (with ``bump = "each"`` every one doubles the states)."""
 
@@ -184,6 +189,9 @@ class SensorArrays:
     ray_start: np.ndarray  # (S + 1,) int64 offsets of each sensor's rays
     ray_dir: np.ndarray  # (R, 2) cos, sin of each ray relative to its sensor direction
     bump_dir: np.ndarray  # (B, 2) cos, sin of each switch's centre angle
+    lane_start: np.ndarray  # (S + 1,) int64 offsets of each sensor's lanes (multiples of 4)
+    lane_dx: np.ndarray  # (L,) each lane's ray direction, x; padding lanes (0, 0)
+    lane_dy: np.ndarray  # (L,) the same, y
 
 
 def sensor_arrays(sensors: SensorConfig, radius_m: float) -> SensorArrays:
@@ -206,6 +214,13 @@ def sensor_arrays(sensors: SensorConfig, radius_m: float) -> SensorArrays:
         rays.append(np.column_stack([np.cos(offsets), np.sin(offsets)]))
         ray_start[i + 1] = ray_start[i] + s.n_rays
     b = np.radians(np.asarray(sensors.bump_angles_deg, dtype=np.float64))
+    lanes = [LANES * -(-s.n_rays // LANES) for s in sensors.ir]
+    lane_start = np.concatenate([[0], np.cumsum(lanes)]).astype(np.int64)
+    lane_dx = np.zeros(int(lane_start[-1]))
+    lane_dy = np.zeros(int(lane_start[-1]))
+    for i, r in enumerate(rays):
+        lane_dx[lane_start[i] : lane_start[i] + r.shape[0]] = r[:, 0]
+        lane_dy[lane_start[i] : lane_start[i] + r.shape[0]] = r[:, 1]
     return SensorArrays(
         origin=np.ascontiguousarray(origin),
         direction=np.ascontiguousarray(direction),
@@ -213,6 +228,9 @@ def sensor_arrays(sensors: SensorConfig, radius_m: float) -> SensorArrays:
         ray_start=ray_start,
         ray_dir=np.ascontiguousarray(np.vstack(rays)),
         bump_dir=np.ascontiguousarray(np.column_stack([np.cos(b), np.sin(b)])),
+        lane_start=lane_start,
+        lane_dx=lane_dx,
+        lane_dy=lane_dy,
     )
 
 

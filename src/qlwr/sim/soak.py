@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from qlwr._numba import jit
+from qlwr._numba import jit_step
 from qlwr.sim import kernels
 from qlwr.sim.placement import random_pose
 from qlwr.sim.rng import make_state, rand_int, rand_uniform
@@ -17,7 +17,7 @@ from qlwr.sim.robot import P_RADIUS
 from qlwr.sim.world import World
 
 
-@jit
+@jit_step
 def _soak(world, robot, n_steps, forward_prob, tol, out):
     """Random actions (forward with probability ``forward_prob``, else uniform) for
     ``n_steps``; ``out`` receives violations, collisions and the minimum clearance."""

@@ -126,8 +126,9 @@ class World:
             ir_cone=sa.cone,
             ray_start=sa.ray_start,
             ray_dir=sa.ray_dir,
-            ray_dx=np.ascontiguousarray(sa.ray_dir[:, 0]),
-            ray_dy=np.ascontiguousarray(sa.ray_dir[:, 1]),
+            lane_start=sa.lane_start,
+            lane_dx=sa.lane_dx,
+            lane_dy=sa.lane_dy,
             bump_dir=sa.bump_dir,
             params=params,
         )
@@ -153,8 +154,10 @@ class World:
         """Length of one robot's scratch array (layout in :mod:`qlwr.sim.packed`)."""
         n_seg = self.arena.n_segments
         # Rays: distance and reflectivity; the cached pose; per sensor a count and up
-        # to n_seg candidates.
-        return 2 * self.sensors.n_rays + CACHE_LEN + self.sensors.n_ir * (1 + CAND_LEN * n_seg)
+        # to n_seg candidates; the lanes' distance and reflectivity.
+        lists = self.sensors.n_ir * (1 + CAND_LEN * n_seg)
+        lanes = 2 * int(self.sensor_arrays.lane_start[-1])
+        return 2 * self.sensors.n_rays + CACHE_LEN + lists + lanes
 
     def new_scratch(self, n_robots: int | None = None) -> np.ndarray:
         """A fresh scratch array for one robot, or ``(n_robots, size)`` for a batch."""
