@@ -6,6 +6,7 @@ A module that owns a hot path registers its benchmark with :func:`benchmark`;
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -23,4 +24,23 @@ def benchmark(name: str):
     return deco
 
 
-__all__ = ["BENCHMARKS", "benchmark"]
+def cpu_seconds(func: Callable[[], object]) -> float:
+    """The calling thread's CPU time of ``func()``, in seconds.
+
+    For the benchmarks that run on one thread: unlike wall time, it does not count
+    the time the thread waits for a core, so another job on the machine slows the
+    measured rate only through shared caches and memory, not by taking turns.
+    """
+    start = time.thread_time()
+    func()
+    return time.thread_time() - start
+
+
+def wall_seconds(func: Callable[[], object]) -> float:
+    """The wall time of ``func()``, in seconds (for benchmarks on all cores)."""
+    start = time.perf_counter()
+    func()
+    return time.perf_counter() - start
+
+
+__all__ = ["BENCHMARKS", "benchmark", "cpu_seconds", "wall_seconds"]

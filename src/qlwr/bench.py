@@ -1,30 +1,26 @@
 """What ``qlwr bench`` measures: steps per second of the hot paths on this machine.
 
 Each benchmark warms its kernels up first (compilation is not timed) and then times
-a fixed amount of work with ``time.perf_counter``. The simulator's, trainer's and LWR
-controller's benchmarks run twice in a row, the second time on the reference
+a fixed amount of work: by the thread's CPU time for the benchmarks on one thread
+(:func:`~qlwr._benchmarks.cpu_seconds`), by wall time for those on all cores. The
+simulator's, trainer's and LWR controller's benchmarks also run on the reference
 simulator without the IR scan's candidate lists, so each rate has its reference from
-the same run. Further benchmarks register
-themselves in :data:`BENCHMARKS` from the modules that own the hot path.
+the same process. Every benchmark runs ``repeats`` times, interleaved (all
+benchmarks and references once, then all again), and each key is the best of its
+repeats: a burst of load on the machine slows one repeat of every key alike rather
+than all repeats of one key. Further benchmarks register themselves in
+:data:`BENCHMARKS` from the modules that own the hot path.
 """
 
 from __future__ import annotations
 
 import os
-import time
-from collections.abc import Callable
 
 import numpy as np
 
-from qlwr._benchmarks import BENCHMARKS, benchmark
+from qlwr._benchmarks import BENCHMARKS, benchmark, cpu_seconds, wall_seconds
 from qlwr.sim.simulator import BatchSimulator, Simulator
 from qlwr.sim.world import World
-
-
-def _timed(func: Callable[[], object]) -> float:
-    start = time.perf_counter()
-    func()
-    return time.perf_counter() - start
 
 
 @benchmark("kernel_steps_per_s")
@@ -33,7 +29,7 @@ def bench_kernel(world: World, scale: float = 1.0) -> float:
     sim = Simulator(world, seed=0)
     sim.run_random(1000)
     n = max(1000, int(3_000_000 * scale))
-    return n / _timed(lambda: sim.run_random(n))
+    return n / cpu_seconds(lambda: sim.run_random(n))
 
 
 @benchmark("env_steps_per_s")
@@ -53,7 +49,7 @@ def bench_env(world: World, scale: float = 1.0) -> float:
         for a in actions:
             step(a)
 
-    return n / _timed(run)
+    return n / cpu_seconds(run)
 
 
 @benchmark("vector_env_steps_per_s")
@@ -81,7 +77,7 @@ def bench_vector_env(world: World, scale: float = 1.0) -> float:
         for a in actions:
             step(a)
 
-    rate = n * n_envs / _timed(run)
+    rate = n * n_envs / wall_seconds(run)
     envs.close()
     return rate
 
@@ -93,7 +89,7 @@ def bench_batched(world: World, scale: float = 1.0) -> float:
     batch = BatchSimulator(world, n_robots=n_robots, seed=0)
     batch.run_random(100)
     n = max(100, int(40_000 * scale))
-    return n_robots * n / _timed(lambda: batch.run_random(n))
+    return n_robots * n / wall_seconds(lambda: batch.run_random(n))
 
 
 def run_benchmarks(
@@ -101,10 +97,17 @@ def run_benchmarks(
     names: list[str] | None = None,
     scale: float = 1.0,
     preset: str | None = None,
+    repeats: int = 3,
 ) -> dict[str, float]:
     """Run the named benchmarks (all by default) on ``arena`` with the robot and sensors
     of ``preset`` (default: the ``default`` preset); return the results, with the
-    reference rate of every benchmark in :data:`REFERENCED` beside it."""
+    reference rate of every benchmark in :data:`REFERENCED` beside it.
+
+    Each key is the best of ``repeats`` interleaved runs; with more than one, the
+    key ``<name>_spread`` beside it is ``(best - worst) / best`` of its runs.
+    """
+    if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
+        raise ValueError(f"repeats: expected an integer >= 1, got {repeats!r}")
     from qlwr.presets import load_preset
 
     _load_optional_benchmarks()
@@ -125,10 +128,17 @@ def run_benchmarks(
         wanted = [n for n in wanted if n != THESIS_CELL]
         wanted += [k for k in dict.fromkeys(RATE_KEYS.values()) if k not in wanted]
     reference = World(world.arena, world.robot, world.sensors, scan_cache=False)
-    for name in wanted:
-        results[name] = float(BENCHMARKS[name](world, scale))
-        if name in REFERENCED:
-            results[name + REFERENCE_SUFFIX] = float(BENCHMARKS[name](reference, scale))
+    runs: dict[str, list[float]] = {}
+    for _ in range(repeats):
+        for name in wanted:
+            runs.setdefault(name, []).append(float(BENCHMARKS[name](world, scale)))
+            if name in REFERENCED:
+                key = name + REFERENCE_SUFFIX
+                runs.setdefault(key, []).append(float(BENCHMARKS[name](reference, scale)))
+    for key, rates in runs.items():
+        results[key] = max(rates)
+        if repeats > 1:
+            results[key + SPREAD_SUFFIX] = (max(rates) - min(rates)) / max(rates)
     if cell:
         from qlwr.experiments.cell_estimate import cell_seconds
 
@@ -147,6 +157,9 @@ on a :class:`~qlwr.sim.world.World` with ``scan_cache=False`` (every segment tes
 against every sensor on every step), as ``<name>_reference``."""
 
 REFERENCE_SUFFIX = "_reference"
+
+SPREAD_SUFFIX = "_spread"
+"""Suffix of the key that gives the relative spread of a benchmark's repeats."""
 
 THESIS_CELL = "thesis_cell_s"
 """The estimated wall time of one thesis-scale cell on 2 cores, from this run's rates

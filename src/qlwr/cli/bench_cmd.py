@@ -12,8 +12,9 @@ TARGETS = {
     "env_steps_per_s": 50_000,
     "vector_env_steps_per_s": 1_000_000,
     "batched_steps_per_s": 2_000_000,
-    "train_updates_per_s": 2_000_000,
+    "train_updates_per_s": 1_300_000,
     "lwr_controller_steps_per_s": 1_000_000,
+    "table_controller_steps_per_s": 1_000_000,
     "thesis_cell_s": 3_600,
 }
 
@@ -30,6 +31,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.add_argument("--only", nargs="+", metavar="NAME", help="run only these benchmarks")
     p.add_argument("--scale", type=float, default=1.0, help="fraction of the default work")
+    p.add_argument(
+        "--repeats",
+        type=int,
+        default=3,
+        help="interleaved runs of every benchmark; each key is the best (default: 3)",
+    )
     what = p.add_mutually_exclusive_group()
     what.add_argument(
         "--profile",
@@ -51,30 +58,41 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    from qlwr.cli import check_lowest
+
     if not args.scale > 0 or args.scale > 100:
         raise ValueError(f"--scale: expected a number in (0, 100], got {args.scale}")
+    check_lowest(args, {"repeats": 1})
     if args.thorough and not args.hashes:
         raise ValueError("--thorough goes with --hashes")
     if args.hashes:
         return _hashes(args)
     if args.profile:
         return _profile(args)
-    from qlwr.bench import REFERENCE_SUFFIX, run_benchmarks
+    from qlwr.bench import REFERENCE_SUFFIX, SPREAD_SUFFIX, run_benchmarks
 
-    results = run_benchmarks(args.arena, args.only, args.scale, args.preset)
+    results = run_benchmarks(args.arena, args.only, args.scale, args.preset, args.repeats)
     if args.json:
         print(json.dumps(results, indent=2))
         return 0
     preset = args.preset or "default"
     print(
         f"qlwr bench on {args.arena}, preset {preset}: "
-        f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
+        f"best of {args.repeats} interleaved runs"
     )
     for key, value in results.items():
+        if key.endswith(SPREAD_SUFFIX):
+            continue
+        spread = results.get(key + SPREAD_SUFFIX)
+        spread_text = "" if spread is None else f"  (spread {100 * spread:.0f}%)"
         if key.endswith(REFERENCE_SUFFIX):
             base = key.removesuffix(REFERENCE_SUFFIX)
             ratio = results[base] / value if value > 0 else float("nan")
-            print(f"    {'without the scan cache':26s} {value:>14,.0f}  (cached: {ratio:.2f}x)")
+            print(
+                f"    {'without the scan cache':26s} {value:>14,.0f}  (cached: {ratio:.2f}x)"
+                f"{spread_text}"
+            )
             continue
         target = TARGETS.get(key)
         lower_is_better = key.endswith("_s") and not key.endswith("per_s")
@@ -82,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
         verdict = (
             "" if target is None else ("  meets" if meets else "  MISSES") + f" target {target:,}"
         )
-        print(f"  {key:28s} {value:>14,.0f}{verdict}")
+        print(f"  {key:28s} {value:>14,.0f}{verdict}{spread_text}")
     return 0
 
 

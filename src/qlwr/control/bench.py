@@ -8,12 +8,10 @@ inside the kernel, coverage and stuck bookkeeping on) on one core.
 
 from __future__ import annotations
 
-import time
-
 import numba
 import numpy as np
 
-from qlwr._benchmarks import benchmark
+from qlwr._benchmarks import benchmark, cpu_seconds
 from qlwr.approx import LWRRegressor
 from qlwr.control.controllers import LWRController, TableController
 from qlwr.control.evaluate import recovery_run, start_poses
@@ -54,16 +52,15 @@ def _quick_learner(world: World, steps: int, seed: int = 0) -> tuple[Quantizer, 
 
 
 def _controller_rate(world: World, ctrl, scale: float) -> float:
-    """Steps per second of one recovery run driven by ``ctrl``, on one core."""
+    """Steps per second of the thread's CPU time of one recovery run driven by
+    ``ctrl``, on one core."""
     pose = start_poses(world, 1, seed=0)[0]
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
     try:
         recovery_run(world, ctrl, pose, 1000)  # compile
         n = max(10_000, int(_RUN_STEPS * scale))
-        start = time.perf_counter()
-        recovery_run(world, ctrl, pose, n)
-        return n / (time.perf_counter() - start)
+        return n / cpu_seconds(lambda: recovery_run(world, ctrl, pose, n))
     finally:
         numba.set_num_threads(threads)
 

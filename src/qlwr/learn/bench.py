@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import time
-
-from qlwr._benchmarks import benchmark
+from qlwr._benchmarks import benchmark, cpu_seconds
 from qlwr.learn.qlearning import QLearner, QLearningConfig
 from qlwr.learn.quantize import Quantizer
 from qlwr.learn.sarsa import SarsaLearner
@@ -14,13 +12,12 @@ _WARMUP_STEPS = 200_000  # compile, then let the policy leave its all-zero start
 
 
 def updates_per_s(learner: QLearner, scale: float) -> float:
-    """Updates per second of ``learner`` over 3 M steps (times ``scale``), after a
-    warm-up that compiles the kernel and lets the policy leave its all-zero start."""
+    """Updates per second of the thread's CPU time of ``learner`` over 3 M steps (times
+    ``scale``), after a warm-up that compiles the kernel and lets the policy leave its
+    all-zero start."""
     learner.run(max(1000, int(_WARMUP_STEPS * scale)))
     n = max(10_000, int(3_000_000 * scale))
-    start = time.perf_counter()
-    learner.run(n)
-    return n / (time.perf_counter() - start)
+    return n / cpu_seconds(lambda: learner.run(n))
 
 
 @benchmark("train_updates_per_s")
