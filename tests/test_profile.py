@@ -42,12 +42,19 @@ def test_replaying_a_recorded_drive_sees_what_was_recorded(world, learner):
     )
 
 
-def test_profile_rows_add_up_to_the_step():
-    p = Profile("x", {"a": 30.0, "b": 50.0}, 100.0, {})
-    rows = p.rows()
-    assert [r[0] for r in rows][-1].startswith("other")
-    assert sum(r[1] for r in rows) == pytest.approx(100.0)
-    assert rows[-1][1] == pytest.approx(20.0) and rows[0][2] == pytest.approx(0.3)
+def test_profile_rows_are_the_parts_and_their_shares():
+    p = Profile("x", {"a": 30.0, "b": 70.0}, 100.0, {})
+    assert p.rows() == [("a", 30.0, 0.3), ("b", 70.0, 0.7)]
+
+
+def test_the_training_profile_adds_up_to_the_step(world):
+    from qlwr.profile import profile_training
+
+    p = profile_training(world, n_steps=20_000, warmup=20_000, repeats=1)
+    assert sum(p.parts.values()) == pytest.approx(p.step_ns, rel=1e-9)
+    assert set(p.parts) >= {"IR noise draws", "candidate-list rebuilds", "quantise"}
+    assert p.step_ns > 0 and p.parts["IR rays (cached lists)"] > 0
+    assert 0.0 < p.notes["rebuilds_per_step"] < 1.0
 
 
 def test_digest_tells_dtype_shape_and_values_apart():

@@ -1,28 +1,32 @@
 """Where the time of one step goes: ``qlwr bench --profile``.
 
-A training step and an LWR-controller step are split into their parts (noise draws,
-move and collision, candidate-list rebuilds, the IR rays, quantising, the Q-update,
-the LWR neighbour search and the regression), each timed in ns per step by a numba
-loop over a recorded trajectory. The trajectories are recorded first (a Q-learner
-after a warm-up, an LWR controller over its table), so every part sees the poses,
-observations and queries of real driving, with the same share of turns, rebuilds
-and collisions. A part's time per step is its time per call times its calls per
-step, so the parts of a step add up to about the step's own time (the remainder,
-``other``, is the loop and book-keeping between them).
+A training step and an LWR-controller step are split into their parts by differences
+of whole loops, each the one before with one part taken away, so the parts add up to
+the step. The trajectories are recorded first (a Q-learner after a warm-up, an LWR
+controller over its table); then, over that same recorded drive: the learner's or
+controller's whole step, the simulator's step alone (the recorded actions replayed),
+the scans alone at the poses the steps reached (no move), the same scans with the IR
+noise off (no noise draws), and the candidate-list rebuilds alone where the scans
+rebuilt them. Quantising, the policy and its LWR search and regression are timed on
+the recorded observations and queries. Every loop is timed by the thread's CPU time,
+the best of ``repeats``; a difference of two loops can come out slightly negative
+where a part costs less than the loops' timing noise.
 
-The timing loops call the model's kernels unchanged; the replay loops are checked
+The timing loops call the model's kernels unchanged, without reference counting as
+in the real step (``jit_step``); the replay loops are checked
 (``tests/test_profile.py``) to reproduce the recorded readings and actions exactly,
 so what is timed is what runs.
 """
 
 from __future__ import annotations
 
-import time
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
-from qlwr._numba import jit
+from qlwr._benchmarks import cpu_seconds
+from qlwr._numba import jit, jit_step
 from qlwr.approx._kernels import (
     NeighbourScratch,
     _knn_indices,
@@ -35,9 +39,8 @@ from qlwr.control.policy import C_GROUP_COL, C_IWORK, C_WORK, _policy_action
 from qlwr.learn.quantize import _state_of
 from qlwr.sim import step_robot
 from qlwr.sim.packed import CACHE_THETA, CACHE_X, CACHE_Y
-from qlwr.sim.rng import rand_int, rand_normal, rand_uniform
-from qlwr.sim.robot import P_BACKUP, P_FORWARD, P_IR_NOISE, P_MOTION_NOISE, P_TURN_NOISE
-from qlwr.sim.timing import time_moves, time_rebuilds, time_scans
+from qlwr.sim.rng import rand_int, rand_uniform
+from qlwr.sim.timing import time_rebuilds, time_scans
 from qlwr.sim.world import World
 
 
@@ -80,15 +83,7 @@ def _record_drive(world, robot, spec, epsilon, explore_rng, rec_actions, rec):
 
 
 # --------------------------------------------------------------------------- timing loops
-@jit
-def _time_normals(rng, n):
-    acc = 0.0
-    for _ in range(n):
-        acc += rand_normal(rng)
-    return acc
-
-
-@jit
+@jit_step
 def _time_steps(world, robot, actions):
     hits = 0
     for t in range(actions.shape[0]):
@@ -96,7 +91,7 @@ def _time_steps(world, robot, actions):
     return hits
 
 
-@jit
+@jit_step
 def _time_states(obs, quant):
     acc = 0
     for t in range(obs.shape[0]):
@@ -104,17 +99,15 @@ def _time_states(obs, quant):
     return acc
 
 
-@jit
-def _time_policy(obs, rng, spec):
-    work = np.zeros(int(spec.cparams[C_WORK]))
-    iwork = np.zeros(int(spec.cparams[C_IWORK]), dtype=np.int64)
+@jit_step
+def _time_policy(obs, rng, spec, work, iwork):
     acc = 0
     for t in range(obs.shape[0]):
         acc += _policy_action(obs[t], rng, spec, work, iwork)
     return acc
 
 
-@jit
+@jit_step
 def _time_knn(XT, lo, hi, skip, queries, k, scratch):
     acc = 0.0
     for t in range(queries.shape[0]):
@@ -123,12 +116,11 @@ def _time_knn(XT, lo, hi, skip, queries, k, scratch):
     return acc
 
 
-@jit
-def _time_combine(X, Y, queries, settings, idx, dist, w, out):
+@jit_step
+def _time_combine(X, Y, queries, settings, idx, dist, w, out, none):
     # The neighbours are found once per query outside the timed part: see profile_lwr.
     acc = 0.0
     k = settings.k
-    none = np.empty(0)
     for t in range(queries.shape[0]):
         _lwr_weights(dist[t], k, settings.kernel_id, settings.param, w)
         _lwr_combine(X, Y, queries[t], NeighbourScratch(idx[t], dist[t], w, none), k, settings, out)
@@ -136,18 +128,10 @@ def _time_combine(X, Y, queries, settings, idx, dist, w, out):
     return acc
 
 
-def _ns(func, n_per: int, *args) -> float:
-    """ns per item of ``func(*args)`` (compiled before timing), over ``n_per`` items."""
-    func(*args)
-    start = time.perf_counter()
-    func(*args)
-    return (time.perf_counter() - start) * 1e9 / max(n_per, 1)
-
-
 # --------------------------------------------------------------------------- profiles
 @dataclass
 class Profile:
-    """ns per step of each part of a step, and the step's own time."""
+    """ns per step of each part of a step (they add up to it), and the step's own time."""
 
     what: str
     parts: dict[str, float]
@@ -155,11 +139,8 @@ class Profile:
     notes: dict[str, float]
 
     def rows(self) -> list[tuple[str, float, float]]:
-        """``(part, ns per step, share of the step)``, the remainder as ``other``."""
-        rows = [(k, v, v / self.step_ns) for k, v in self.parts.items()]
-        other = self.step_ns - sum(self.parts.values())
-        rows.append(("other (loop, book-keeping)", other, other / self.step_ns))
-        return rows
+        """``(part, ns per step, share of the step)``; the parts add up to the step."""
+        return [(k, v, v / self.step_ns) for k, v in self.parts.items()]
 
 
 @dataclass
@@ -214,59 +195,66 @@ def replay(world: World, traj: Trajectory):
     return robot
 
 
-def _sim_parts(world: World, traj: Trajectory) -> tuple[dict, dict, float]:
-    """The simulator's parts of a step along ``traj``, in ns per step."""
+def _best_ns(func, n_per: int, *args, repeats: int = 3) -> float:
+    """The best of ``repeats`` timings of ``func(*args)`` (compiled before timing), in
+    ns of the thread's CPU time per item over ``n_per`` items."""
+    func(*args)
+    best = min(cpu_seconds(lambda: func(*args)) for _ in range(repeats))
+    return best * 1e9 / max(n_per, 1)
+
+
+def _quiet(world: World) -> World:
+    """``world`` with the IR noise off (the same robot, arena and rays)."""
+    sensors = dataclasses.replace(world.sensors, ir_noise=0.0)
+    return World(world.arena, world.robot, sensors)
+
+
+def _sim_parts(world: World, traj: Trajectory, repeats: int) -> tuple[dict, dict, float]:
+    """The simulator's parts of a step along ``traj``, in ns per step, by differences.
+
+    Four loops over the same recorded drive, each the one before with a part taken
+    away: the whole step (:func:`_time_steps`), the scans alone at the poses the
+    steps reached (no move, :func:`time_scans`), the same scans with the IR noise off
+    (no noise draws), and the candidate-list rebuilds alone at the poses where the
+    scans rebuilt them (:func:`time_rebuilds`). Each part is the difference of two of
+    them, so the parts add up to the step.
+    """
     from qlwr.sim.rng import make_state
 
     arrays = world.arrays
-    params = arrays.params
-    actions = traj.actions
-    n = actions.shape[0]
-    n_ir = arrays.ir_origin.shape[0]
-    moving = (actions == 0) | (actions == 3)
-    ir_draws = n * n_ir * int(params[P_IR_NOISE] > 0)
-    n_normals = (
-        n * int(params[P_TURN_NOISE] > 0)
-        + ir_draws
-        + int(moving.sum()) * int(params[P_MOTION_NOISE] > 0)
-    )
-    normals = _ns(_time_normals, n, make_state(traj.seed + 3), int(n_normals))
-    # _move from the recorded poses of the moving steps, noise-free distances (the
-    # collision work is the same)
-    dists = np.where(actions[moving] == 0, params[P_FORWARD], -params[P_BACKUP])
-    move = _ns(
-        time_moves,
-        n,
-        arrays,
-        np.ascontiguousarray(traj.poses_before[moving]),
-        np.ascontiguousarray(dists),
-        np.zeros(int(moving.sum())),
-        np.zeros(arrays.bump_dir.shape[0]),
-    )
+    n = traj.actions.shape[0]
     robot = replay(world, traj)
-    rebuild_poses = np.ascontiguousarray(traj.poses_after[traj.rebuilt])
-    rebuild = _ns(time_rebuilds, n, arrays, rebuild_poses, robot.scratch.copy())
+    step = _best_ns(_time_replay, n, world, traj, repeats=repeats)
     out = np.zeros(robot.obs.shape[0])
-    scan = _ns(
-        time_scans,
-        n,
-        arrays,
-        traj.poses_after,
-        make_state(traj.seed + 4),
-        out,
-        robot.scratch.copy(),
+
+    def scans(w: World) -> float:
+        return _best_ns(
+            time_scans,
+            n,
+            w.arrays,
+            traj.poses_after,
+            make_state(traj.seed + 4),
+            out,
+            robot.scratch.copy(),
+            repeats=repeats,
+        )
+
+    scan = scans(world)
+    quiet = scans(_quiet(world))
+    rebuild_poses = np.ascontiguousarray(traj.poses_after[traj.rebuilt])
+    rebuild = _best_ns(
+        time_rebuilds, n, arrays, rebuild_poses, robot.scratch.copy(), repeats=repeats
     )
-    step = _ns(_time_replay, n, world, traj)
     parts = {
-        "noise draws (Box-Muller)": normals,
-        "move and collision": move,
+        "move, collision, motion noise": step - scan,
+        "IR noise draws": scan - quiet,
         "candidate-list rebuilds": rebuild,
-        "IR rays (cached lists)": max(scan - rebuild - normals * ir_draws / max(n_normals, 1), 0.0),
+        "IR rays (cached lists)": quiet - rebuild,
     }
+    moving = (traj.actions == 0) | (traj.actions == 3)
     notes = {
         "rebuilds_per_step": float(traj.rebuilt.mean()),
         "moves_per_step": float(moving.mean()),
-        "normals_per_step": float(n_normals / n),
         "collisions_per_step": float(traj.hits.mean()),
         "sim_step_ns": step,
     }
@@ -277,7 +265,9 @@ def _time_replay(world: World, traj: Trajectory) -> int:
     return int(_time_steps(world.arrays, replay(world, traj), traj.actions))
 
 
-def profile_training(world: World, n_steps: int = 300_000, warmup: int = 2_000_000) -> Profile:
+def profile_training(
+    world: World, n_steps: int = 300_000, warmup: int = 2_000_000, repeats: int = 3
+) -> Profile:
     """Profile one Q-learning step (the ``train_updates_per_s`` trainer).
 
     Parameters
@@ -288,6 +278,8 @@ def profile_training(world: World, n_steps: int = 300_000, warmup: int = 2_000_0
         Steps of the recorded trajectory (and of every timing loop).
     warmup
         Q-learning steps before recording, so the policy is no longer the all-zero one.
+    repeats
+        Timings of every loop; each part is from the best of its loops' timings.
     """
     from qlwr.control.controllers import TableController
     from qlwr.learn.qlearning import QLearner, QLearningConfig
@@ -295,20 +287,21 @@ def profile_training(world: World, n_steps: int = 300_000, warmup: int = 2_000_0
 
     learner = QLearner(world, Quantizer(), QLearningConfig(), seed=0)
     learner.run(warmup)
-    start = time.perf_counter()
-    learner.run(n_steps)
-    train_ns = (time.perf_counter() - start) * 1e9 / n_steps
+    train_ns = _best_ns(learner.run, n_steps, n_steps, repeats=repeats)
     # The learner's epsilon-greedy policy on its table, driven closed-loop.
     spec = TableController(learner.q, learner.quantizer).kernel_spec()
     traj = record(world, spec, n_steps, learner.config.epsilon)
-    parts, notes, sim_step = _sim_parts(world, traj)
+    parts, notes, sim_step = _sim_parts(world, traj, repeats)
     quant = learner.quantizer.kernel_args()
-    parts["quantise"] = _ns(_time_states, n_steps, traj.obs_after, quant)
-    parts["Q-update, epsilon-greedy, recording"] = max(train_ns - sim_step - parts["quantise"], 0.0)
+    quantise = _best_ns(_time_states, n_steps, traj.obs_after, quant, repeats=repeats)
+    parts["quantise"] = quantise
+    parts["Q-update, epsilon-greedy, recording"] = train_ns - sim_step - quantise
     return Profile("training step (Q-learning)", parts, train_ns, notes)
 
 
-def profile_lwr(world: World, n_steps: int = 300_000, train_steps: int = 2_000_000) -> Profile:
+def profile_lwr(
+    world: World, n_steps: int = 300_000, train_steps: int = 2_000_000, repeats: int = 3
+) -> Profile:
     """Profile one step of an LWR controller (``lwr_controller_steps_per_s``).
 
     Parameters
@@ -319,6 +312,8 @@ def profile_lwr(world: World, n_steps: int = 300_000, train_steps: int = 2_000_0
         Controller steps recorded and timed.
     train_steps
         Q-learning steps behind the controller's table.
+    repeats
+        Timings of every loop; each part is from the best of its loops' timings.
     """
     from qlwr.control.bench import quick_lwr_controller
     from qlwr.control.evaluate import recovery_run, start_poses
@@ -327,13 +322,16 @@ def profile_lwr(world: World, n_steps: int = 300_000, train_steps: int = 2_000_0
     ctrl = quick_lwr_controller(world, train_steps)
     spec = ctrl.kernel_spec()
     pose = start_poses(world, 1, seed=0)[0]
-    recovery_run(world, ctrl, pose, 1000)
-    start = time.perf_counter()
-    recovery_run(world, ctrl, pose, n_steps)
-    step_ns = (time.perf_counter() - start) * 1e9 / n_steps
+    step_ns = _best_ns(
+        lambda n: recovery_run(world, ctrl, pose, n), n_steps, n_steps, repeats=repeats
+    )
     traj = record(world, spec, n_steps)
-    parts, notes, _ = _sim_parts(world, traj)
-    policy = _ns(_time_policy, n_steps, traj.obs_before, make_state(9), spec)
+    parts, notes, sim_step = _sim_parts(world, traj, repeats)
+    work = np.zeros(int(spec.cparams[C_WORK]))
+    iwork = np.zeros(int(spec.cparams[C_IWORK]), dtype=np.int64)
+    policy = _best_ns(
+        _time_policy, n_steps, traj.obs_before, make_state(9), spec, work, iwork, repeats=repeats
+    )
     # The neighbour search and the regression, on the queries the policy builds.
     queries, slots = _queries(ctrl, traj.obs_before)
     k = spec.settings.k
@@ -345,22 +343,14 @@ def profile_lwr(world: World, n_steps: int = 300_000, train_steps: int = 2_000_0
         Yg = np.ascontiguousarray(spec.Y[lo:hi])
         Qg = np.ascontiguousarray(queries[slots == g])
         kk = min(k, Xg.shape[0])
-        knn += _ns(
-            _time_knn,
-            n_steps,
-            spec.XT,
-            lo,
-            hi,
-            int(spec.cparams[C_GROUP_COL]),
-            Qg,
-            kk,
-            new_scratch(kk, hi - lo),
-        )
+        gc = int(spec.cparams[C_GROUP_COL])
+        scratch = new_scratch(kk, hi - lo)
+        knn += _best_ns(_time_knn, n_steps, spec.XT, lo, hi, gc, Qg, kk, scratch, repeats=repeats)
         idx = np.zeros((Qg.shape[0], kk), np.int64)
         dist = np.zeros((Qg.shape[0], kk))
         for q in range(Qg.shape[0]):
             _knn_indices(Xg, Qg[q], kk, idx[q], dist[q])
-        combine += _ns(
+        combine += _best_ns(
             _time_combine,
             n_steps,
             Xg,
@@ -371,11 +361,15 @@ def profile_lwr(world: World, n_steps: int = 300_000, train_steps: int = 2_000_0
             dist,
             np.zeros(kk),
             np.zeros(Yg.shape[1]),
+            np.empty(0),
+            repeats=repeats,
         )
-    parts["LWR neighbour search"] = knn
-    parts["LWR weights and regression"] = combine
-    parts["quantise, query, argmax"] = max(policy - knn - combine, 0.0)
-    notes["policy_ns"] = policy
+    # The policy searches the reading cells' candidate rows where it can; the
+    # column-major search timed alone is a bound on its search, so it goes to notes.
+    parts["policy: quantise, query, LWR search and regression"] = policy
+    parts["recovery book-keeping"] = step_ns - sim_step - policy
+    notes["column_search_alone_ns"] = knn
+    notes["weights_and_regression_alone_ns"] = combine
     notes["sample_points"] = float(spec.X.shape[0])
     notes["repeated_queries"] = float(np.mean(np.all(queries[1:] == queries[:-1], axis=1)))
     return Profile("LWR controller step (n = 2, k = 10)", parts, step_ns, notes)
