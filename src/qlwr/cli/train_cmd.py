@@ -68,6 +68,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "--workers", type=int, default=None, help="processes for --seeds (default: cores)"
     )
     p.add_argument(
+        "--cluster",
+        default=None,
+        metavar="SPEC",
+        help="with --seeds: 'local' (processes, default), 'local-cluster' (Dask on this "
+        "machine) or a Dask scheduler tcp://HOST:PORT; each seed one task",
+    )
+    p.add_argument(
         "--checkpoint-every",
         type=parse_count,
         default=None,
@@ -361,13 +368,16 @@ def _parallel(args: argparse.Namespace) -> int:
         line.show(parallel_progress(account(latest)))
 
     if not args.quiet:
-        print(
-            f"training {len(configs)} seeds on up to {args.workers or 'all'} cores "
-            f"below {args.out} ...",
-            flush=True,
+        where = (
+            f"up to {args.workers or 'all'} cores"
+            if args.cluster in (None, "local")
+            else f"the Dask cluster {args.cluster}"
         )
+        print(f"training {len(configs)} seeds on {where} below {args.out} ...", flush=True)
     try:
-        rows = train_many(configs, args.out, args.resume, args.workers, progress)
+        rows = train_many(
+            configs, args.out, args.resume, args.workers, progress, cluster=args.cluster
+        )
     finally:
         line.close()
     for r in rows:
@@ -427,6 +437,14 @@ def _check_options(args: argparse.Namespace) -> None:
     cell = getattr(args, "coverage_cell", None)
     if cell is not None and not (math.isfinite(cell) and cell >= 0):
         raise ValueError(f"--coverage-cell: expected metres >= 0 (0 turns it off), got {cell}")
+    cluster = getattr(args, "cluster", None)
+    if cluster is not None:
+        from qlwr.sweeps.cluster import check_cluster, parse_spec
+
+        if getattr(args, "seeds", None) is None:
+            raise ValueError("--cluster: only applies with --seeds")
+        if parse_spec(cluster) == "remote":
+            check_cluster(cluster)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,4 +1,4 @@
-"""Several independent seeds trained at once, one process per local core.
+"""Several independent seeds trained at once, one process per local core or through Dask.
 
 Each seed is an ordinary run (:func:`~qlwr.learn.trainer.open_run`) in its own folder
 ``<out>/<arena>__qlearning__seed<k>``, so any of them can be resumed, inspected or
@@ -7,6 +7,13 @@ and threads on every platform); they load the compiled kernels from numba's cach
 Progress (:class:`~qlwr.learn.trainer.TrainProgress`) comes back through a queue
 handed to the workers; :class:`SeedsAccount` turns the seeds' latest progress into
 what the whole call has done and has left (:class:`SeedsProgress`).
+
+With ``cluster`` (``"local-cluster"`` or ``"tcp://HOST:PORT"``, as for the evaluation
+sweeps, :func:`qlwr.sweeps.cluster.get_executor`) each seed is one Dask task that
+writes its run folder where the command says, so the workers must see that folder
+(the same machine, or a shared file system). Progress then comes from the seeds'
+checkpoints, read by the driver; Ctrl-C cancels the queued seeds and the running
+ones keep their last checkpoint, from which ``resume`` continues.
 """
 
 from __future__ import annotations
@@ -27,6 +34,7 @@ from qlwr._workers import pool_finish_s, stop_process_pool, worker_initializer
 from qlwr.learn.trainer import TrainConfig, TrainProgress, checkpoint_step, open_run
 
 _REPORT_EVERY_S = 0.5  # seconds between progress messages from one worker
+_POLL_S = 2.0  # seconds between the driver's looks at the seeds' checkpoints (Dask)
 _LOG = logging.getLogger(__name__)
 
 
@@ -139,7 +147,8 @@ def _init_worker(report, parent: int) -> None:
 
 
 def _train_one(config_dict: dict[str, Any], run_dir: str, resume: bool) -> dict:
-    """Worker: train one seed to the end; top level so that ``spawn`` can import it."""
+    """Worker: train one seed to the end; top level so that ``spawn`` can import it.
+    Also a Dask task, where no progress queue is set (the driver reads checkpoints)."""
     report = _REPORT
     config = TrainConfig.from_dict(config_dict)
     trainer = open_run(config, run_dir, resume)
@@ -218,12 +227,20 @@ def train_many(
     resume: bool = False,
     workers: int | None = None,
     progress: Callable[[dict[int, TrainProgress]], None] | None = None,
+    cluster: str | None = None,
 ) -> list[dict[str, Any]]:
-    """Train every config (distinct seeds) in parallel; see :func:`train_seeds`."""
+    """Train every config (distinct seeds) in parallel; see :func:`train_seeds`.
+
+    ``cluster`` ``None`` or ``"local"`` trains on local processes; ``"local-cluster"``
+    or ``"tcp://HOST:PORT"`` through Dask (see the module docstring), ``workers``
+    then being the ``LocalCluster``'s worker processes.
+    """
     seeds = [c.seed for c in configs]
     if not seeds or len(set(seeds)) != len(seeds):
         raise ValueError(f"configs: expected distinct seeds, got {seeds}")
     Path(out_dir).mkdir(parents=True, exist_ok=True)
+    if cluster not in (None, "local"):
+        return _train_on_cluster(configs, out_dir, resume, workers, progress, cluster)
     ctx = mp.get_context("spawn")
     latest: dict[int, TrainProgress] = {}
     results: dict[int, dict] = {}
@@ -246,14 +263,7 @@ def train_many(
         while pending:
             done, pending = wait(pending, timeout=_REPORT_EVERY_S, return_when=FIRST_COMPLETED)
             _drain(report, latest)
-            for fut in done:
-                seed = futures[fut]
-                try:
-                    results[seed] = fut.result()
-                except Exception as exc:  # report every failed seed, not just the first
-                    errors[seed] = exc
-                    # Said now, not only when the other seeds are done hours later.
-                    _LOG.error("seed %d failed: %s: %s", seed, type(exc).__name__, exc)
+            _collect(done, futures, results, errors)
             if progress is not None and latest:
                 progress(dict(latest))
         _drain(report, latest)
@@ -262,10 +272,101 @@ def train_many(
         stop_process_pool(pool)
         raise
     pool.shutdown(wait=True)
+    _raise_failures(errors, len(seeds))
+    return [results[s] for s in seeds]
+
+
+def _collect(
+    done: set, futures: dict, results: dict[int, dict], errors: dict[int, BaseException]
+) -> None:
+    """The result or the error of every finished seed (``futures``: future -> seed)."""
+    for fut in done:
+        seed = futures[fut]
+        try:
+            results[seed] = fut.result()
+        except Exception as exc:  # report every failed seed, not just the first
+            errors[seed] = exc
+            # Said now, not only when the other seeds are done hours later.
+            _LOG.error("seed %d failed: %s: %s", seed, type(exc).__name__, exc)
+
+
+def _raise_failures(errors: dict[int, BaseException], n_seeds: int) -> None:
     if errors:
         lines = "; ".join(f"seed {s}: {type(e).__name__}: {e}" for s, e in sorted(errors.items()))
-        raise RuntimeError(f"{len(errors)} of {len(seeds)} seeds failed: {lines}")
-    return [results[s] for s in seeds]
+        raise RuntimeError(f"{len(errors)} of {n_seeds} seeds failed: {lines}")
+
+
+def _checkpointed(run_dir: str, default: int) -> int:
+    """The step of ``run_dir``'s checkpoint, or ``default`` while it cannot be read (not
+    there yet, or being replaced this moment)."""
+    try:
+        return checkpoint_step(run_dir)
+    except Exception:
+        return default
+
+
+def _checkpoint_progress(
+    config: TrainConfig, run_dir: str, start: tuple[int, float], seen: tuple[int, float], now: float
+) -> tuple[TrainProgress | None, tuple[int, float]]:
+    """A seed's progress as its latest checkpoint tells it, and the new ``seen``.
+
+    ``start`` is the checkpointed step and the time when the call began, ``seen`` the
+    last checkpointed step the driver saw and when it first saw it. The rate is that of
+    the checkpoints (from ``start`` to ``seen``), the ETA counts from when the latest
+    one appeared; ``None`` before the first checkpoint of this call.
+    """
+    step = _checkpointed(run_dir, seen[0])
+    if step > seen[0]:
+        seen = (step, now)
+    first, t0 = start
+    step, t_seen = seen
+    if step <= first:
+        return None, seen
+    rate = (step - first) / max(t_seen - t0, 1e-9)
+    eta = max((config.steps - step) / rate - (now - t_seen), 0.0)
+    return TrainProgress(step, config.steps, rate, now - t0, eta, 0, math.nan, 0), seen
+
+
+def _train_on_cluster(
+    configs: Sequence[TrainConfig],
+    out_dir: os.PathLike[str] | str,
+    resume: bool,
+    workers: int | None,
+    progress: Callable[[dict[int, TrainProgress]], None] | None,
+    cluster: str,
+) -> list[dict[str, Any]]:
+    """:func:`train_many` through a Dask cluster: one task per seed."""
+    from qlwr.sweeps.cluster import get_executor
+
+    by_seed = {c.seed: c for c in configs}
+    runs = {c.seed: str(run_dir_for(c, out_dir)) for c in configs}
+    now = time.monotonic()
+    start = {seed: (_checkpointed(d, 0), now) for seed, d in runs.items()}
+    seen = dict(start)
+    results: dict[int, dict] = {}
+    errors: dict[int, BaseException] = {}
+    with get_executor(cluster, n_workers=workers) as executor:
+        # On a Dask worker _train_one has no progress queue: the driver reads checkpoints.
+        futures = {
+            executor.submit(_train_one, c.to_dict(), runs[c.seed], resume): c.seed for c in configs
+        }
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, timeout=_POLL_S, return_when=FIRST_COMPLETED)
+            _collect(done, futures, results, errors)
+            if progress is not None:
+                t = time.monotonic()
+                latest = {}
+                for seed in (futures[fut] for fut in pending):
+                    p, seen[seed] = _checkpoint_progress(
+                        by_seed[seed], runs[seed], start[seed], seen[seed], t
+                    )
+                    if p is not None:
+                        latest[seed] = p
+                if latest:
+                    progress(latest)
+    _raise_failures(errors, len(configs))
+    return [results[c.seed] for c in configs]
 
 
 def _drain(report, latest: dict[int, TrainProgress]) -> None:
