@@ -217,3 +217,53 @@ def test_a_report_of_a_store_without_runs_says_so_and_writes_nothing(
     assert not out.exists() and not (tmp_path / "x.csv").exists()
     assert main(["report", str(store_path), "--sweep", "nope"]) == 2
     assert "--sweep 'nope': not a sweep of" in capsys.readouterr().err
+
+
+def test_the_checksum_does_not_depend_on_the_batches(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import qlwr.sweeps.store_export as store_export
+
+    store_path = tmp_path / "results.sqlite"
+    _fill(store_path, n_conditions=2, runs=4)
+    monkeypatch.setattr(store_export, "_EXPORT_BATCH_ROWS", 3)  # 8 runs: three batches
+    path = tmp_path / "runs.parquet"
+    assert write_export(store_path, path, SWEEP) == 8
+    with ResultsStore(store_path, readonly=True) as store:
+        assert _same(read_export(path).runs, store.runs(SWEEP))
+
+
+def test_a_version_2_export_is_checked_batch_by_batch() -> None:
+    import pyarrow as pa
+
+    from qlwr.sweeps.store_schema import _EXPORT_BATCH_ROWS, export_digest, legacy_batches
+
+    table = pa.table({"steps": list(range(2 * _EXPORT_BATCH_ROWS + 5))})
+    written = [table.slice(0, _EXPORT_BATCH_ROWS), table.slice(_EXPORT_BATCH_ROWS)]
+    written = [written[0], *legacy_batches(written[1])]  # as the writer's fetchmany cut it
+    assert [t.num_rows for t in written] == [_EXPORT_BATCH_ROWS, _EXPORT_BATCH_ROWS, 5]
+    v2 = export_digest({}, written, schema_per_table=True)
+    assert export_digest({}, legacy_batches(table), schema_per_table=True) == v2
+    assert export_digest({}, [table], schema_per_table=True) != v2  # one schema line
+    assert export_digest({}, [table]) == export_digest({}, written)  # version 3: any batches
+
+
+COMMITTED_EXPORT = Path(__file__).parents[1] / "docs/results/thesis-scale/results.parquet"
+
+
+def test_the_committed_thesis_scale_export_reads_back() -> None:
+    if not COMMITTED_EXPORT.exists():
+        pytest.skip("not in this checkout")
+    ex = read_export(COMMITTED_EXPORT)
+    assert len(ex.runs) == 198_600 and ex.sweep["sweep_id"] == "reproduce"
+
+
+def test_a_design_export_is_refused_in_one_line_before_any_figure(tmp_path: Path, capsys) -> None:
+    if not COMMITTED_EXPORT.exists():
+        pytest.skip("not in this checkout")
+    out = tmp_path / "report"
+    assert main(["report", str(COMMITTED_EXPORT), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "the export of a design" in err[0]
+    assert "results.sqlite" in err[0]
+    assert not out.exists()

@@ -47,13 +47,14 @@ import numpy as np
 
 from qlwr.sweeps.store import ResultsStore
 from qlwr.sweeps.store_rows import runs_array
-from qlwr.sweeps.store_schema import RUN_COLUMNS, export_digest
+from qlwr.sweeps.store_schema import RUN_COLUMNS, export_digest, legacy_batches
 
 EXPORT_FORMAT = "qlwr sweep export"
-EXPORT_VERSION = 2
+EXPORT_VERSION = 3
 """Bumped whenever a reader of an older version could misread the file. Version 2
-adds the checksum (:data:`CHECKSUM_KEY`); version 1 files, which have none, are still
-read."""
+adds the checksum (:data:`CHECKSUM_KEY`); version 3 hashes the schema once rather than
+once per batch of 65,536 rows, so the checksum no longer depends on the batching.
+Versions 1 (no checksum) and 2 (checked batch by batch, as written) are still read."""
 
 METADATA_KEY = "qlwr.sweep_export"
 """The key of the Parquet schema metadata that holds the export's JSON."""
@@ -222,10 +223,10 @@ def read_export(path: str | os.PathLike[str]) -> SweepExport:
         raise ValueError(f"{path}: its {METADATA_KEY} metadata is not JSON ({exc})") from None
     if not isinstance(meta, dict):
         raise ValueError(f"{path}: its {METADATA_KEY} metadata is not a JSON object; {damaged}")
-    if meta.get("format") != EXPORT_FORMAT or meta.get("version") not in (1, EXPORT_VERSION):
+    if meta.get("format") != EXPORT_FORMAT or meta.get("version") not in (1, 2, EXPORT_VERSION):
         raise ValueError(
             f"{path}: export format {meta.get('format')!r} version {meta.get('version')!r}; "
-            f"this qlwr reads {EXPORT_FORMAT!r} version {EXPORT_VERSION}"
+            f"this qlwr reads {EXPORT_FORMAT!r} versions 1 to {EXPORT_VERSION}"
         )
     try:
         table = pf.read()
@@ -236,7 +237,10 @@ def read_export(path: str | os.PathLike[str]) -> SweepExport:
         text = {
             k.decode("utf-8", "replace"): v.decode("utf-8", "replace") for k, v in file_meta.items()
         }
-        if stored != export_digest(text, [table]):
+        # Version 2's writer hashed the schema once per batch of rows, version 3's once.
+        legacy = meta["version"] == 2
+        tables = legacy_batches(table) if legacy else [table]
+        if stored != export_digest(text, tables, schema_per_table=legacy):
             raise ValueError(f"{path}: {damaged}")
     columns = [table.column(c).to_pylist() for c in RUN_COLUMNS]
     censored = RUN_COLUMNS.index("censored")

@@ -88,6 +88,15 @@ def inputs_from_export(export_path: str | Path, sweep_id: str | None = None) -> 
         raise ValueError(
             f"{ex.path}: holds sweep {ex.sweep['sweep_id']!r}, not the --sweep {sweep_id!r}"
         )
+    from qlwr.experiments.design_report import is_design_sweep
+
+    if is_design_sweep(ex.sweep):
+        # Its cells' sections need the cells' folders beside the store, which the export
+        # does not carry: refused before any figure is drawn.
+        raise ValueError(
+            f"{ex.path}: the export of a design; its report, a section per cell, is rendered "
+            f"from the design's store: qlwr report {Path(ex.path).parent / ex.store_file}"
+        )
     groups = ex.groups()
     names = _arena_names(ex.sweep.get("config", {}), groups)
     return ReportInputs(

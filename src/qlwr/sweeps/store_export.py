@@ -115,10 +115,14 @@ def export_parquet(
 
     def tables() -> Iterator[Any]:
         cur = select_export(conn, sweep_id)
+        any_rows = False
         while batch := cur.fetchmany(_EXPORT_BATCH_ROWS):
+            any_rows = True
             columns = dict(zip(EXPORT_COLUMNS, map(list, zip(*batch, strict=True)), strict=True))
             columns["censored"] = [bool(v) for v in columns["censored"]]
             yield pa.table(columns, schema=schema)
+        if not any_rows:  # the digest hashes the schema with the first table
+            yield schema.empty_table()
 
     meta = {str(k): str(v) for k, v in (metadata or {}).items()}
     if checksum_key is not None:

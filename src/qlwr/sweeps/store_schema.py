@@ -161,7 +161,9 @@ def is_csv_export(path: str | os.PathLike[str]) -> bool:
         return False
 
 
-def export_digest(metadata: Mapping[str, str], tables: Iterable[Any]) -> str:
+def export_digest(
+    metadata: Mapping[str, str], tables: Iterable[Any], *, schema_per_table: bool = False
+) -> str:
     """Hex SHA-256 of an export's metadata and rows, however the rows are batched.
 
     Parameters
@@ -169,7 +171,11 @@ def export_digest(metadata: Mapping[str, str], tables: Iterable[Any]) -> str:
     metadata
         The file's schema metadata, without the checksum itself.
     tables
-        The rows as pyarrow tables, in file order.
+        The rows as pyarrow tables, in file order; the schema is hashed with the
+        first one (a writer with no rows passes one empty table).
+    schema_per_table
+        Hash the schema with every table, as the writer of export version 2 did, one
+        table per :data:`_EXPORT_BATCH_ROWS` rows: what reading such a file checks.
 
     Returns
     -------
@@ -179,12 +185,21 @@ def export_digest(metadata: Mapping[str, str], tables: Iterable[Any]) -> str:
     h = hashlib.sha256()
     for key in sorted(metadata):
         h.update(json.dumps([key, metadata[key]]).encode("utf-8") + b"\n")
+    first = True
     for table in tables:
-        h.update(json.dumps([str(t) for t in table.schema]).encode("utf-8") + b"\n")
+        if first or schema_per_table:
+            h.update(json.dumps([str(t) for t in table.schema]).encode("utf-8") + b"\n")
+        first = False
         for row in table.to_pylist():
             h.update(json.dumps(list(row.values()), separators=(",", ":")).encode("utf-8"))
             h.update(b"\n")
     return h.hexdigest()
+
+
+def legacy_batches(table: Any) -> list[Any]:
+    """``table`` cut where the writer of export version 2 cut its batches."""
+    step = _EXPORT_BATCH_ROWS
+    return [table.slice(i, step) for i in range(0, table.num_rows, step)]
 
 
 class StoreError(ValueError):
@@ -267,4 +282,5 @@ __all__ = [
     "StoreError",
     "export_digest",
     "is_csv_export",
+    "legacy_batches",
 ]
