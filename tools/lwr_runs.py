@@ -50,13 +50,18 @@ def main() -> None:
     steps = int(res.steps.sum())
     print(f"{steps:,} steps in {cpu:.2f} s of CPU: {steps / cpu:,.0f} steps/s; digest {digest}")
     if args.policy:
+        import numpy as np
+
+        from qlwr.control.policy import C_IWORK, C_WORK
         from qlwr.profile import _ns, _time_policy, record
         from qlwr.sim.rng import make_state
 
-        time.perf_counter = time.process_time  # _ns times with perf_counter
         spec = ctrl.kernel_spec()
         traj = record(world, spec, 100_000)
-        ns = [_ns(_time_policy, 100_000, traj.obs_before, make_state(9), spec) for _ in range(7)]
+        work = np.zeros(int(spec.cparams[C_WORK]))
+        iwork = np.zeros(int(spec.cparams[C_IWORK]), dtype=np.int64)
+        args_ = (traj.obs_before, make_state(9), spec, work, iwork)
+        ns = [_ns(_time_policy, 100_000, *args_) for _ in range(7)]
         print(f"policy: {statistics.median(ns):,.0f} ns per call (median of 7)")
 
 
