@@ -28,7 +28,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-SHIPPED = ["arena1", "arena2", "arena3"]
+SHIPPED = ["arena1", "arena1-quad", "arena2", "arena2-quad", "arena3", "arena3-quad"]
 
 
 # --------------------------------------------------------------------------------------
@@ -167,6 +167,21 @@ def rotate_cw(points: np.ndarray, deg: float, centre: np.ndarray) -> np.ndarray:
 
 def test_list_arenas() -> None:
     assert list_arenas() == SHIPPED
+
+
+@pytest.mark.parametrize("name", ["arena1-quad", "arena2-quad", "arena3-quad"])
+def test_the_quad_arenas_have_4_cornered_obstacles_and_a_square_wall(name: str) -> None:
+    from qlwr.sim.arena_check import check_arena_data
+
+    text = resources.files("qlwr.arenas").joinpath(f"{name}.toml").read_text()
+    data = tomllib.loads(text)
+    assert data["obstacle_corners"] == 4
+    spec = check_arena_data(data, f"package:{name}")
+    assert len(spec.wall) == 4 and all(len(o) == 4 for o in spec.obstacles)
+    # The declaration is what refuses a triangle: the same file with one is refused.
+    data["obstacles"][0]["vertices"] = data["obstacles"][0]["vertices"][:3]
+    with pytest.raises(ArenaError, match=r"obstacles\[0\]\.vertices: the obstacle has 3"):
+        check_arena_data(data, f"package:{name}")
 
 
 @pytest.mark.parametrize("name", SHIPPED)
@@ -461,7 +476,7 @@ def test_unknown_name_lists_shipped(tmp_path: Path) -> None:
     assert "arena9" in msg
     for name in SHIPPED:
         assert name in msg
-    with pytest.raises(ArenaError, match="arena1, arena2, arena3"):
+    with pytest.raises(ArenaError, match="arena1, arena1-quad, arena2"):
         load_arena(tmp_path / "missing.toml")
 
 
@@ -659,6 +674,18 @@ ERROR_CASES: list[tuple[str, Any, str, str]] = [
         _set("obstacles.0.reflectivity", "white"),
         "obstacles[0].reflectivity",
         "string 'white'",
+    ),
+    (
+        "obstacle_corners not an integer",
+        _set("obstacle_corners", 2.5),
+        "obstacle_corners",
+        "an integer of at least 3",
+    ),
+    (
+        "a triangle where 4 corners are required",
+        _set("obstacle_corners", 4),
+        "obstacles[1].vertices",
+        "the obstacle has 3 corners",
     ),
     ("wall missing", _set("wall", _DELETE), "wall", "missing [wall] table"),
     ("wall not a table", _set("wall", 3), "wall", "a [wall] table"),

@@ -32,7 +32,15 @@ if TYPE_CHECKING:
 PACKAGE_PREFIX = "package:"
 """Start of the ``source`` of a shipped arena: ``"package:arena1"``."""
 
-_TOP_KEYS = ("name", "description", "rotate_deg", "reflectivity", "wall", "obstacles")
+_TOP_KEYS = (
+    "name",
+    "description",
+    "rotate_deg",
+    "reflectivity",
+    "obstacle_corners",
+    "wall",
+    "obstacles",
+)
 MAX_VERTICES = 1_000
 """The most vertices of one polygon (the layout checks compare every pair of edges)."""
 
@@ -326,6 +334,15 @@ def check_arena_data(data: Mapping[str, Any], source: str) -> ArenaSpec:
         data.get("rotate_deg", 0.0), "rotate_deg", "a finite number of degrees (clockwise)"
     )
     default_refl = v.reflectivity(data.get("reflectivity", 1.0), "reflectivity")
+    corners = data.get("obstacle_corners")
+    if corners is not None and (
+        isinstance(corners, bool) or not isinstance(corners, int) or corners < 3
+    ):
+        raise v.fail(
+            "obstacle_corners",
+            f"got {corners!r}",
+            "an integer of at least 3 (every obstacle must have this many corners)",
+        )
 
     if "wall" not in data:
         raise v.fail("wall", "missing [wall] table", "a [wall] table with vertices = [[x, y], ...]")
@@ -364,7 +381,14 @@ def check_arena_data(data: Mapping[str, Any], source: str) -> ArenaSpec:
             v.string(tab["name"], f"{f}.name")
         if "vertices" not in tab:
             raise v.fail(f"{f}.vertices", "missing", "vertices = [[x, y], ...] in every obstacle")
-        obstacles.append(v.polygon(tab["vertices"], f"{f}.vertices"))
+        poly = v.polygon(tab["vertices"], f"{f}.vertices")
+        if corners is not None and len(poly) != corners:
+            raise v.fail(
+                f"{f}.vertices",
+                f"the obstacle has {len(poly)} corners",
+                f"{corners} corners, as the arena's obstacle_corners requires",
+            )
+        obstacles.append(poly)
         obs_refl.append(v.reflectivity(tab.get("reflectivity", default_refl), f"{f}.reflectivity"))
 
     _check_layout(v, wall, obstacles)
