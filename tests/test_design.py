@@ -602,3 +602,24 @@ def test_cells_are_named_and_an_unfinished_extended_cell_is_refused(tmp_path, ca
     assert main(["reproduce", "--out", str(out), "--cells", "big"]) == 2
     assert "--cells: only applies with --design" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_train_only_trains_the_tables_and_a_resume_evaluates_them(tmp_path, capsys):
+    design = _write_design(tmp_path, TINY.split("[[cells]]\nname = \"big\"")[0])
+    out = tmp_path / "out"
+    argv = ["reproduce", "--design", str(design), "--out", str(out)]
+    assert main([*argv, "--train-only"]) == 0
+    assert capsys.readouterr().out.strip() == str(out / "run.json")
+    trained = sorted(p.name for p in (out / "runs" / "small").iterdir())
+    assert trained == ["arena1__qlearning__seed0", "arena1__qlearning__seed1"]
+    assert not (out / "results.sqlite").exists() and not (out / "report.md").exists()
+    record = json.loads((out / "run.json").read_text())
+    assert not record["complete"] and "first_collision" not in record["stages"]
+    before = _digest(out / "runs" / "small" / "arena1__qlearning__seed0")
+    assert main([*argv, "--resume"]) == 0
+    assert (out / "report.md").exists()
+    record = json.loads((out / "run.json").read_text())
+    assert record["complete"] and record["stage_status"]["small/train_arena1"] == "already done"
+    assert _digest(out / "runs" / "small" / "arena1__qlearning__seed0") == before
+    assert main(["reproduce", "--out", str(tmp_path / "other"), "--train-only"]) == 2
+    assert "--train-only: only applies with --design" in capsys.readouterr().err

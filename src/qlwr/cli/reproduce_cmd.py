@@ -38,6 +38,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "store keeps the whole design and a later --resume adds the others",
     )
     p.add_argument(
+        "--train-only",
+        action="store_true",
+        help="with --design: train the cells' tables and stop before the evaluation "
+        "(a later --resume evaluates them)",
+    )
+    p.add_argument(
         "--quick",
         action="store_true",
         help="the same pipeline on a small budget (minutes on two cores)",
@@ -103,6 +109,8 @@ def run(args: argparse.Namespace) -> int:
         return _design(args)
     if args.cells is not None:
         raise ValueError("--cells: only applies with --design")
+    if args.train_only:
+        raise ValueError("--train-only: only applies with --design")
     if args.dqn_steps is not None and not args.extended:
         raise ValueError("--dqn-steps: only applies with --extended")
     for flag, value in (("--curves", args.curves), ("--limits", args.limits)):
@@ -165,7 +173,8 @@ def _design(args: argparse.Namespace) -> int:
         resume=args.resume,
         command=getattr(args, "command_line", None),
         cells=args.cells,
+        train_only=args.train_only,
     )
-    print(f"report: {report}", file=sys.stderr)
+    print(f"{'record' if args.train_only else 'report'}: {report}", file=sys.stderr)
     print(report)
     return 0

@@ -246,6 +246,7 @@ def reproduce_design(
     log: Callable[[str], None] = _log,
     command: Sequence[str] | None = None,
     cells: Sequence[str] | None = None,
+    train_only: bool = False,
 ) -> Path:
     """Train, evaluate and report the cells of ``design`` into ``out_dir``.
 
@@ -268,11 +269,14 @@ def reproduce_design(
     cells
         The names of the cells to train and evaluate now (default: every cell); the
         store keeps the whole design, so later invocations add the others.
+    train_only
+        Train (or resume) the chosen cells' tables and stop before the evaluation; a
+        later invocation with ``resume`` finds them trained and evaluates them.
 
     Returns
     -------
     Path
-        The report.
+        The report, or with ``train_only`` the folder's ``run.json``.
 
     Raises
     ------
@@ -300,7 +304,7 @@ def reproduce_design(
     with FolderLock(out, "qlwr reproduce"):
         argv = list(sys.argv if command is None else command)
         record = DesignRunRecord(out, design, argv, cluster, [c.name for c in chosen])
-        return _reproduce_design(out, design, chosen, cluster, resume, log, record)
+        return _reproduce_design(out, design, chosen, cluster, resume, log, record, train_only)
 
 
 def _reproduce_design(
@@ -311,6 +315,7 @@ def _reproduce_design(
     resume: bool,
     log: Callable[[str], None],
     record: DesignRunRecord,
+    train_only: bool = False,
 ) -> Path:
     from qlwr.experiments.design_report import (
         cell_notes,
@@ -331,6 +336,10 @@ def _reproduce_design(
         if copied and not before and record.stage_status.get(stage) == CONTINUED:
             # Continued from the copies made just now, not from an earlier invocation.
             record.add_stage(stage, record.stages[stage], RAN)
+    if train_only:
+        record.save()
+        log(f"trained {len(chosen)} cells; --resume without --train-only evaluates them")
+        return record.path
     first = design.cells[0].protocol
     with ResultsStore(store_path) as store:
         store.create_sweep(SWEEP_ID, design_config(design), code_version(), resume=resume)
