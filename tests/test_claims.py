@@ -241,3 +241,35 @@ def test_other_arenas_do_no_worse_both_ways(other, verdict):
     ]
     found = named(groups, "the other arenas do no worse", arenas=(ARENA, arena2))
     assert found.verdict == verdict, found.evidence
+
+
+def _with_onsets(g, onset):
+    """``g`` with stall onsets recorded: ``onset`` for its stalled runs, 0 for the rest."""
+    for r in g.seeds.values():
+        r.stall_onset = np.where(r.censored & (r.tail_extent_m == 0.0), onset, 0).astype(np.int64)
+    return g
+
+
+ONSET_TEXT = "LWR (n = 2) beats the Q-table in every arena (stalled runs scored as failures from"
+
+
+def test_stalls_scored_from_their_onset_turn_a_win_into_a_loss():
+    # A fifth of LWR's runs stall early and sit at the cap: censored, they win it the claim;
+    # scored from the onset (step 300), they lose it.
+    table = _with_onsets(group("table", 3000, 20.0), 300)
+    lwr = _with_onsets(group("lwr", 3200, 22.0, stalled=0.2, power=2.0, seed=1), 300)
+    assert claim([table, lwr], "steps").verdict == "reproduced"
+    onset = named([table, lwr], ONSET_TEXT)
+    assert onset.verdict == "contradicted", onset.evidence
+    # Stalls that begin late change nothing: the onset scoring agrees with the censored one.
+    late = _with_onsets(group("lwr", 3200, 22.0, stalled=0.2, power=2.0, seed=1), CAP - 10)
+    assert named([table, late], ONSET_TEXT).verdict == "reproduced"
+
+
+def test_onsets_a_store_did_not_record_are_not_judged():
+    table, lwr = group("table", 3000, 20.0), group("lwr", 5000, 35.0, power=2.0, seed=1)
+    for g in (table, lwr):
+        for r in g.seeds.values():
+            r.stall_onset = np.full(len(r.steps), -1, dtype=np.int64)
+    c = named([table, lwr], ONSET_TEXT)
+    assert c.verdict == "not judged" and "stall onsets not recorded" in c.evidence

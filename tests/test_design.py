@@ -605,7 +605,7 @@ def test_cells_are_named_and_an_unfinished_extended_cell_is_refused(tmp_path, ca
 
 
 def test_train_only_trains_the_tables_and_a_resume_evaluates_them(tmp_path, capsys):
-    design = _write_design(tmp_path, TINY.split("[[cells]]\nname = \"big\"")[0])
+    design = _write_design(tmp_path, TINY.split('[[cells]]\nname = "big"')[0])
     out = tmp_path / "out"
     argv = ["reproduce", "--design", str(design), "--out", str(out)]
     assert main([*argv, "--train-only"]) == 0

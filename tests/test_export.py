@@ -47,6 +47,7 @@ def _fill(path: Path, n_conditions: int, runs: int, seed: int = 1) -> None:
                         "worker": "host:1",
                         "metres": float(rng.uniform(0, 100)),
                         "tail_extent_m": float(rng.uniform(0, 1)) if cens else None,
+                        "stall_onset": int(rng.choice([0, 0, 0, rng.integers(1, 100_000)])),
                     }
                 )
             store.write_chunk(SWEEP, f"{cid}/0", rows, condition_id=cid, first_run=0)
@@ -82,6 +83,7 @@ def test_export_round_trips_every_record(tmp_path: Path) -> None:
         assert ex.conditions == store.conditions(SWEEP)
         assert ex.metrics == store.metrics(SWEEP)
         assert _same(ex.runs, store.runs(SWEEP))
+    assert (ex.runs["stall_onset"] > 0).any() and (ex.runs["stall_onset"] == 0).any()
     assert ex.store_file == "results.sqlite"
     assert ex.mechanism["runs"] == 3 and np.isnan(ex.mechanism["x"])
     assert ex.sensitivity is None and ex.notes == [] and ex.figures == {}
@@ -256,6 +258,7 @@ def test_the_committed_thesis_scale_export_reads_back() -> None:
         pytest.skip("not in this checkout")
     ex = read_export(COMMITTED_EXPORT)
     assert len(ex.runs) == 198_600 and ex.sweep["sweep_id"] == "reproduce"
+    assert (ex.runs["stall_onset"] == -1).all()  # version 2: onsets not recorded
 
 
 def test_a_design_export_is_refused_in_one_line_before_any_figure(tmp_path: Path, capsys) -> None:

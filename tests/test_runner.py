@@ -140,7 +140,7 @@ def expected_rows(chunks: list[Chunk], work=toy_work) -> list[dict[str, Any]]:
     """The rows of an uninterrupted run, computed serially in this process."""
     quick = [dataclasses.replace(c, payload={**c.payload, "sleep_s": 0}) for c in chunks]
     # Optional columns a work function leaves out are stored as NULL.
-    empty = {"metres": None, "tail_extent_m": None}
+    empty = {"metres": None, "tail_extent_m": None, "stall_onset": None}
     rows = [{**empty, **r, "condition_id": c.condition_id} for c in quick for r in work(c)]
     return sorted((_comparable(r) for r in rows), key=lambda r: (r["condition_id"], r["run_index"]))
 

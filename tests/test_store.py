@@ -489,3 +489,75 @@ def test_n_runs_counts_a_sweeps_runs(tmp_path):
         ]
         s.write_chunk("demo", f"{cid}/0", rows, condition_id=cid, first_run=0)
         assert s.n_runs("demo") == s.n_runs() == 2 and s.n_runs("other") == 0
+
+
+# --------------------------------------------------------------------------------------
+# stall onsets, and stores of schema version 2 (before them)
+# --------------------------------------------------------------------------------------
+
+
+def _version2_store(path: Path) -> None:
+    """A store as schema version 2 made it: ``runs`` without ``stall_onset``."""
+    from qlwr.sweeps.store_schema import _SCHEMA
+
+    old = "\n".join(line for line in _SCHEMA.splitlines() if "stall_onset" not in line)
+    assert old != _SCHEMA
+    conn = sqlite3.connect(path)
+    conn.executescript(old)
+    conn.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+    conn.execute("PRAGMA user_version = 2")
+    conn.commit()
+    conn.close()
+
+
+def test_stall_onsets_are_stored_and_read_back(store: ResultsStore, cids: list[str]) -> None:
+    rows = [_row(0, stall_onset=0), _row(1, stall_onset=4_321), _row(2, censored=True)]
+    store.write_chunk(SWEEP, "c", rows, condition_id=cids[0], first_run=0)
+    got = store.runs(SWEEP, cids[0])
+    assert got["stall_onset"].tolist() == [0, 4_321, -1]  # -1: not recorded (NULL)
+    assert [r["stall_onset"] for r in store.runs(SWEEP, cids[0], as_dicts=True)] == [0, 4_321, None]
+    with pytest.raises(StoreError, match="stall_onset must be >= 0"):
+        store.write_chunk(SWEEP, "d", [_row(3, stall_onset=-2)], condition_id=cids[1])
+
+
+def test_a_version_2_store_is_read_then_migrated_when_written(tmp_path: Path) -> None:
+    path = tmp_path / "old.sqlite"
+    _version2_store(path)
+    with ResultsStore(path) as old:
+        old.create_sweep(SWEEP, CONFIG, code_version="0.1.0+gtest")
+        cid = old.add_condition(SWEEP, Condition("qtable", "arena1", "arena1", train_seed=0))
+        # Rows as version 2 wrote them, straight into its table.
+        old._conn.execute(
+            "INSERT INTO runs (sweep_id, condition_id, run_index, start_seed, x0, y0, theta0,"
+            " steps, censored) VALUES (?, ?, 0, 1, 0.5, 0.5, 0.0, 100000, 1)",
+            (SWEEP, cid),
+        )
+        old._conn.commit()
+        assert old.schema_version == 2
+        assert old.runs(SWEEP)["stall_onset"].tolist() == [-1]
+        old.write_chunk(SWEEP, "c1", [_row(1, stall_onset=7)], condition_id=cid)
+        assert old.schema_version == SCHEMA_VERSION
+        assert old.runs(SWEEP)["stall_onset"].tolist() == [-1, 7]  # the old row kept
+    with ResultsStore(path) as again:
+        assert again.schema_version == SCHEMA_VERSION and again.n_runs(SWEEP) == 2
+
+
+def test_a_version_1_store_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "v1.sqlite"
+    _version2_store(path)
+    conn = sqlite3.connect(path)
+    conn.execute("PRAGMA user_version = 1")
+    conn.commit()
+    conn.close()
+    with pytest.raises(StoreError, match="version 1 is older than 2 and cannot be migrated"):
+        ResultsStore(path)
+
+
+def test_the_published_version_2_store_reads_without_onsets() -> None:
+    path = Path(__file__).resolve().parents[1] / "docs/results/thesis-scale/results.sqlite"
+    before = path.read_bytes()[:100]
+    with ResultsStore(path, readonly=True) as published:
+        assert published.schema_version == 2
+        runs = published.runs(published.sweeps()[0]["sweep_id"])
+        assert len(runs) > 100_000 and (runs["stall_onset"] == -1).all()
+    assert path.read_bytes()[:100] == before

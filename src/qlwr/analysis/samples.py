@@ -9,12 +9,10 @@ from typing import Any
 
 import numpy as np
 
+from qlwr.control.evaluate import STALL_EXTENT_M
+
 NO_SEED = -1
 """Seed key of a condition without a training seed (random, always forward)."""
-
-STALL_EXTENT_M = 0.17
-"""A censored run stalled if its last 2,000 steps stayed within this (the TJ Pro's
-diameter, 2 x 8.5 cm): it turned in place or shuttled instead of avoiding walls."""
 
 
 @dataclass(frozen=True)
@@ -45,6 +43,7 @@ def sample_of(
     measure: str = "steps",
     stalls_as_failures: bool = False,
     stall_window: int | None = None,
+    stalls_from_onset: bool = False,
 ) -> Sample:
     """The runs of a :class:`~qlwr.experiments.results.ConditionGroup` as a :class:`Sample`.
 
@@ -63,11 +62,24 @@ def sample_of(
     stall_window
         Steps of the stall window (default: the first-collision runs' own,
         :data:`qlwr.control.evaluate.STUCK_WINDOW_STEPS`).
+    stalls_from_onset
+        Score every run that stalled (its recorded ``stall_onset``, the first step of
+        its first window of stalled positions) as a failure at the earlier of its
+        onset and its collision, in steps; in metres at what it travelled. A run
+        without a stall keeps its steps and censoring. Needs the onsets recorded.
 
     Returns
     -------
     Sample
+
+    Raises
+    ------
+    ValueError
+        With ``stalls_from_onset``, for runs whose stall onset was not recorded (a store
+        written before onsets were), naming the condition.
     """
+    if stalls_as_failures and stalls_from_onset:
+        raise ValueError("stalls_as_failures and stalls_from_onset: choose one scoring")
     if measure not in ("steps", "metres"):
         raise ValueError(f"measure: expected 'steps' or 'metres', got {measure!r}")
     from qlwr.control.evaluate import STUCK_WINDOW_STEPS, stalled_runs
@@ -79,6 +91,17 @@ def sample_of(
         r = group.seeds[s]
         t = np.asarray(getattr(r, measure), dtype=np.float64).copy()
         event = ~np.asarray(r.censored, dtype=bool)
+        if stalls_from_onset:
+            onset = getattr(r, "stall_onset", None)
+            if onset is None or (np.asarray(onset) < 0).any():
+                raise ValueError(
+                    f"{group.label}, seed {s}: stall onsets not recorded; evaluate the runs "
+                    "again to score stalls from their onset"
+                )
+            stalled = np.asarray(onset) > 0
+            if measure == "steps":
+                t[stalled] = np.minimum(t[stalled], np.asarray(onset, dtype=np.float64)[stalled])
+            event = event | stalled
         if stalls_as_failures:
             stalled = stalled_runs(r.censored, r.tail_extent_m, STALL_EXTENT_M)
             if measure == "steps":

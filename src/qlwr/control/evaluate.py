@@ -50,6 +50,11 @@ from qlwr.sim.robot import N_ACTIONS, RobotConfig
 STUCK_WINDOW_STEPS = 2000
 """Steps per stuck-detection window (100 s of robot time at the 50 ms control period)."""
 
+STALL_EXTENT_M = 0.17
+"""The stall rule's extent: a robot whose positions over a window of
+:data:`STUCK_WINDOW_STEPS` steps fit in a box with sides below this (the robot's
+diameter) has stalled."""
+
 COLLISION_CAP = 100_000
 """Default number of collision positions a recovery run keeps (the first ones)."""
 
@@ -77,28 +82,110 @@ def _tail_box(t, max_steps, tail_steps, x, y, box):
         box[3] = max(box[3], y)
 
 
+@jit_step
+def _onset_push(t, x, y, extent, xs, ys, dq, ends):
+    """Add the position after step ``t + 1`` (``t`` counts from 0) to the sliding
+    window of the last ``xs.shape[0]`` positions; the window's first step (counting
+    from 1) if the window is full and its positions fit in a box with sides below
+    ``extent``, else 0.
+
+    The window's extremes come from four monotonic queues (``dq[k]``, ring buffers
+    of position indices for the lowest x, highest x, lowest y and highest y; ``ends``
+    holds each queue's head and tail counters), so a step costs O(1) amortised.
+    The NumPy twin is :func:`stall_onset`."""
+    window = xs.shape[0]
+    xs[t % window] = x
+    ys[t % window] = y
+    for k in range(4):
+        v = x if k < 2 else y
+        lo = ends[2 * k]
+        hi = ends[2 * k + 1]
+        while lo < hi and dq[k, lo % window] <= t - window:
+            lo += 1
+        while hi > lo:
+            j = dq[k, (hi - 1) % window] % window
+            w = xs[j] if k < 2 else ys[j]
+            if (w >= v) if k % 2 == 0 else (w <= v):
+                hi -= 1
+            else:
+                break
+        dq[k, hi % window] = t
+        ends[2 * k] = lo
+        ends[2 * k + 1] = hi + 1
+    if t < window - 1:
+        return 0
+    x_lo = xs[dq[0, ends[0] % window] % window]
+    x_hi = xs[dq[1, ends[2] % window] % window]
+    y_lo = ys[dq[2, ends[4] % window] % window]
+    y_hi = ys[dq[3, ends[6] % window] % window]
+    if max(x_hi - x_lo, y_hi - y_lo) < extent:
+        return t - window + 2
+    return 0
+
+
+def stall_onset(xy: np.ndarray, window: int, extent: float) -> int:
+    """The first step (counting from 1) of the first window of ``window`` positions
+    that fit in a box with sides below ``extent``, or 0 if there is none.
+
+    Parameters
+    ----------
+    xy
+        ``(n, 2)`` positions after steps 1 to ``n``.
+    window
+        Positions per window.
+    extent
+        The box's largest side must be below this (metres).
+
+    Returns
+    -------
+    int
+        The onset, or 0. The NumPy twin of the evaluation kernels' running test
+        (:func:`_onset_push`).
+    """
+    xy = np.asarray(xy, dtype=np.float64)
+    if xy.shape[0] < window:
+        return 0
+    views = np.lib.stride_tricks.sliding_window_view(xy, window, axis=0)  # (m, 2, window)
+    sides = views.max(axis=2) - views.min(axis=2)
+    hits = np.flatnonzero(sides.max(axis=1) < extent)
+    return int(hits[0]) + 1 if hits.size else 0
+
+
 @jit
 def _first_collision_one(world, robot, max_steps, spec, track):
     """Drive ``robot`` from where it stands until the first collision; the steps taken
     (including the colliding one), or ``max_steps + 1`` if none happened. The robot
     ends where it stopped. ``track`` receives the metres travelled (the sum of the
-    straight distances between consecutive positions) and, for a run that reaches
-    the cap, the largest side of the bounding box of its last ``track[1]`` positions
-    (given on entry as a step count; see :func:`_tail_box`).
+    straight distances between consecutive positions); for a run that reaches the
+    cap, the largest side of the bounding box of its last ``track[1]`` positions
+    (given on entry as a step count; see :func:`_tail_box`); and the run's stall
+    onset (:func:`_onset_push`, over windows of ``track[1]`` positions with the
+    extent given in ``track[2]``; 0 if the robot never stalled).
 
     This wrapper allocates the controller's work arrays; the steps run in
     :func:`_first_collision_steps`, without reference counting."""
     work = np.zeros(int(spec.cparams[C_WORK]))
     iwork = np.zeros(int(spec.cparams[C_IWORK]), dtype=np.int64)
     box = np.zeros(4)
-    return _first_collision_steps(world, robot, max_steps, spec, track, work, iwork, box)
+    window = max(1, int(track[1]))
+    xs = np.zeros(window)
+    ys = np.zeros(window)
+    dq = np.zeros((4, window), dtype=np.int64)
+    ends = np.zeros(8, dtype=np.int64)
+    return _first_collision_steps(
+        world, robot, max_steps, spec, track, work, iwork, box, xs, ys, dq, ends
+    )
 
 
 @jit_step
-def _first_collision_steps(world, robot, max_steps, spec, track, work, iwork, box):
+def _first_collision_steps(
+    world, robot, max_steps, spec, track, work, iwork, box, xs, ys, dq, ends
+):
     """The steps of :func:`_first_collision_one`, on its work arrays."""
     pose = robot.pose
     tail = min(int(track[1]), max_steps)
+    extent = track[2]
+    onset = 0
     metres = 0.0
     track[1] = math.nan
     sense_robot(world, robot)
@@ -108,12 +195,16 @@ def _first_collision_steps(world, robot, max_steps, spec, track, work, iwork, bo
         a = _policy_action(robot.obs, robot.rng, spec, work, iwork)
         hit = step_robot(world, robot, a)
         metres += math.hypot(pose[0] - x0, pose[1] - y0)
+        if onset == 0:
+            onset = _onset_push(t, pose[0], pose[1], extent, xs, ys, dq, ends)
         if hit:
             track[0] = metres
+            track[2] = onset
             return t + 1
         _tail_box(t, max_steps, tail, pose[0], pose[1], box)
     track[0] = metres
     track[1] = max(box[1] - box[0], box[3] - box[2])
+    track[2] = onset
     return max_steps + 1
 
 
@@ -307,6 +398,11 @@ class FirstCollisions(NamedTuple):
     tail_extent_m: np.ndarray
     """For a censored run, the largest side of the bounding box of its last
     ``tail_steps`` positions (metres); NaN for a run that collided."""
+    stall_onset: np.ndarray
+    """The run's first step (counting from 1) of the first window of ``tail_steps``
+    positions that fit in a box with sides below ``stall_extent_m`` (int64): where
+    the robot stopped making progress; 0 if it never did before the run ended.
+    A collision after the onset does not clear it."""
 
     def stalled(self, extent_m: float) -> np.ndarray:
         """True for a run that reached the cap while its last ``tail_steps`` positions
@@ -329,6 +425,7 @@ def first_collision_runs(
     max_steps: int = 100_000,
     seed: int = 0,
     tail_steps: int = STUCK_WINDOW_STEPS,
+    stall_extent_m: float = STALL_EXTENT_M,
 ) -> FirstCollisions:
     """Time until task failure: run from every start pose until the first collision.
 
@@ -336,9 +433,10 @@ def first_collision_runs(
     repeats: the controller chooses an action on the latest observation (greedily;
     the random controller draws from the run's generator), the simulator steps.
     The run ends at the first step that collides, or after ``max_steps`` steps
-    (censored). Every run also records the metres it travelled and, if censored,
-    how far it moved in its last ``tail_steps`` steps (see
-    :meth:`FirstCollisions.stalled`).
+    (censored). Every run also records the metres it travelled, if censored how far
+    it moved in its last ``tail_steps`` steps (see :meth:`FirstCollisions.stalled`),
+    and its stall onset: the first step of the first window of ``tail_steps``
+    positions within ``stall_extent_m`` (:func:`stall_onset`).
 
     Parameters
     ----------
@@ -354,12 +452,15 @@ def first_collision_runs(
     seed
         Seed of the runs' generators (``make_states(seed, n)``).
     tail_steps
-        Steps at the end of a censored run whose bounding box is measured.
+        Steps at the end of a censored run whose bounding box is measured, and the
+        length of the windows in which a stall is looked for.
+    stall_extent_m
+        A window whose positions fit in a box with sides below this is a stall.
 
     Returns
     -------
     FirstCollisions
-        ``(steps, censored, collision_xy, metres, tail_extent_m)``.
+        ``(steps, censored, collision_xy, metres, tail_extent_m, stall_onset)``.
 
     Examples
     --------
@@ -376,12 +477,16 @@ def first_collision_runs(
     poses = check_poses(w, start_poses, "start_poses")
     cap = _check_count("max_steps", max_steps, 1)
     tail = _check_count("tail_steps", tail_steps, 1)
+    extent = float(stall_extent_m)
+    if not (math.isfinite(extent) and extent > 0):
+        raise ValueError(f"stall_extent_m: expected a finite number of metres > 0, got {extent}")
     n = poses.shape[0]
     robots = w.new_robot(make_states(seed, n))
     robots.pose[:] = poses
     steps = np.zeros(n, dtype=np.int64)
-    track = np.zeros((n, 2))
+    track = np.zeros((n, 3))
     track[:, 1] = tail
+    track[:, 2] = extent
     if n and spec is not None:
         # Run lengths are heavy-tailed: hand runs to threads one at a time.
         chunk = numba.set_parallel_chunksize(1)
@@ -397,7 +502,8 @@ def first_collision_runs(
     steps[censored] = cap
     xy = robots.pose[:, :2].copy()
     xy[censored] = np.nan
-    return FirstCollisions(steps, censored, xy, track[:, 0].copy(), track[:, 1].copy())
+    onset = track[:, 2].astype(np.int64)
+    return FirstCollisions(steps, censored, xy, track[:, 0].copy(), track[:, 1].copy(), onset)
 
 
 def _first_collision_python(w, controller, robot, cap, track) -> int:
@@ -405,6 +511,11 @@ def _first_collision_python(w, controller, robot, cap, track) -> int:
     pose = robot.pose
     tail = min(int(track[1]), cap)
     box = np.zeros(4)
+    window = max(1, int(track[1]))
+    xs, ys = np.zeros(window), np.zeros(window)
+    dq, ends = np.zeros((4, window), dtype=np.int64), np.zeros(8, dtype=np.int64)
+    extent = track[2]
+    onset = 0
     metres = 0.0
     track[1] = math.nan
     sense(w, robot)
@@ -413,12 +524,16 @@ def _first_collision_python(w, controller, robot, cap, track) -> int:
         a = _action_of(controller, robot.obs)
         hit = step_robot(w.arrays, robot, a)
         metres += math.hypot(pose[0] - x0, pose[1] - y0)
+        if onset == 0:
+            onset = _onset_push(t, pose[0], pose[1], extent, xs, ys, dq, ends)
         if hit:
             track[0] = metres
+            track[2] = onset
             return t + 1
         _tail_box(t, cap, tail, pose[0], pose[1], box)
     track[0] = metres
     track[1] = max(box[1] - box[0], box[3] - box[2])
+    track[2] = onset
     return cap + 1
 
 
@@ -611,10 +726,12 @@ def _recovery_python(w, controller, robot, n, rec) -> None:
 
 
 __all__ = [
+    "STALL_EXTENT_M",
     "STUCK_WINDOW_STEPS",
     "FirstCollisions",
     "RecoveryResult",
     "first_collision_runs",
     "recovery_run",
+    "stall_onset",
     "start_poses",
 ]

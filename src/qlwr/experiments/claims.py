@@ -84,20 +84,43 @@ def _member_text(arena: str, c: Comparison, level: float, unit: str) -> str:
     )
 
 
+SCORINGS = ("censored", "window", "onset")
+"""How a stalled run is scored: censored at the cap (the preregistered primary), a
+failure where its last window began (``window``), or a failure at its recorded onset
+(``onset``, the addendum's primary; :func:`qlwr.analysis.samples.sample_of`)."""
+
+
 def _lwr_beats_table(
-    groups: list[ConditionGroup], arenas: list, main: str, measure: str, stalls: bool
+    groups: list[ConditionGroup], arenas: list, main: str, measure: str, scoring: str
 ) -> Claim:
     members, names = [], []
     unit = " m" if measure == "metres" else ""
+    text = "LWR (n = 2) beats the Q-table in every arena"
+    if measure == "metres":
+        text += ", in metres travelled before the first collision"
+    if scoring == "window":
+        text += " (stalled runs scored as failures)"
+    elif scoring == "onset":
+        text += " (stalled runs scored as failures from their onset)"
     for arena in arenas:
         table = one(groups, controller="table", arena=arena.name, train_arena=main)
         lwr = lwr_group(groups, arena.name, main, 2.0)
         if table is None or lwr is None:
             continue
         tau = _cap(table, lwr) if measure == "steps" else None
-        a = sample_of(lwr, measure, stalls_as_failures=stalls)
-        b = sample_of(table, measure, stalls_as_failures=stalls)
-        cox = measure == "steps" and not stalls
+        try:
+            a, b = (
+                sample_of(
+                    g,
+                    measure,
+                    stalls_as_failures=scoring == "window",
+                    stalls_from_onset=scoring == "onset",
+                )
+                for g in (lwr, table)
+            )
+        except ValueError as exc:  # onsets the store did not record
+            return _claim(text, Verdict(NOT_JUDGED, f"{arena.name}: {exc}"), [])
+        cox = measure == "steps" and scoring == "censored"
         c = compare(a, b, tau, measure, rng=RNG_SEED, cox=cox)
         if c.reason is not None:  # say in which arena it cannot be judged
             c = replace(c, reason=f"{arena.name}: {c.reason}")
@@ -108,11 +131,6 @@ def _lwr_beats_table(
         _member_text(n, c, lv, unit)
         for n, c, lv in zip(names, members, verdict.levels, strict=True)
     ]
-    text = "LWR (n = 2) beats the Q-table in every arena"
-    if measure == "metres":
-        text += ", in metres travelled before the first collision"
-    if stalls:
-        text += " (stalled runs scored as failures)"
     return _claim(text, verdict, parts)
 
 
@@ -134,7 +152,7 @@ def claim_lwr_beats_table(groups: list[ConditionGroup], arenas: list, main: str)
     -------
     Claim
     """
-    return _lwr_beats_table(groups, arenas, main, "steps", False)
+    return _lwr_beats_table(groups, arenas, main, "steps", "censored")
 
 
 def claim_lwr_beats_table_in_metres(groups: list[ConditionGroup], arenas: list, main: str) -> Claim:
@@ -150,7 +168,7 @@ def claim_lwr_beats_table_in_metres(groups: list[ConditionGroup], arenas: list, 
     -------
     Claim
     """
-    return _lwr_beats_table(groups, arenas, main, "metres", False)
+    return _lwr_beats_table(groups, arenas, main, "metres", "censored")
 
 
 def claim_lwr_beats_table_stalls_failing(
@@ -168,7 +186,27 @@ def claim_lwr_beats_table_stalls_failing(
     -------
     Claim
     """
-    return _lwr_beats_table(groups, arenas, main, "steps", True)
+    return _lwr_beats_table(groups, arenas, main, "steps", "window")
+
+
+def claim_lwr_beats_table_stalls_from_onset(
+    groups: list[ConditionGroup], arenas: list, main: str
+) -> Claim:
+    """The steps claim again with every stalled run scored as a failure at its recorded
+    onset, or at its collision if that came first (the addendum's primary scoring,
+    ``docs/preregistration-robustness.md``); "not judged" for runs whose onsets the
+    store did not record.
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`claim_lwr_beats_table`.
+
+    Returns
+    -------
+    Claim
+    """
+    return _lwr_beats_table(groups, arenas, main, "steps", "onset")
 
 
 def _powers(groups: list[ConditionGroup], main: str) -> list[tuple[float, ConditionGroup]]:
@@ -583,6 +621,7 @@ CLAIMS: tuple[ClaimCheck, ...] = (
     claim_lwr_beats_table,
     claim_lwr_beats_table_in_metres,
     claim_lwr_beats_table_stalls_failing,
+    claim_lwr_beats_table_stalls_from_onset,
     claim_best_power,
     claim_high_power_tends_to_table,
     claim_low_power_degrades,

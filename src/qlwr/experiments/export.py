@@ -50,11 +50,12 @@ from qlwr.sweeps.store_rows import runs_array
 from qlwr.sweeps.store_schema import RUN_COLUMNS, export_digest, legacy_batches
 
 EXPORT_FORMAT = "qlwr sweep export"
-EXPORT_VERSION = 3
+EXPORT_VERSION = 4
 """Bumped whenever a reader of an older version could misread the file. Version 2
 adds the checksum (:data:`CHECKSUM_KEY`); version 3 hashes the schema once rather than
-once per batch of 65,536 rows, so the checksum no longer depends on the batching.
-Versions 1 (no checksum) and 2 (checked batch by batch, as written) are still read."""
+once per batch of 65,536 rows, so the checksum no longer depends on the batching;
+version 4 adds the runs' ``stall_onset``. Versions 1 (no checksum), 2 (checked batch
+by batch, as written) and 3 are still read, their stall onsets as not recorded."""
 
 METADATA_KEY = "qlwr.sweep_export"
 """The key of the Parquet schema metadata that holds the export's JSON."""
@@ -223,7 +224,7 @@ def read_export(path: str | os.PathLike[str]) -> SweepExport:
         raise ValueError(f"{path}: its {METADATA_KEY} metadata is not JSON ({exc})") from None
     if not isinstance(meta, dict):
         raise ValueError(f"{path}: its {METADATA_KEY} metadata is not a JSON object; {damaged}")
-    if meta.get("format") != EXPORT_FORMAT or meta.get("version") not in (1, 2, EXPORT_VERSION):
+    if meta.get("format") != EXPORT_FORMAT or meta.get("version") not in (1, 2, 3, EXPORT_VERSION):
         raise ValueError(
             f"{path}: export format {meta.get('format')!r} version {meta.get('version')!r}; "
             f"this qlwr reads {EXPORT_FORMAT!r} versions 1 to {EXPORT_VERSION}"
@@ -242,7 +243,11 @@ def read_export(path: str | os.PathLike[str]) -> SweepExport:
         tables = legacy_batches(table) if legacy else [table]
         if stored != export_digest(text, tables, schema_per_table=legacy):
             raise ValueError(f"{path}: {damaged}")
-    columns = [table.column(c).to_pylist() for c in RUN_COLUMNS]
+    # Exports before version 4 have no stall_onset: not recorded.
+    columns = [
+        table.column(c).to_pylist() if c in table.column_names else [None] * table.num_rows
+        for c in RUN_COLUMNS
+    ]
     censored = RUN_COLUMNS.index("censored")
     columns[censored] = [int(v) for v in columns[censored]]
     return SweepExport(

@@ -557,6 +557,7 @@ def work_first_collision(chunk: Chunk) -> list[dict[str, Any]] | ChunkResult:
                 "worker": host,
                 "metres": float(res.metres[j]),
                 "tail_extent_m": None if not cens else float(res.tail_extent_m[j]),
+                "stall_onset": int(res.stall_onset[j]),
             }
         )
     # The network is fitted the same way in every chunk: the first one records the fit.

@@ -30,6 +30,9 @@ class SeedRuns:
     collision_xy: np.ndarray  # (n, 2), NaN where censored
     metres: np.ndarray  # metres travelled before the first collision (NaN if not recorded)
     tail_extent_m: np.ndarray  # how far a censored run moved at its end (NaN otherwise)
+    stall_onset: np.ndarray | None = None
+    """The first step of each run's first stall, 0 for none, -1 where the store did not
+    record it (:data:`qlwr.sweeps.store_rows.NO_ONSET`); None: not given."""
 
 
 @dataclass
@@ -211,6 +214,7 @@ def build_groups(
                 np.column_stack([r["collision_x"], r["collision_y"]]).astype(np.float64),
                 r["metres"].astype(np.float64),
                 r["tail_extent_m"].astype(np.float64),
+                r["stall_onset"].astype(np.int64),
             )
     for cid, m in metrics.items():
         if cid in by_cid:

@@ -53,11 +53,14 @@ from qlwr.sweeps.store_schema import (
     _TABLES,
     APPLICATION_ID,
     CONDITION_COLUMNS,
+    OLDEST_READABLE,
     RUN_COLUMNS,
     SCHEMA_VERSION,
     SWEEP_STATUSES,
     Condition,
     StoreError,
+    migrate_runs,
+    run_column_sql,
 )
 
 # --------------------------------------------------------------------------------------
@@ -193,10 +196,11 @@ class ResultsStore:
                 f"{self.path}: results store schema version {version} is newer than this "
                 f"qlwr understands ({SCHEMA_VERSION}); upgrade qlwr to read it"
             )
-        if version < SCHEMA_VERSION:
+        if version < OLDEST_READABLE:
             raise StoreError(
                 f"{self.path}: results store schema version {version} is older than "
-                f"{SCHEMA_VERSION} and cannot be migrated; export it with the qlwr that wrote it"
+                f"{OLDEST_READABLE} and cannot be migrated; export it with the qlwr that "
+                "wrote it"
             )
         tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
         missing = [t for t in _TABLES if t not in tables]
@@ -501,6 +505,8 @@ class ResultsStore:
                         )
                     return False
                 self._check_condition(conn, sweep_id, condition_id)
+                if conn.execute("PRAGMA user_version").fetchone()[0] < SCHEMA_VERSION:
+                    migrate_runs(conn)  # the stored rows keep their values
                 conn.executemany(
                     f"INSERT INTO runs ({', '.join(RUN_COLUMNS)}) "
                     f"VALUES ({', '.join('?' * len(RUN_COLUMNS))})",
@@ -574,7 +580,7 @@ class ResultsStore:
     def _select_runs(
         self, sweep_id: str | None, condition_id: str | None
     ) -> Iterator[tuple[Any, ...]]:
-        sql = f"SELECT {', '.join(RUN_COLUMNS)} FROM runs"
+        sql = f"SELECT {', '.join(run_column_sql(self._conn))} FROM runs"
         where, args = _where(sweep_id=sweep_id, condition_id=condition_id)
         return self._conn.execute(sql + where + " ORDER BY sweep_id, condition_id, run_index", args)
 
@@ -714,7 +720,8 @@ class ResultsStore:
                     if ch["chunk_id"] in done:
                         continue
                     rows = src._conn.execute(
-                        f"SELECT {', '.join(RUN_COLUMNS)} FROM runs WHERE condition_id = ? "
+                        f"SELECT {', '.join(run_column_sql(src._conn))} FROM runs "
+                        "WHERE condition_id = ? "
                         "AND run_index >= ? AND run_index < ? ORDER BY run_index",
                         (ch["condition_id"], ch["first_run"], ch["first_run"] + ch["n_runs"]),
                     ).fetchall()

@@ -14,14 +14,17 @@ from qlwr.sweeps.store_schema import (
     _EXPORT_BATCH_ROWS,
     CONDITION_COLUMNS,
     EXPORT_COLUMNS,
+    RUN_COLUMNS,
     export_digest,
+    run_column_sql,
 )
 
 
 def select_export(conn: sqlite3.Connection, sweep_id: str | None) -> sqlite3.Cursor:
     """The runs joined with their conditions, in export order."""
+    runs = dict(zip(RUN_COLUMNS, run_column_sql(conn, "r."), strict=True))
     cols = ", ".join(
-        f"c.{c}" if c in (*CONDITION_COLUMNS, "params_json") else f"r.{c}" for c in EXPORT_COLUMNS
+        f"c.{c}" if c in (*CONDITION_COLUMNS, "params_json") else runs[c] for c in EXPORT_COLUMNS
     )
     where, args = _where(**{"r.sweep_id": sweep_id})
     return conn.execute(
@@ -110,6 +113,7 @@ def export_parquet(
         "elapsed_s": pa.float64(),
         "metres": pa.float64(),
         "tail_extent_m": pa.float64(),
+        "stall_onset": pa.int64(),
     }
     schema = pa.schema([(c, types.get(c, pa.string())) for c in EXPORT_COLUMNS])
 

@@ -106,7 +106,21 @@ def _run_values(
         None if worker is None else str(worker),
         _non_negative(where, "metres", as_float("metres", nullable=True)),
         _non_negative(where, "tail_extent_m", as_float("tail_extent_m", nullable=True)),
+        _onset(where, row.get("stall_onset")),
     )
+
+
+def _onset(where: str, value: Any) -> int | None:
+    """``stall_onset``: None (not recorded), 0 (no stall) or the onset step."""
+    if value is None:
+        return None
+    try:
+        out = operator.index(value)
+    except TypeError:
+        raise StoreError(f"{where}: stall_onset must be an integer, got {value!r}") from None
+    if out < 0:
+        raise StoreError(f"{where}: stall_onset must be >= 0, got {value!r}")
+    return out
 
 
 def _non_negative(where: str, key: str, value: float | None) -> float | None:
@@ -119,6 +133,7 @@ _RUN_FIELD_TYPES: dict[str, Any] = {
     "run_index": np.int64,
     "start_seed": np.int64,
     "steps": np.int64,
+    "stall_onset": np.int64,
     "censored": np.bool_,
     **{
         c: np.float64
@@ -134,6 +149,9 @@ _NULLABLE_FLOATS = tuple(
     for c in ("collision_x", "collision_y", "elapsed_s", "metres", "tail_extent_m")
 )
 _WORKER = RUN_COLUMNS.index("worker")
+_ONSET = RUN_COLUMNS.index("stall_onset")
+NO_ONSET = -1
+"""``stall_onset`` in a runs array where the store did not record it (NULL)."""
 
 
 def runs_array(rows: Sequence[tuple[Any, ...]]) -> np.ndarray:
@@ -159,9 +177,11 @@ def _runs_array(rows: Sequence[tuple[Any, ...]]) -> np.ndarray:
             if out[i] is None:
                 out[i] = nan
         out[_WORKER] = out[_WORKER] or ""
+        if out[_ONSET] is None:
+            out[_ONSET] = NO_ONSET
         return tuple(out)
 
     return np.array([clean(r) for r in rows], dtype=np.dtype(fields))
 
 
-__all__ = ["runs_array"]
+__all__ = ["NO_ONSET", "runs_array"]

@@ -15,8 +15,13 @@ from typing import Any
 
 from qlwr._json import canonical_json
 
-SCHEMA_VERSION = 2
-"""Stored in ``PRAGMA user_version``; bumped on every incompatible schema change."""
+SCHEMA_VERSION = 3
+"""Stored in ``PRAGMA user_version``; bumped on every schema change. Version 3 adds
+``runs.stall_onset``; a version 2 store is read with that column NULL and gains it
+(:func:`migrate_runs`) before anything is written into it."""
+
+OLDEST_READABLE = 2
+"""The oldest schema version this qlwr reads."""
 
 APPLICATION_ID = 0x71_6C_77_72  # the ASCII bytes "qlwr", in ``PRAGMA application_id``
 
@@ -75,6 +80,7 @@ CREATE TABLE runs (
     worker       TEXT,
     metres       REAL CHECK (metres >= 0),
     tail_extent_m REAL CHECK (tail_extent_m >= 0),
+    stall_onset  INTEGER CHECK (stall_onset >= 0),
     PRIMARY KEY (condition_id, run_index),
     FOREIGN KEY (condition_id, sweep_id) REFERENCES conditions (condition_id, sweep_id),
     CHECK ((censored = 1 AND collision_x IS NULL AND collision_y IS NULL)
@@ -106,10 +112,51 @@ RUN_COLUMNS: tuple[str, ...] = (
     "worker",
     "metres",
     "tail_extent_m",
+    "stall_onset",
 )
 """Columns of the ``runs`` table, in order. ``metres`` is the distance travelled
 before the first collision; ``tail_extent_m`` how far a censored run moved in its
-last steps (see :class:`qlwr.control.FirstCollisions`)."""
+last steps; ``stall_onset`` the first step of its first stall, 0 if it never stalled,
+NULL where it was not recorded (a store of schema version 2; see
+:class:`qlwr.control.FirstCollisions`)."""
+
+_MIGRATIONS: dict[str, str] = {
+    "stall_onset": "ALTER TABLE runs ADD COLUMN stall_onset INTEGER CHECK (stall_onset >= 0)"
+}
+"""The columns that stores of an older schema lack, and the statement that adds each."""
+
+
+def run_column_sql(conn: Any, prefix: str = "") -> list[str]:
+    """The SELECT expressions of :data:`RUN_COLUMNS` for the store on ``conn``: a
+    column an older store lacks is selected as NULL.
+
+    Parameters
+    ----------
+    conn
+        An open ``sqlite3.Connection`` to a results store.
+    prefix
+        The ``runs`` table's alias in the query (``"r."``, say).
+
+    Returns
+    -------
+    list of str
+        One expression per column of :data:`RUN_COLUMNS`.
+    """
+    have = {row[1] for row in conn.execute("PRAGMA table_info(runs)")}
+    return [f"{prefix}{c}" if c in have else f"NULL AS {c}" for c in RUN_COLUMNS]
+
+
+def migrate_runs(conn: Any) -> list[str]:
+    """Add the columns an older store's ``runs`` table lacks and set its schema version
+    to :data:`SCHEMA_VERSION`; the names of the added columns (inside the caller's
+    transaction; the rows already stored keep their values, the new columns NULL)."""
+    have = {row[1] for row in conn.execute("PRAGMA table_info(runs)")}
+    added = [c for c in _MIGRATIONS if c not in have]
+    for c in added:
+        conn.execute(_MIGRATIONS[c])
+    conn.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+    return added
+
 
 ROW_REQUIRED: tuple[str, ...] = ("run_index", "start_seed", "x0", "y0", "theta0", "steps")
 ROW_OPTIONAL: tuple[str, ...] = tuple(
@@ -273,6 +320,7 @@ __all__ = [
     "APPLICATION_ID",
     "CONDITION_COLUMNS",
     "EXPORT_COLUMNS",
+    "OLDEST_READABLE",
     "ROW_OPTIONAL",
     "ROW_REQUIRED",
     "RUN_COLUMNS",
@@ -283,4 +331,6 @@ __all__ = [
     "export_digest",
     "is_csv_export",
     "legacy_batches",
+    "migrate_runs",
+    "run_column_sql",
 ]
