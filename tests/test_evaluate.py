@@ -91,10 +91,10 @@ def check_against_twin(world, make, poses, max_steps, seed, tail_steps=500):
     res = first_collision_runs(world, make(), poses, max_steps, seed, tail_steps=tail_steps)
     rngs = make_states(seed, len(poses))
     for m in range(len(poses)):
-        s, c, p, metres, extent = ref.first_collision(
+        s, c, p, metres, extent, onset = ref.first_collision(
             world, make(), poses[m], max_steps, rngs[m].copy(), tail_steps
         )
-        assert (res.steps[m], res.censored[m]) == (s, c), m
+        assert (res.steps[m], res.censored[m], res.stall_onset[m]) == (s, c, onset), m
         assert_array_equal(res.collision_xy[m], p)
         # The kernel adds step lengths one by one; the twin sums them with numpy.
         assert res.metres[m] == pytest.approx(metres, rel=1e-9, abs=1e-12)

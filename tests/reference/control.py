@@ -22,11 +22,33 @@ from reference import learn as ref_learn
 KERNELS = {"inverse_distance": 0, "gaussian": 1, "tricube": 2}
 
 
-def features(obs, quantizer) -> np.ndarray:
-    """IR readings, then the bump code of the observation's state."""
+def mapped(ir, input_map, thresholds) -> np.ndarray:
+    """IR readings on the scale of ``input_map`` (written out from its definition)."""
+    v = np.asarray(ir, dtype=np.float64)
+    name = getattr(input_map, "name", "counts")
+    if name == "log":
+        return np.array([math.log1p(max(x, 0.0)) for x in v])
+    if name == "distance":
+        g, cap = input_map.ir_gain, input_map.ray_length_m
+        return np.array([min(cap, math.sqrt(g / max(x, 0.5))) for x in v])
+    if name == "levels":
+        out = []
+        for i, x in enumerate(v):
+            knots = [0.0, *thresholds[i], input_map.ir_max]
+            x = min(max(x, 0.0), input_map.ir_max)
+            k = next(j for j in range(len(knots) - 1) if x <= knots[j + 1])
+            out.append(k + (x - knots[k]) / (knots[k + 1] - knots[k]))
+        return np.array(out)
+    return v
+
+
+def features(obs, quantizer, input_map=None) -> np.ndarray:
+    """IR readings (on the controller's scale), then the bump code of the observation's
+    state."""
     obs = np.asarray(obs, dtype=np.float64)
     code = ref_learn.state_of(obs, quantizer) // quantizer.n_ir_states
-    return np.append(obs[: quantizer.n_ir], float(code))
+    ir = mapped(obs[: quantizer.n_ir], input_map, quantizer.table)
+    return np.append(ir, float(code))
 
 
 def _block(est, z):
@@ -127,9 +149,9 @@ def policy(controller, obs, rng) -> tuple[int, np.ndarray | None]:
     if kind == "table":
         q = controller.q[ref_learn.state_of(obs, qz)]
     elif kind == "nn":
-        q = mlp_q(controller.estimator, features(obs, qz))
+        q = mlp_q(controller.estimator, features(obs, qz, controller.input_map))
     else:
-        q = regression_q(controller.estimator, features(obs, qz))
+        q = regression_q(controller.estimator, features(obs, qz, controller.input_map))
     return greedy(q), np.asarray(q, dtype=np.float64)
 
 
@@ -141,7 +163,7 @@ def first_collision(world, controller, pose, max_steps, rng_state, tail_steps=20
 
     Returns
     -------
-    steps, censored, xy, metres, tail_extent_m
+    steps, censored, xy, metres, tail_extent_m, stall_onset
     """
     sim = Simulator(world, seed=0)
     sim.reset(tuple(pose))
@@ -156,12 +178,30 @@ def first_collision(world, controller, pose, max_steps, rng_state, tail_steps=20
         path.append(np.array(sim.pose[:2]))
         if hit:
             metres = float(np.hypot(*np.diff(np.array(path), axis=0).T).sum())
-            return t + 1, False, np.array(sim.pose[:2]), metres, math.nan
+            onset = stall_onset(np.array(path[1:]), tail_steps)
+            return t + 1, False, np.array(sim.pose[:2]), metres, math.nan, onset
     xy = np.array(path)
     metres = float(np.hypot(*np.diff(xy, axis=0).T).sum())
     tail = xy[-min(tail_steps, max_steps) :]
     extent = float(max(np.ptp(tail[:, 0]), np.ptp(tail[:, 1])))
-    return max_steps, True, np.array([math.nan, math.nan]), metres, extent
+    return (
+        max_steps,
+        True,
+        np.array([math.nan, math.nan]),
+        metres,
+        extent,
+        stall_onset(xy[1:], tail_steps),
+    )
+
+
+def stall_onset(xy, window, extent_m=0.17) -> int:
+    """First step (from 1) of the first ``window`` positions within a box with sides
+    below ``extent_m``, by brute force over every window; 0 if none."""
+    for s in range(len(xy) - window + 1):
+        w = xy[s : s + window]
+        if max(np.ptp(w[:, 0]), np.ptp(w[:, 1])) < extent_m:
+            return s + 1
+    return 0
 
 
 def positions(world, controller, pose, n_steps, rng_state):

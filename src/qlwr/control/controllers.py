@@ -24,6 +24,7 @@ import numpy as np
 from qlwr.approx import KNNRegressor, LWRRegressor, MLPApproximator, NadarayaWatsonRegressor
 from qlwr.approx.weights import KERNEL_IDS
 from qlwr.control.base import KernelController
+from qlwr.control.input_maps import InputMap
 from qlwr.control.policy import (
     ACTIVATION_IDS,
     KIND_FORWARD,
@@ -235,7 +236,7 @@ _ESTIMATOR_KINDS: dict[type, str] = {
 }
 
 
-def _regression_spec(est: Any, kind: str, qz: Quantizer) -> ControllerSpec:
+def _regression_spec(est: Any, kind: str, qz: Quantizer, imap: InputMap) -> ControllerSpec:
     a = est.export_arrays()
     gc = int(a["group_column"])
     samples = SamplePoints(
@@ -277,10 +278,11 @@ def _regression_spec(est: Any, kind: str, qz: Quantizer) -> ControllerSpec:
         N_ACTIONS,
         samples=samples,
         regression=regression,
+        input_map=imap,
     )
 
 
-def _mlp_spec(est: MLPApproximator, qz: Quantizer) -> ControllerSpec:
+def _mlp_spec(est: MLPApproximator, qz: Quantizer, imap: InputMap) -> ControllerSpec:
     sizes = [est.n_features_in_] + [W.shape[1] for W in est.coefs_]
     layers = zip(est.coefs_, est.intercepts_, strict=True)
     flat = np.concatenate([np.concatenate([W.ravel(), b.ravel()]) for W, b in layers])
@@ -298,6 +300,7 @@ def _mlp_spec(est: MLPApproximator, qz: Quantizer) -> ControllerSpec:
             y_mean=est.y_mean_,
             y_scale=est.y_scale_,
         ),
+        input_map=imap,
     )
 
 
@@ -321,6 +324,10 @@ class ApproximatorController(_QuantizedController):
         Computes the bump code and :meth:`state_of` (default: the thesis' quantiser).
     kind
         ``"lwr"``, ``"kernel"``, ``"knn"`` or ``"nn"``; default: from the estimator.
+    input_map
+        How the query measures the IR readings (:mod:`qlwr.control.input_maps`;
+        default: counts, the thesis'); the estimator must have been fitted on sample
+        points mapped the same way (as :meth:`LWRController.from_run` does).
 
     Raises
     ------
@@ -336,9 +343,14 @@ class ApproximatorController(_QuantizedController):
     estimator_type: ClassVar[type | None] = None
 
     def __init__(
-        self, estimator: Any, quantizer: Quantizer | None = None, kind: str | None = None
+        self,
+        estimator: Any,
+        quantizer: Quantizer | None = None,
+        kind: str | None = None,
+        input_map: InputMap | None = None,
     ) -> None:
         self.quantizer = Quantizer() if quantizer is None else quantizer
+        self.input_map = InputMap() if input_map is None else input_map
         qz = self.quantizer
         found = next((k for t, k in _ESTIMATOR_KINDS.items() if isinstance(estimator, t)), None)
         if found is None:
@@ -365,17 +377,21 @@ class ApproximatorController(_QuantizedController):
         self.kind = found
         self.name = found
         if found == "nn":
-            spec = _mlp_spec(estimator, qz)
+            spec = _mlp_spec(estimator, qz, self.input_map)
         else:
-            spec = _regression_spec(estimator, found, qz)
+            spec = _regression_spec(estimator, found, qz, self.input_map)
         super().__init__(spec, n_obs=qz.n_obs)
 
     def features(self, obs: np.ndarray) -> np.ndarray:
-        """The estimator's input for ``obs``: IR readings then the bump code."""
+        """The estimator's input for ``obs``: IR readings (mapped by :attr:`input_map`)
+        then the bump code."""
         x = self._obs(obs)
         qz = self.quantizer
         code = qz.encode(x) // qz.n_ir_states
-        return np.append(x[: qz.n_ir], float(code))
+        ir = x[: qz.n_ir]
+        if self.input_map.name != "counts":
+            ir = self.input_map.apply(ir, qz.table)
+        return np.append(ir, float(code))
 
     @property
     def params(self) -> dict[str, Any]:
@@ -387,7 +403,9 @@ class ApproximatorController(_QuantizedController):
 
     def _file_params(self) -> dict[str, Any]:
         scalars = {k: v for k, v in self._export().items() if not isinstance(v, np.ndarray)}
-        return {"estimator": scalars}
+        if self.input_map.name == "counts":
+            return {"estimator": scalars}  # as files from before the maps
+        return {"estimator": scalars, "input_map": self.input_map.to_dict()}
 
     def _file_arrays(self) -> dict[str, np.ndarray]:
         return {k: v for k, v in self._export().items() if isinstance(v, np.ndarray)}
@@ -402,18 +420,29 @@ class ApproximatorController(_QuantizedController):
         if est_cls is None:
             raise ValueError("no estimator type")
         est = est_cls.from_arrays(data)
-        return cls(est, Quantizer.from_dict(quantizer))
+        imap = InputMap.from_dict(params.get("input_map"))
+        return cls(est, Quantizer.from_dict(quantizer), input_map=imap)
 
     @classmethod
     def _fit(
-        cls, run: TrainResult, source: str | None, estimator: Any, min_visits: int
+        cls,
+        run: TrainResult,
+        source: str | None,
+        estimator: Any,
+        min_visits: int,
+        input_map: str = "counts",
     ) -> ApproximatorController:
         x, q, _ = run.sample_points(min_visits)
         if x.shape[0] == 0:
             raise ValueError(
                 f"the run has no state visited at least {min_visits} times; train longer"
             )
-        ctrl = cls(estimator.fit(x, q), run.quantizer)
+        imap = InputMap.for_sensors(input_map, run.config.sensors)
+        qz = run.quantizer
+        if imap.name != "counts":
+            x = x.copy()
+            x[:, : qz.n_ir] = imap.apply(x[:, : qz.n_ir], qz.table)
+        ctrl = cls(estimator.fit(x, q), qz, input_map=imap)
         ctrl.source = source
         return ctrl
 
@@ -438,6 +467,7 @@ class LWRController(ApproximatorController):
         group: str | float | None = GROUP_SEPARATE,
         min_visits: int = 1,
         ridge: float = 1e-6,
+        input_map: str = "counts",
     ) -> LWRController:
         """Fit LWR to a run's sample points (visited states' centroids and Q-values).
 
@@ -461,6 +491,10 @@ class LWRController(ApproximatorController):
             Only states visited at least this often become sample points.
         ridge
             Relative ridge of the degree-1 fit.
+        input_map
+            How distances measure the IR readings: ``"counts"`` (the thesis'),
+            ``"log"``, ``"distance"`` or ``"levels"`` (:mod:`qlwr.control.input_maps`);
+            the sample points and every query are mapped alike.
 
         Examples
         --------
@@ -481,7 +515,7 @@ class LWRController(ApproximatorController):
             ridge=ridge,
             **_group_args(group, n_ir),
         )
-        return cls._fit(run, source, est, min_visits)  # type: ignore[return-value]
+        return cls._fit(run, source, est, min_visits, input_map)  # type: ignore[return-value]
 
 
 class KernelRegressionController(ApproximatorController):

@@ -84,6 +84,7 @@ from qlwr.approx._kernels import (
     _nw_predict_one,
 )
 from qlwr.control.cells import _reading_cell, cell_lists, no_cells
+from qlwr.control.input_maps import MAP_COUNTS, InputMap, _map_reading
 from qlwr.learn.quantize import _grid_state, _nearest_state
 from qlwr.sim.rng import rand_int
 
@@ -127,7 +128,11 @@ C_ACTIVATION = 10
 C_WORK = 11  # length of the float64 work array
 C_IWORK = 12  # length of the int64 work array
 C_D2 = 13  # where the squared distances of the neighbour search start in the work array
-N_CPARAMS = 14
+C_INPUT_MAP = 14  # the map of the IR readings in the query (qlwr.control.input_maps)
+C_MAP_GAIN = 15  # its IR gain, ray length and largest reading
+C_MAP_RANGE = 16
+C_MAP_TOP = 17
+N_CPARAMS = 18
 
 
 # --------------------------------------------------------------------------- kernels
@@ -270,8 +275,19 @@ def _policy_action(obs, rng, spec, work, iwork):
         return _argmax(out)
     d = n_ir + 1
     query = work[n_actions : n_actions + d]
+    imap = int(cparams[C_INPUT_MAP])
     for i in range(n_ir):
         query[i] = obs[i]
+        if imap != MAP_COUNTS:
+            query[i] = _map_reading(
+                obs[i],
+                i,
+                imap,
+                thresholds,
+                cparams[C_MAP_GAIN],
+                cparams[C_MAP_RANGE],
+                cparams[C_MAP_TOP],
+            )
     query[n_ir] = float(state // n_ir_states)  # the bump code
     for j in range(d):
         query[j] = (query[j] - spec.mean[j]) / spec.scale[j]
@@ -457,6 +473,7 @@ class ControllerSpec(NamedTuple):
         samples: SamplePoints | None = None,
         regression: Regression | None = None,
         network: Network | None = None,
+        input_map: InputMap | None = None,
     ) -> ControllerSpec:
         """Pack a controller; see the module docstring for what each kind reads.
 
@@ -475,6 +492,9 @@ class ControllerSpec(NamedTuple):
             A regression controller's sample points and method.
         network
             A network controller's layers.
+        input_map
+            The map of the IR readings in a regression or ``KIND_MLP`` query (default:
+            counts, the readings themselves); the sample points must be mapped alike.
 
         Raises
         ------
@@ -553,6 +573,11 @@ class ControllerSpec(NamedTuple):
         cparams[C_DEGREE] = reg.degree
         cparams[C_RIDGE] = reg.ridge
         cparams[C_ACTIVATION] = activation
+        imap = InputMap() if input_map is None else input_map
+        cparams[C_INPUT_MAP] = imap.code
+        cparams[C_MAP_GAIN] = imap.ir_gain
+        cparams[C_MAP_RANGE] = imap.ray_length_m
+        cparams[C_MAP_TOP] = imap.ir_max
         cparams[C_D2] = n_actions + d + 2 * max(k, hidden)
         n_d2 = X_arr.shape[0] if kind == KIND_REGRESSION else 0
         cparams[C_WORK] = cparams[C_D2] + n_d2
@@ -566,7 +591,9 @@ class ControllerSpec(NamedTuple):
         arrays = (q_arr, thr, X_arr, Y_arr, off, grp, Xf, mean_arr, scale_arr, sizes, w_arr)
         XT = np.ascontiguousarray(X_arr.T)
         cells = no_cells()
-        if kind == KIND_REGRESSION and reg.reg == REG_LWR and group_col == n_ir and grp.size:
+        # The reading cells are drawn in counts: a mapped query searches every point.
+        lwr = kind == KIND_REGRESSION and reg.reg == REG_LWR
+        if lwr and group_col == n_ir and grp.size and imap.code == MAP_COUNTS:
             cells = cell_lists(X_arr, off, n_ir, mean_arr, scale_arr, k)
         return cls(cparams, *arrays, ym, ys, pts, XT, *cells)
 
