@@ -623,3 +623,79 @@ def test_train_only_trains_the_tables_and_a_resume_evaluates_them(tmp_path, caps
     assert _digest(out / "runs" / "small" / "arena1__qlearning__seed0") == before
     assert main(["reproduce", "--out", str(tmp_path / "other"), "--train-only"]) == 2
     assert "--train-only: only applies with --design" in capsys.readouterr().err
+
+
+REUSE = """
+name = "reuse"
+arenas = ["arena1"]
+runs = 3
+max_steps = 300
+base_seed = 11
+chunk_size = 3
+
+[[cells]]
+name = "again"
+preset = "cells/tt.toml"
+train_steps = 50_000
+seeds = [0, 1]
+tables_from = "{tables}"
+input_maps = ["log", "levels"]
+
+[[cells]]
+name = "quiet"
+preset = "cells/tt.toml"
+train_steps = 50_000
+seeds = [0, 1]
+tables_from = "{tables}"
+eval_preset = "cells/quiet.toml"
+"""
+
+
+def test_a_cell_evaluates_tables_it_did_not_train_with_maps_and_another_robot(tiny, tmp_path):
+    tables = tiny["out"] / "runs" / "small"
+    before = {p.name: _digest(p) for p in tables.iterdir()}
+    design = _write_design(tmp_path, REUSE.format(tables=tables))
+    quiet = (tmp_path / "cells" / "tt.toml").read_text()
+    for key in ("motion_noise = 0.03", "ir_noise = 4.0"):
+        quiet = quiet.replace(key, key.split(" = ")[0] + " = 0.0")
+    (tmp_path / "cells" / "quiet.toml").write_text(quiet)
+    out = tmp_path / "out"
+    assert main(["reproduce", "--design", str(design), "--out", str(out)]) == 0
+    assert not (out / "runs").exists()  # nothing trained
+    assert {p.name: _digest(p) for p in tables.iterdir()} == before  # the tables only read
+    with ResultsStore(out / "results.sqlite", readonly=True) as store:
+        groups = load_groups(store, "reproduce")
+    with ResultsStore(tiny["out"] / "results.sqlite", readonly=True) as store:
+        earlier = load_groups(store, "reproduce")
+
+    def steps(gs, cell, controller, measure="steps", **match):
+        (g,) = [
+            g
+            for g in gs
+            if g.params.get("cell") == cell
+            and g.controller == controller
+            and g.experiment != "recovery"
+            and all(g.params.get(k) == v for k, v in match.items())
+            and (controller != "lwr" or g.power == 2.0)
+        ]
+        return {s: getattr(r, measure).tolist() for s, r in g.seeds.items()}
+
+    # The same tables, poses and protocol: the same runs as where they were trained.
+    assert steps(groups, "again", "table") == steps(earlier, "small", "table")
+    assert steps(groups, "again", "table", "metres") == steps(earlier, "small", "table", "metres")
+    assert steps(groups, "again", "lwr", input_map=None) == steps(earlier, "small", "lwr")
+    maps = {g.params.get("input_map") for g in groups if g.controller == "lwr"}
+    assert maps == {None, "log", "levels"}
+    assert {g.label for g in groups if g.params.get("input_map") == "log"} == {
+        "LWR n=2 deg 0 (log)"
+    }
+    # Without noise the robot does otherwise, from the same poses.
+    quiet_m = steps(groups, "quiet", "table", "metres")
+    assert quiet_m != steps(groups, "again", "table", "metres")
+    # A budget the tables were not trained to is refused before any work.
+    wrong = _write_design(
+        tmp_path / "wrong", REUSE.format(tables=tables).replace("50_000", "60_000")
+    )
+    (tmp_path / "wrong" / "cells" / "quiet.toml").write_text(quiet)
+    assert main(["reproduce", "--design", str(wrong), "--out", str(tmp_path / "o2")]) == 2
+    assert not (tmp_path / "o2").exists()

@@ -74,6 +74,7 @@ def _lwr_payload(p: dict[str, Any]) -> dict[str, Any]:
         "n_neighbors": int(p.get("n_neighbors", 10)),
         "kernel": kernel,
         "bandwidth": p.get("bandwidth"),
+        **({"input_map": str(p["input_map"])} if p.get("input_map") else {}),
     }
 
 

@@ -62,6 +62,8 @@ def lwr_group(groups, arena, train_arena, power, degree=0) -> ConditionGroup | N
     for g in find(groups, controller="lwr", arena=arena, train_arena=train_arena):
         if g.experiment == "recovery" or g.kernel != "inverse_distance":
             continue
+        if g.params.get("input_map"):  # LWR on another scale of the readings
+            continue
         if g.degree == degree and g.power is not None and abs(g.power - power) < 1e-9:
             return g
     return None

@@ -29,6 +29,10 @@ and one ``[[cells]]`` table per cell::
     nn_sizes = ["rule_of_thumb"]   # optional: neural-network approximators
     agreement_powers = [2.0]   # optional: powers of the action agreement (4.4)
     recovery = true            # optional: recovery runs (table, LWR n = 2) in arena 1
+    input_maps = ["log"]       # optional: LWR n = 2 also on these scales of the readings
+    eval_preset = "cells/q.toml"   # optional: evaluate with this robot (same sensors)
+    tables_from = "../other/runs/cell"   # optional: evaluate the finished tables there
+                               # (trained with this cell's preset and budget) and train none
 
 :func:`load_design` checks the whole file, loads every preset and arena and maps each
 cell to a :class:`~qlwr.experiments.protocol.ProtocolConfig` before anything is
@@ -72,6 +76,9 @@ _OPTIONAL_CELL = (
     "nn_sizes",
     "agreement_powers",
     "recovery",
+    "input_maps",
+    "eval_preset",
+    "tables_from",
 )
 _SHARED_INTS = {
     "runs": 1,
@@ -110,6 +117,9 @@ class Cell:
     """An earlier cell whose finished runs this cell's seeds continue."""
     fields: dict[str, Any] = field(default_factory=dict)
     """The cell's table as the file gives it (without the description)."""
+    tables_from: Path | None = None
+    """A folder of finished run folders this cell evaluates instead of training its own
+    (``None``: the cell trains into ``runs/<name>/``)."""
 
     def to_dict(self) -> dict[str, Any]:
         """The cell as recorded: its fields and its preset's values."""
@@ -322,6 +332,28 @@ def _cell(
                 f"{where}nn_sizes", f"expected 'rule_of_thumb' and/or 'oversized', got {n!r}"
             )
         nn_sizes = tuple(n)
+    maps: tuple[str, ...] = ()
+    if "input_maps" in table:
+        m = table["input_maps"]
+        if not (isinstance(m, list) and all(isinstance(v, str) for v in m)):
+            check.fail(f"{where}input_maps", f"expected a list of map names, got {m!r}")
+        maps = tuple(m)
+    eval_ref = None
+    if "eval_preset" in table:
+        text = table["eval_preset"]
+        if not (isinstance(text, str) and text):
+            check.fail(f"{where}eval_preset", f"expected a preset name or path, got {text!r}")
+        eval_ref, _ = _preset(check, f"{where}eval_preset", text, folder)
+    tables_from = None
+    if "tables_from" in table:
+        text = table["tables_from"]
+        if not (isinstance(text, str) and text):
+            check.fail(f"{where}tables_from", f"expected a folder path, got {text!r}")
+        tables_from = (folder / text).resolve()
+        if not tables_from.is_dir():
+            check.fail(f"{where}tables_from", f"expected a folder of run folders, no {tables_from}")
+        if "extends" in table or "train_in" in table:
+            check.fail(f"{where}tables_from", "does not combine with extends or train_in")
     agreement: tuple[float, ...] = ()
     if "agreement_powers" in table:
         agreement = check.numbers(f"{where}agreement_powers", table["agreement_powers"])
@@ -354,6 +386,8 @@ def _cell(
             full_arenas=(arenas[0],),
             agreement_powers=agreement,
             cell=name,
+            input_maps=maps,
+            eval_preset=eval_ref,
             **{k: shared[k] for k in _SHARED_OPTIONAL if k in shared},
             **changes,
         )
@@ -361,7 +395,9 @@ def _cell(
         check.fail(where.rstrip("."), str(exc))
     fields = {k: v for k, v in table.items() if k != "description"}
     values = {k: v for k, v in preset.to_dict().items() if k != "description"}
-    return Cell(name, preset_text, train_steps, seeds, protocol, values, extends, fields)
+    return Cell(
+        name, preset_text, train_steps, seeds, protocol, values, extends, fields, tables_from
+    )
 
 
 def _preset(check: _Checker, where: str, text: str, folder: Path) -> tuple[str, Any]:

@@ -117,6 +117,17 @@ class ProtocolConfig:
     cell: str | None = None
     """The cell of a multi-cell design (:mod:`qlwr.experiments.design`) this protocol
     belongs to: every condition's ``params["cell"]`` (``None``: a single protocol)."""
+    input_maps: tuple[str, ...] = ()
+    """Input maps besides counts (:data:`qlwr.control.input_maps.INPUT_MAPS`) of extra
+    LWR conditions at :attr:`control_powers`, degree 0, in every arena."""
+    eval_preset: str | None = None
+    """The preset whose robot and sensors the runs are evaluated with, when it is not
+    :attr:`preset` (the tables' own); ``None``: :attr:`preset`."""
+
+    @property
+    def world_preset(self) -> str:
+        """The preset the evaluation runs use: :attr:`eval_preset` or :attr:`preset`."""
+        return self.preset if self.eval_preset is None else self.eval_preset
 
     def __post_init__(self) -> None:
         """Check every field before anything is trained, stored or connected."""
@@ -152,6 +163,7 @@ class ProtocolConfig:
             "nn_sizes",
             "approximators",
             "agreement_powers",
+            "input_maps",
         ):
             if not isinstance(getattr(self, name), tuple):
                 fail(name, "a list")
@@ -213,6 +225,15 @@ class ProtocolConfig:
             fail("recovery_runs", "an integer >= 1")
         if self.cell is not None and not (isinstance(self.cell, str) and self.cell):
             fail("cell", "a cell name, or none")
+        from qlwr.control.input_maps import INPUT_MAPS
+
+        maps = self.input_maps
+        if not all(m in INPUT_MAPS[1:] for m in maps) or len(set(maps)) != len(maps):
+            fail("input_maps", f"distinct maps among {', '.join(INPUT_MAPS[1:])}")
+        if self.eval_preset is not None and not (
+            isinstance(self.eval_preset, str) and self.eval_preset
+        ):
+            fail("eval_preset", "a preset name or path, or none")
 
     def check_inputs(self) -> None:
         """Load every arena and the preset: what the work will read, read first."""
@@ -220,6 +241,16 @@ class ProtocolConfig:
         from qlwr.sim.arena import load_arena
 
         preset = load_preset(self.preset)
+        if self.eval_preset is not None:
+            evaluated = load_preset(self.eval_preset)
+            if evaluated.quantizer != preset.quantizer or evaluated.sensors.n_ir != (
+                preset.sensors.n_ir
+            ):
+                raise ValueError(
+                    f"protocol.eval_preset: {self.eval_preset!r} reads the sensors or quantises "
+                    f"them otherwise than {self.preset!r}; expected the same sensors and states "
+                    "(only the robot's motion and the readings' noise may differ)"
+                )
         names: dict[str, str] = {}
         for arena in self.arenas:
             name = load_arena(arena).name
@@ -308,10 +339,15 @@ class PlannedCondition:
 
 def _controller_conditions(cfg: ProtocolConfig, main: bool) -> list[tuple[str, dict]]:
     """(controller name, parameters) evaluated with one Q-table."""
+    mapped = [
+        ("lwr", {"power": p, "degree": 0, "input_map": m})
+        for m in cfg.input_maps
+        for p in cfg.control_powers
+    ]
     if not main:
         out: list[tuple[str, dict]] = [("table", {})]
         out += [("lwr", {"power": p, "degree": 0}) for p in cfg.control_powers]
-        return out
+        return out + mapped
     out = [("table", {})]
     for d in cfg.degrees:
         powers = cfg.powers if d == 0 or cfg.linear_powers is None else cfg.linear_powers
@@ -325,7 +361,7 @@ def _controller_conditions(cfg: ProtocolConfig, main: bool) -> list[tuple[str, d
     if "kernel" in cfg.approximators:
         out.append(("kernel", {"bandwidth": cfg.kernel_bandwidth}))
     out += [("nn", {"size": s}) for s in cfg.nn_sizes]
-    return out
+    return out + mapped
 
 
 def _condition(controller: str, arena: str, train_arena, seed, params: dict) -> Condition:
@@ -348,7 +384,7 @@ def table_payload(
     return {
         "max_steps": cfg.max_steps,
         "base_seed": cfg.base_seed,
-        "preset": cfg.preset,
+        "preset": cfg.world_preset,
         "arena": arena,
         "controller": name,
         "run_dir": run_dir,
@@ -368,7 +404,7 @@ def recovery_payload(
         "n_neighbors": cfg.n_neighbors,
         "recovery_steps": cfg.recovery_steps,
         "base_seed": cfg.base_seed,
-        "preset": cfg.preset,
+        "preset": cfg.world_preset,
         "seed": seed,
         **({} if cfg.recovery_runs == 1 else {"recovery_runs": cfg.recovery_runs}),
         **params,
@@ -453,7 +489,7 @@ def build_conditions(
 def baseline_conditions(cfg: ProtocolConfig, arena: str) -> list[PlannedCondition]:
     """The first-collision conditions of the random and always-forward controllers in
     ``arena``, which use no table (tagged with ``cfg.cell`` when it is set)."""
-    common = {"max_steps": cfg.max_steps, "base_seed": cfg.base_seed, "preset": cfg.preset}
+    common = {"max_steps": cfg.max_steps, "base_seed": cfg.base_seed, "preset": cfg.world_preset}
     tag = {} if cfg.cell is None else {"cell": cfg.cell}
     return [
         PlannedCondition(

@@ -96,6 +96,9 @@ def check_run_folders(cells: Sequence[Cell], runs_root: Path) -> None:
     from qlwr.learn.trainer import saved_config
 
     for cell in cells:
+        if cell.tables_from is not None:
+            adopted_runs(cell)  # finished runs of the cell's parameters, or refused
+            continue
         for wanted in wanted_runs(cell).values():
             d = run_dir_for(wanted, runs_root / cell.name)
             if (d / LOCK_FILE).exists():
@@ -118,6 +121,33 @@ def check_run_folders(cells: Sequence[Cell], runs_root: Path) -> None:
                     f"{d}: holds a run of {saved.steps:,} updates, more than cell "
                     f"{cell.name!r}'s {wanted.steps:,}; a run is never shortened"
                 )
+
+
+def adopted_runs(cell: Cell) -> RunDirs:
+    """``(arena, seed) -> run folder`` of a cell that evaluates the finished tables in
+    its ``tables_from`` folder (which it only reads).
+
+    Raises
+    ------
+    ValueError
+        If a run the cell needs is missing there or is not finished with the cell's
+        preset and budget; the message names the folder and the design field.
+    """
+    from qlwr.learn.parallel import run_dir_for
+
+    folder = cell.tables_from
+    if folder is None:
+        raise ValueError(f"cell {cell.name!r} has no tables_from")
+    out: RunDirs = {}
+    for key, wanted in wanted_runs(cell).items():
+        d = run_dir_for(wanted, folder)
+        if not is_trained(wanted, d):
+            raise ValueError(
+                f"{d}: cell {cell.name!r} (tables_from) needs a finished run of its preset "
+                f"and {cell.train_steps:,} updates here"
+            )
+        out[key] = str(d)
+    return out
 
 
 def extend_runs(
@@ -328,6 +358,10 @@ def _reproduce_design(
     record.save()
     run_dirs: dict[str, RunDirs] = {}
     for cell in chosen:
+        if cell.tables_from is not None:
+            run_dirs[cell.name] = adopted_runs(cell)
+            log(f"{cell.name}: evaluating the tables in {cell.tables_from}")
+            continue
         folder = out / RUNS_DIR / cell.name
         before = folder.is_dir() and any(folder.iterdir())
         copied = extend_runs(cell, design, out / RUNS_DIR, log)

@@ -56,6 +56,9 @@ class ConditionGroup:
         if c == "lwr":
             if self.kernel == "gaussian":
                 return f"LWR gaussian h={self.params.get('bandwidth')}"
+            mapped = self.params.get("input_map")
+            if mapped:
+                return f"LWR n={self.power:g} deg {self.degree} ({mapped})"
             return f"LWR n={self.power:g} deg {self.degree}"
         if c == "nn":
             bad = self.unconverged_seeds()
