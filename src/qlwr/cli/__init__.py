@@ -19,6 +19,7 @@ COMMANDS = (
     "sensitivity",
     "study",
     "curves",
+    "robustness",
     "report",
     "view",
     "arenas",
