@@ -273,3 +273,46 @@ def test_onsets_a_store_did_not_record_are_not_judged():
             r.stall_onset = np.full(len(r.steps), -1, dtype=np.int64)
     c = named([table, lwr], ONSET_TEXT)
     assert c.verdict == "not judged" and "stall onsets not recorded" in c.evidence
+
+
+EQUIV = "n above 3 tends to the table (n = 6 goes as far"
+
+
+@pytest.mark.parametrize(
+    ("n6", "verdict"),
+    [(3050, "reproduced"), (4500, "contradicted"), (1500, "contradicted")],
+)
+def test_high_power_is_judged_by_going_as_far_as_the_table(n6, verdict):
+    # The table at 3,000 steps: a margin of 300. n = 6 within 50 steps of it is
+    # equivalent; 1,500 steps more or less is not.
+    c = named(curve((2000, 4000, 6000, 5000, n6)), EQUIV)
+    assert c.verdict == verdict, c.evidence
+    assert "margin +-30" in c.evidence and "onsets not recorded" in c.evidence
+
+
+def test_high_power_equivalence_spread_over_the_margin_is_not_shown():
+    groups = curve((2000, 4000, 6000, 5000, 3250))
+    for g in groups[-1:]:
+        for s, r in g.seeds.items():  # seeds that disagree: a wide interval
+            r.steps = np.minimum(r.steps + (s - 2) * 400, CAP)
+    assert named(groups, EQUIV).verdict == "not shown"
+
+
+def test_networks_that_did_not_converge_are_left_out_or_not_judged():
+    from qlwr.experiments.results import FIT_CONVERGED
+
+    def nn(bad, steps):
+        g = group("nn", steps, 1.0, params={"size": "rule_of_thumb"})
+        g.metrics = {s: {FIT_CONVERGED: 0.0 if s in bad else 1.0} for s in g.seeds}
+        return g
+
+    # Two unconverged fits far off the range would contradict it; left out, it holds.
+    g = nn({0, 1}, 400)
+    for s in (0, 1):
+        g.seeds[s].steps = np.full(len(g.seeds[s].steps), 9000)
+    c = named([g], "the neural network manages")
+    assert (
+        c.verdict == "reproduced" and "left out" in c.evidence and "3 converged seeds" in c.evidence
+    )
+    c = named([nn({0, 1, 2}, 400)], "the neural network manages")
+    assert c.verdict == "not judged" and "2 of 5 networks converged" in c.evidence

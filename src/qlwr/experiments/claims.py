@@ -335,6 +335,15 @@ def claim_high_power_tends_to_table(
     )
     if reason is not None:
         return Claim(text, NOT_JUDGED, f"{reason}. {numbers}")
+    low_n = powers[0]
+    at_low = float(np.mean([per_seed[s][low_n] for s in seeds]))
+    if low_n < 2.0 and at_low >= AGREEMENT_FLOOR:
+        return Claim(
+            text,
+            NOT_JUDGED,
+            f"the agreement is {at_low:.0%} already at n={low_n:g}: high at every n, it "
+            f"does not tell the powers apart (judged by performance instead). {numbers}",
+        )
     if hi_d < 0:
         return Claim(text, CONTRADICTED, f"the agreement falls as n grows. {numbers}")
     if lo_d > 0 and lo_t >= AGREEMENT_FLOOR:
@@ -344,6 +353,55 @@ def claim_high_power_tends_to_table(
             f"the agreement rises and stays above {AGREEMENT_FLOOR:.0%}. {numbers}",
         )
     return Claim(text, NOT_SHOWN, f"the intervals do not show it. {numbers}")
+
+
+def claim_high_power_equivalent_to_table(
+    groups: list[ConditionGroup], arenas: list, main: str
+) -> Claim | None:
+    """n above 3 tends to the table, as performance: LWR at the largest n above 3 goes as
+    far as the table, within a margin of :data:`NO_WORSE_MARGIN` of the table's
+    restricted mean, in the main arena (stalls scored from their onset where the runs
+    record it).
+
+    Reproduced when the difference's 95% interval lies inside the margin on both sides
+    (equivalence); contradicted when it lies wholly outside it; not shown otherwise.
+
+    Parameters
+    ----------
+    groups, arenas, main
+        As for :func:`claim_lwr_beats_table`.
+
+    Returns
+    -------
+    Claim or None
+        None without an n above 3 and the table in the main arena.
+    """
+    high = [(n, g) for n, g in _powers(groups, main) if n > 3]
+    table = one(groups, controller="table", arena=main, train_arena=main)
+    if not high or table is None:
+        return None
+    n_hi, lwr = high[-1]
+    text = f"n above 3 tends to the table (n = {n_hi:g} goes as far, margin {NO_WORSE_MARGIN:.0%})"
+    scoring = "stalls scored from their onset"
+    try:
+        a = sample_of(lwr, stalls_from_onset=True)
+        b = sample_of(table, stalls_from_onset=True)
+    except ValueError:
+        a, b, scoring = sample_of(lwr), sample_of(table), "stalls censored (onsets not recorded)"
+    c = compare(a, b, _cap(table, lwr), rng=RNG_SEED, cox=False)
+    margin = NO_WORSE_MARGIN * c.rmst_b if math.isfinite(c.rmst_b) else math.nan
+    numbers = (
+        f"{main}, {scoring}: LWR n={n_hi:g} {fmt(c.rmst_a)} vs table {fmt(c.rmst_b)}, "
+        f"difference {fmt(c.estimate)} (95% CI {fmt(c.low)} to {fmt(c.high)}, {c.seeds} seeds), "
+        f"margin +-{fmt(margin)}"
+    )
+    if c.reason is not None:
+        return Claim(text, NOT_JUDGED, f"{c.reason}. {numbers}")
+    if -margin < c.low and c.high < margin:
+        return Claim(text, REPRODUCED, f"the interval lies inside the margin. {numbers}")
+    if c.high < -margin or c.low > margin:
+        return Claim(text, CONTRADICTED, f"the interval lies outside the margin. {numbers}")
+    return Claim(text, NOT_SHOWN, f"the interval reaches beyond the margin. {numbers}")
 
 
 def claim_low_power_degrades(groups: list[ConditionGroup], arenas: list, main: str) -> Claim | None:
@@ -415,23 +473,31 @@ def claim_nn_hundreds(groups: list[ConditionGroup], arenas: list, main: str) -> 
     nn = one(groups, controller="nn", arena=main, train_arena=main, size="rule_of_thumb")
     if nn is None:
         return None
-    per_seed = ", ".join(
-        f"seed {s}: {fmt(float(np.mean(r.steps)))}" for s, r in sorted(nn.seeds.items())
-    )
-    claim = _in_range(
-        "the neural network manages hundreds of steps",
-        nn,
-        100,
-        1000,
-        f"{len(nn.seeds)} seeds; {per_seed}",
-    )
+    text = "the neural network manages hundreds of steps"
     bad = nn.unconverged_seeds()
+    # A network whose fit stopped at its iteration limit is not the network the claim is
+    # about: it is left out, and the claim is judged on the converged fits only.
+    kept = replace(nn, seeds={s: r for s, r in nn.seeds.items() if s not in bad})
+    per_seed = ", ".join(
+        f"seed {s}: {fmt(float(np.mean(r.steps)))}" for s, r in sorted(kept.seeds.items())
+    )
+    note = ""
     if bad:
         fits = "that network's fit" if len(bad) == 1 else "those networks' fits"
         limit = "its" if len(bad) == 1 else "their"
-        claim.evidence += (
-            f". **NOT CONVERGED on {seeds_text(bad)}**: {fits} stopped at {limit} iteration limit"
+        note = (
+            f". **NOT CONVERGED on {seeds_text(bad)}**: {fits} stopped at {limit} iteration "
+            "limit and are left out"
         )
+    if too_few_seeds(len(kept.seeds)) is not None:
+        return Claim(
+            text,
+            NOT_JUDGED,
+            f"{len(kept.seeds)} of {len(nn.seeds)} networks converged; "
+            f"{too_few_seeds(len(kept.seeds))}{note}",
+        )
+    claim = _in_range(text, kept, 100, 1000, f"{len(kept.seeds)} converged seeds; {per_seed}")
+    claim.evidence += note
     return claim
 
 
@@ -626,6 +692,7 @@ CLAIMS: tuple[ClaimCheck, ...] = (
     claim_lwr_beats_table_stalls_from_onset,
     claim_best_power,
     claim_high_power_tends_to_table,
+    claim_high_power_equivalent_to_table,
     claim_low_power_degrades,
     claim_nn_hundreds,
     claim_random_thousands,
