@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from qlwr.experiments.results import ConditionGroup, build_groups
+from qlwr.experiments.results import ConditionGroup, build_groups, table_and_lwr
 from qlwr.sweeps.store import ResultsStore
 
 CELLS_DIR = "cells"
@@ -80,27 +80,6 @@ def cell_notes(cell: Any) -> list[str]:
     return notes
 
 
-def _table_and_lwr(
-    groups: list[ConditionGroup], arena: str, train_arena: str
-) -> tuple[ConditionGroup | None, ConditionGroup | None]:
-    """The first-collision groups of the greedy table and of LWR n = 2 (degree 0)."""
-    table = lwr = None
-    for g in groups:
-        if g.experiment == "recovery" or g.arena != arena or g.train_arena != train_arena:
-            continue
-        if g.controller == "table":
-            table = g
-        elif (
-            g.controller == "lwr"
-            and g.kernel == "inverse_distance"
-            and g.degree == 0
-            and g.power is not None
-            and abs(g.power - 2.0) < 1e-9
-        ):
-            lwr = g
-    return table, lwr
-
-
 def _stream(seed: int, *names: str) -> np.random.Generator:
     """A bootstrap stream of its own for ``names``, the same in every run."""
     return np.random.default_rng([seed, *(zlib.crc32(n.encode()) for n in names)])
@@ -135,7 +114,7 @@ def across_cells_lines(
     rows = []
     for arena in arenas:
         for name in design["order"]:
-            table, lwr = _table_and_lwr(cell_groups(groups, name), arena, arenas[0])
+            table, lwr = table_and_lwr(cell_groups(groups, name), arena, arenas[0])
             if table is None or lwr is None:
                 continue
             t = summarize_group(table, _stream(seed, arena, name, "table"))
@@ -190,7 +169,7 @@ def contrast_lines(
     first = design["shared"]["arenas"][0]
     cells = {}
     for name in dict.fromkeys(c for w in contrasts.values() for c in w):
-        table, lwr = _table_and_lwr(cell_groups(groups, name), first, first)
+        table, lwr = table_and_lwr(cell_groups(groups, name), first, first)
         if table is not None and lwr is not None:
             cells[name] = (sample_of(lwr), sample_of(table))
     tau = float(design["shared"].get("max_steps") or 0) or None

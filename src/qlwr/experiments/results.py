@@ -226,6 +226,30 @@ def build_groups(
     return list(groups.values())
 
 
+def table_and_lwr(
+    groups: list[ConditionGroup], arena: str, train_arena: str, input_map: str | None = None
+) -> tuple[ConditionGroup | None, ConditionGroup | None]:
+    """The first-collision groups of the greedy table and of LWR n = 2 (1/d^2, degree 0)
+    in ``arena`` over tables learned in ``train_arena``; LWR on the IR readings in counts
+    unless ``input_map`` names another scale. Either is None when not measured."""
+    table = lwr = None
+    for g in groups:
+        if g.experiment == "recovery" or g.arena != arena or g.train_arena != train_arena:
+            continue
+        if g.controller == "table":
+            table = g
+        elif (
+            g.controller == "lwr"
+            and g.kernel == "inverse_distance"
+            and g.degree == 0
+            and g.power is not None
+            and abs(g.power - 2.0) < 1e-9
+            and g.params.get("input_map") == input_map
+        ):
+            lwr = g
+    return table, lwr
+
+
 def find(groups: list[ConditionGroup], **match: Any) -> list[ConditionGroup]:
     """Groups whose attributes (or params entries) equal every ``match`` item."""
     out = []

@@ -256,23 +256,10 @@ def _groups(store: Path, cache: dict[Path, Any]) -> list | None:
 
 def _pair(groups: list, spec: Spec, arena: str, train_arena: str, input_map: str | None):
     """The LWR and table groups of ``spec`` in ``arena`` (either may be None)."""
-    table = lwr = None
-    for g in groups:
-        if g.params.get("cell") != spec.cell or g.arena != arena or g.experiment == "recovery":
-            continue
-        if g.train_arena != train_arena:
-            continue
-        if g.controller == "table":
-            table = g
-        elif (
-            g.controller == "lwr"
-            and g.kernel == "inverse_distance"
-            and g.degree == 0
-            and g.power is not None
-            and abs(g.power - 2.0) < 1e-9
-            and g.params.get("input_map") == input_map
-        ):
-            lwr = g
+    from qlwr.experiments.results import table_and_lwr
+
+    mine = [g for g in groups if g.params.get("cell") == spec.cell]
+    table, lwr = table_and_lwr(mine, arena, train_arena, input_map)
     return lwr, table
 
 
