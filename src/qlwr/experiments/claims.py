@@ -76,7 +76,8 @@ def _cap(*groups: ConditionGroup | None) -> float | None:
 
 
 def _claim(text: str, verdict: Verdict, parts: list[str]) -> Claim:
-    return Claim(text, verdict.verdict, f"{verdict.reason}. " + "; ".join(parts))
+    evidence = f"{verdict.reason}. " + "; ".join(parts)
+    return Claim(text, verdict.verdict, evidence.rstrip())
 
 
 def _member_text(arena: str, c: Comparison, level: float, unit: str) -> str:
