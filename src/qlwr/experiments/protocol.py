@@ -323,6 +323,8 @@ OPTIONAL_FIELDS: tuple[str, ...] = (
     "recovery_runs",
     "agreement_powers",
     "cell",
+    "input_maps",
+    "eval_preset",
 )
 """Fields of :class:`ProtocolConfig` that :meth:`~ProtocolConfig.to_dict` writes only
 when they differ from their defaults."""
