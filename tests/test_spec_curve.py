@@ -4,6 +4,7 @@ decide the sign, the hypotheses, the files written and the plot's pixels."""
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -46,12 +47,17 @@ def _rows(rng, steps, stalled, onset):
     return rows
 
 
-def _store(path: Path, cells: dict[str, dict]) -> Path:
+def _store(path: Path, cells: dict[str, dict], skip_seed: str | None = None) -> Path:
     """A store of design cells: per cell, the table's and LWR's steps, stall share and
-    onset (and optionally an LWR on another scale)."""
+    onset (and optionally an LWR on another scale); with ``skip_seed``, that cell's last
+    seed of LWR is left out (an evaluation part way)."""
     rng = np.random.default_rng(0)
+    design = {
+        "shared": {"runs": RUNS},
+        "cells": {c: {"seeds": list(range(SEEDS))} for c in cells},
+    }
     with ResultsStore(path) as store:
-        store.create_sweep("reproduce", {"design": "test"}, "0.1.0+gtest")
+        store.create_sweep("reproduce", {"design": design}, "0.1.0+gtest")
         for cell, spec in cells.items():
             arenas = spec.get("arenas", ["arena1", "arena2"])
             for arena in arenas:
@@ -72,6 +78,8 @@ def _store(path: Path, cells: dict[str, dict]) -> Path:
                             kernel="inverse_distance" if lwr else None,
                             params=params,
                         )
+                        if cell == skip_seed and lwr and seed == SEEDS - 1:
+                            continue
                         cid = store.add_condition("reproduce", cond)
                         rows = _rows(rng, steps * jitter, stalled, onset)
                         store.write_chunk("reproduce", f"{cid}/0", rows, condition_id=cid)
@@ -196,3 +204,12 @@ def test_a_bad_curve_file_is_refused_naming_the_field(tmp_path, change, field):
         load_curve(path)
     assert str(exc.value).startswith(f"{path}: ") and field in str(exc.value)
     assert "\n" not in str(exc.value)
+
+
+def test_a_cell_part_way_through_its_evaluation_is_not_read(tmp_path):
+    _store(tmp_path / "a.sqlite", {"ref": {"table": (3000, 0.0, 0), "lwr": (4000, 0.0, 0)}}, "ref")
+    (tmp_path / "curve.toml").write_text(CURVE)
+    result = measure_curve(load_curve(tmp_path / "curve.toml"))
+    p = result.at("ref", 0)
+    assert p.verdict == "not evaluated yet" and math.isnan(p.estimate)
+    assert "evaluation of cell 'ref' is not complete (4 of 5 seeds" in p.reason

@@ -240,8 +240,9 @@ def _names(value: Any, where: str, fail) -> tuple[str, ...]:
 
 
 # --------------------------------------------------------------------------- measuring
-def _groups(store: Path, cache: dict[Path, Any]) -> list | None:
-    """The store's condition groups (cached), or None when there is no store yet."""
+def _groups(store: Path, cache: dict[Path, Any]) -> tuple[list, dict] | None:
+    """The store's condition groups and its design record (cached), or None when there
+    is no store yet."""
     if store not in cache:
         if not store.exists():
             cache[store] = None
@@ -250,8 +251,31 @@ def _groups(store: Path, cache: dict[Path, Any]) -> list | None:
             from qlwr.sweeps.store import ResultsStore
 
             with ResultsStore(store, readonly=True) as st:
-                cache[store] = load_groups(st, "reproduce")
+                config = st.sweep("reproduce")["config"]
+                design = config.get("design") if isinstance(config, dict) else None
+                cache[store] = (
+                    load_groups(st, "reproduce"),
+                    design if isinstance(design, dict) else {},
+                )
     return cache[store]
+
+
+def _incomplete(design: dict, spec: Spec, *groups) -> str | None:
+    """Why a cell's runs cannot be read as its result yet: a seed of the cell, or a run
+    of the design's per table, not stored (a cell is read only once it is complete)."""
+    cells = design.get("cells", {})
+    runs = design.get("shared", {}).get("runs")
+    if spec.cell not in cells or runs is None:
+        return None  # not a design's store: take the runs as they are
+    want = set(cells[spec.cell].get("seeds", []))
+    for g in groups:
+        have = {s for s, r in g.seeds.items() if len(r.steps) == runs}
+        if have != want:
+            return (
+                f"the evaluation of cell {spec.cell!r} is not complete "
+                f"({len(have)} of {len(want)} seeds with all {runs} runs)"
+            )
+    return None
 
 
 def _pair(groups: list, spec: Spec, arena: str, train_arena: str, input_map: str | None):
@@ -283,14 +307,18 @@ def _verdict(c: Comparison) -> str:
 
 def _samples(spec: Spec, position: int, scoring: str, cache, input_map="spec"):
     """``(lwr sample, table sample, lwr group, table group)`` or a reason string."""
-    groups = _groups(spec.store, cache)
-    if groups is None:
+    found = _groups(spec.store, cache)
+    if found is None:
         return f"no store {spec.store_text or spec.store} yet"
+    groups, design = found
     arena = spec.arenas[position]
     imap = spec.input_map if input_map == "spec" else input_map
     lwr, table = _pair(groups, spec, arena, spec.arenas[0], imap)
     if lwr is None or table is None:
         return f"cell {spec.cell!r} has no {'LWR' if lwr is None else 'table'} runs in {arena}"
+    unfinished = _incomplete(design, spec, lwr, table)
+    if unfinished is not None:
+        return unfinished
     try:
         a = sample_of(lwr, stalls_from_onset=scoring == "onset")
         b = sample_of(table, stalls_from_onset=scoring == "onset")
@@ -314,11 +342,20 @@ def measure_curve(curve: Curve) -> CurveResult:
             for scoring in SCORINGS:
                 got = _samples(spec, pos, scoring, cache)
                 if isinstance(got, str):
-                    verdict = NOT_EVALUATED if got.startswith(("no store", "cell ")) else NOT_JUDGED
+                    verdict = (
+                        NOT_EVALUATED
+                        if got.startswith(("no store", "cell ", "the evaluation"))
+                        else NOT_JUDGED
+                    )
                     out.points.append(Point(spec.name, arena, pos, scoring, verdict, got))
                     continue
                 a, b, lwr, table = got
-                c = compare(a, b, float(curve.cap), rng=RNG_SEED, cox=False)
+                try:
+                    c = compare(a, b, float(curve.cap), rng=RNG_SEED, cox=False)
+                except ValueError as exc:  # a cell part way through its evaluation
+                    reason = f"its runs are not all stored yet ({exc})"
+                    out.points.append(Point(spec.name, arena, pos, scoring, NOT_EVALUATED, reason))
+                    continue
                 out.points.append(
                     Point(
                         spec.name,
@@ -355,7 +392,11 @@ def _hypotheses(curve: Curve, cache) -> list[dict[str, Any]]:
                 reason = mapped if isinstance(mapped, str) else counts
                 rows.append(_hyp_row("R2", spec, None, NOT_EVALUATED, reason))
                 continue
-            c = compare(mapped[0], counts[0], float(curve.cap), rng=RNG_SEED, cox=False)
+            try:
+                c = compare(mapped[0], counts[0], float(curve.cap), rng=RNG_SEED, cox=False)
+            except ValueError as exc:
+                rows.append(_hyp_row("R2", spec, None, NOT_EVALUATED, str(exc)))
+                continue
             r2.append((spec, c))
         elif spec.hypothesis == "R3":
             quiet = _samples(spec, 0, "onset", cache)
@@ -364,12 +405,16 @@ def _hypotheses(curve: Curve, cache) -> list[dict[str, Any]]:
                 reason = quiet if isinstance(quiet, str) else base
                 rows.append(_hyp_row("R3", spec, None, NOT_EVALUATED, reason))
                 continue
-            (c,) = gain_contrasts(
-                {"quiet": quiet[:2], "ref": base[:2]},
-                {"R3": {"quiet": 1.0, "ref": -1.0}},
-                float(curve.cap),
-                rng=RNG_SEED,
-            )
+            try:
+                (c,) = gain_contrasts(
+                    {"quiet": quiet[:2], "ref": base[:2]},
+                    {"R3": {"quiet": 1.0, "ref": -1.0}},
+                    float(curve.cap),
+                    rng=RNG_SEED,
+                )
+            except ValueError as exc:
+                rows.append(_hyp_row("R3", spec, None, NOT_EVALUATED, str(exc)))
+                continue
             rows.append(_hyp_row("R3", spec, c, _hyp_verdict(c, c.low, c.high), c.reason or ""))
     if r2:
         levels, _ = holm_levels([c.p() for _, c in r2])
