@@ -699,3 +699,26 @@ def test_a_cell_evaluates_tables_it_did_not_train_with_maps_and_another_robot(ti
     (tmp_path / "wrong" / "cells" / "quiet.toml").write_text(quiet)
     assert main(["reproduce", "--design", str(wrong), "--out", str(tmp_path / "o2")]) == 2
     assert not (tmp_path / "o2").exists()
+
+
+def test_a_dangling_deviations_link_is_refused_in_one_line(tiny, tmp_path, capsys):
+    out = tmp_path / "copy"
+    shutil.copytree(tiny["out"], out, ignore=shutil.ignore_patterns("*.lock"))
+    (out / "deviations.md").symlink_to(tmp_path / "gone.md")
+    assert main(["report", str(out), "--out", str(tmp_path / "again")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "deviations.md: a link to" in err and "which does not exist" in err
+
+
+def test_empty_cells_and_repeated_agreement_powers_are_refused(tmp_path, capsys):
+    design = _write_design(tmp_path)
+    argv = ["reproduce", "--design", str(design), "--out", str(tmp_path / "o")]
+    with pytest.raises(SystemExit):
+        main([*argv, "--cells", " , "])
+    assert "expected one or more cell names" in capsys.readouterr().err
+    message = _refused(
+        tmp_path,
+        TINY.replace("powers = [2.0, 3.0]", "powers = [2.0, 3.0]\nagreement_powers = [2.0, 2.0]"),
+    )
+    assert "agreement_powers" in message and "distinct" in message
+    assert not (tmp_path / "o").exists()

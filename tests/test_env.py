@@ -115,6 +115,13 @@ def test_custom_rewards_and_bad_keys():
     assert env._rewards[0] == 1.0
     with pytest.raises(ValueError, match="unknown keys"):
         TJProEnv("arena1", rewards={"fwd": 1.0})
+    for bad in (float("nan"), float("inf")):
+        with pytest.raises(ValueError, match=r"rewards\.forward: expected a finite number"):
+            TJProEnv("arena1", rewards={"forward": bad})
+    with pytest.raises(ValueError, match=r"rewards\.turn: expected a number"):
+        TJProEnv("arena1", rewards={"turn": "high"})
+    with pytest.raises(ValueError, match=r"rewards\.forward: expected a finite number"):
+        gym.make_vec("qlwr/TJPro-v0", num_envs=2, rewards={"forward": float("nan")})
 
 
 def test_rgb_array_render_shows_robot_and_rays():

@@ -286,3 +286,16 @@ def test_the_report_shows_the_studies_found_beside_its_store(tmp_path):
     lines = _thesis_checks_lines(tmp_path)
     assert any(line.startswith("| side-ir | 3.2 | reproduced | why |") for line in lines)
     assert "+0.5 (95% CI +0.1 to +0.9, 5 seeds)" in lines[-1]
+
+
+def test_a_table_of_another_budget_is_not_taken_as_finished(tmp_path):
+    import json
+
+    from qlwr.study.thesis_checks._tables import CHATTER_FILE, _complete
+
+    (tmp_path / CHATTER_FILE).write_text("{}")
+    (tmp_path / "run.json").write_text(
+        json.dumps({"status": "complete", "config": {"steps": 200_000}})
+    )
+    assert _complete(tmp_path, 200_000)
+    assert not _complete(tmp_path, 300_000)

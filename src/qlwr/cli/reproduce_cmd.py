@@ -11,6 +11,14 @@ from qlwr.cli.curves_cmd import add_curve_options, parse_budgets
 from qlwr.cli.train_cmd import parse_count
 
 
+def _cell_names(text: str) -> list[str]:
+    """``--cells A,B``: one or more cell names (an empty list would run nothing)."""
+    names = [c.strip() for c in text.split(",") if c.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected one or more cell names, got {text!r}")
+    return names
+
+
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "reproduce",
@@ -31,7 +39,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--cells",
-        type=lambda text: [c.strip() for c in text.split(",") if c.strip()],
+        type=_cell_names,
         default=None,
         metavar="NAME,...",
         help="with --design: train and evaluate only these cells now (default: all); the "

@@ -11,6 +11,7 @@ headings one level down and its figure paths relative to ``OUT``, into
 from __future__ import annotations
 
 import json
+import os
 import re
 import zlib
 from pathlib import Path
@@ -315,6 +316,11 @@ def deviation_lines(folder: Path) -> list[str]:
     the report never reads as if the plan had been followed when it was not.
     """
     path = folder / DEVIATIONS_FILE
+    if path.is_symlink() and not path.exists():
+        raise ValueError(
+            f"{path}: a link to {os.readlink(path)}, which does not exist; expected the "
+            "deviations from the preregistration (a Markdown file), or no file for none"
+        )
     try:
         body = path.read_text(encoding="utf-8").strip().splitlines()
     except FileNotFoundError:

@@ -185,6 +185,7 @@ class ProtocolConfig:
             "control_powers",
             "gaussian_bandwidths",
             "nn_sizes",
+            "agreement_powers",
         ):
             values = getattr(self, name)
             if len(set(values)) != len(values):

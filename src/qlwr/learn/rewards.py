@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 DEFAULT_REWARDS: dict[str, float] = {
@@ -27,5 +29,12 @@ def reward_vector(rewards: dict[str, float] | None = None) -> np.ndarray:
                 f"rewards: unknown keys {sorted(unknown)}; "
                 f"expected some of {sorted(DEFAULT_REWARDS)}"
             )
-        r.update({k: float(v) for k, v in rewards.items()})
+        for k, v in rewards.items():
+            try:
+                value = float(v)
+            except (TypeError, ValueError):
+                raise ValueError(f"rewards.{k}: expected a number, got {v!r}") from None
+            if not math.isfinite(value):
+                raise ValueError(f"rewards.{k}: expected a finite number, got {v!r}")
+            r[k] = value
     return np.array([r["forward"], r["turn"], r["turn"], r["backup"], r["collision"]])

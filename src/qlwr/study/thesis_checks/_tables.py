@@ -143,11 +143,14 @@ def chatter(snapshots: np.ndarray, visits: np.ndarray) -> dict[str, float]:
     }
 
 
-def _complete(folder: Path) -> bool:
+def _complete(folder: Path, steps: int) -> bool:
+    """Whether ``folder`` holds a finished table of ``steps`` updates."""
     info = folder / "run.json"
     if not info.exists() or not (folder / CHATTER_FILE).exists():
         return False
-    return json.loads(info.read_text()).get("status") == "complete"
+    record = json.loads(info.read_text())
+    done = record.get("config", {}).get("steps")
+    return record.get("status") == "complete" and done == steps
 
 
 def train_table(
@@ -161,7 +164,7 @@ def train_table(
     """Train (or reuse, or resume) one table; keep its milestones and its chattering."""
     cfg = train_config(condition, arena, seed, budget)
     folder = table_dir(root, condition, cfg.run_name)
-    if _complete(folder):
+    if _complete(folder, budget.steps):
         return load_run(folder)
     log(f"thesis checks: training {condition} {cfg.run_name} ({budget.steps:,} updates)")
     trainer = open_run(cfg, folder, resume=True)
