@@ -722,3 +722,14 @@ def test_empty_cells_and_repeated_agreement_powers_are_refused(tmp_path, capsys)
     )
     assert "agreement_powers" in message and "distinct" in message
     assert not (tmp_path / "o").exists()
+
+
+def test_each_cell_names_the_code_versions_that_evaluated_it(tiny):
+    from qlwr.experiments.design_report import evaluating_versions
+
+    record = json.loads((tiny["out"] / "run.json").read_text())
+    versions = evaluating_versions(tiny["out"])
+    assert set(versions) == {"small", "big", "lit"}
+    assert versions["small"][-1] == record["code_version"]
+    small = (tiny["out"] / "cells" / "small" / "report.md").read_text()
+    assert f"Evaluated by the invocations on code version `{record['code_version']}`" in small

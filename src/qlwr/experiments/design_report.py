@@ -241,6 +241,25 @@ def _saved_context(folder: Path) -> dict[str, Any]:
     return _read(folder / RUN_FILE).get("report") or {}
 
 
+def evaluating_versions(folder: Path) -> dict[str, list[str]]:
+    """``{cell: [code version, ...]}``: per cell, the code versions of the invocations
+    recorded in ``folder/run.json`` (the last one and ``earlier_runs``) whose
+    first-collision stage ran, or continued, with the cell among their cells, oldest
+    first."""
+    from qlwr.experiments.reproduce import RUN_FILE
+
+    record = _read(folder / RUN_FILE)
+    out: dict[str, list[str]] = {}
+    for rec in [*record.get("earlier_runs", []), record]:
+        if (rec.get("stage_status") or {}).get("first_collision") not in ("ran", "continued"):
+            continue
+        version = rec.get("code_version")
+        for cell in rec.get("cells_run") or []:
+            if version and version not in out.setdefault(cell, []):
+                out[cell].append(version)
+    return out
+
+
 def save_cell_context(folder: Path, notes: list[str], figures: dict[str, str]) -> Path:
     """Write a cell's report notes and run figures (``{title: file name}`` in
     ``folder/figures``) to ``folder/CONTEXT_FILE``, read when its section is rendered."""
@@ -420,9 +439,19 @@ def write_design_report(store_path: str | Path, out_dir: str | Path | None = Non
     not_started = [n for n in waiting if n not in progress]
     if not_started:
         lines += ["", f"Not evaluated yet: {', '.join(f'`{n}`' for n in not_started)}."]
+    versions = evaluating_versions(store_path.parent)
     for name in design["order"]:
         if name in waiting:
             continue
+        evaluated = (
+            [
+                "Evaluated by the invocations on code version "
+                + ", ".join(f"`{v}`" for v in versions[name])
+                + " (run.json: those whose first-collision runs ran with this cell among theirs)."
+            ]
+            if versions.get(name)
+            else []
+        )
         source = store_path.parent / CELLS_DIR / name
         saved = _read(source / CONTEXT_FILE)
         target = out / CELLS_DIR / name
@@ -434,7 +463,7 @@ def write_design_report(store_path: str | Path, out_dir: str | Path | None = Non
             arena_names=names,
             arenas=arenas,
             mechanism=folder_results(source)["mechanism"],
-            notes=list(saved.get("notes", [])),
+            notes=[*evaluated, *saved.get("notes", [])],
             extra_figures=dict(saved.get("figures", {})),
             figure_source=source,
         )
