@@ -203,6 +203,8 @@ def test_a_cell_maps_to_a_protocol_and_single_protocols_are_unchanged():
         "recovery_runs",
         "agreement_powers",
         "cell",
+        "input_maps",
+        "eval_preset",
     }
     design = load_design(REPO / "docs/results/thesis-scale/design/design.toml")
     primary = design.cell("primary").protocol

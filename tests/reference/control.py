@@ -196,11 +196,18 @@ def first_collision(world, controller, pose, max_steps, rng_state, tail_steps=20
 
 def stall_onset(xy, window, extent_m=0.17) -> int:
     """First step (from 1) of the first ``window`` positions within a box with sides
-    below ``extent_m``, by brute force over every window; 0 if none."""
-    for s in range(len(xy) - window + 1):
-        w = xy[s : s + window]
-        if max(np.ptp(w[:, 0]), np.ptp(w[:, 1])) < extent_m:
-            return s + 1
+    below ``extent_m``, every window measured whole; 0 if none."""
+    xy = np.asarray(xy, dtype=np.float64)
+    if len(xy) < window:
+        return 0
+    for lo in range(0, len(xy) - window + 1, 256):  # blocks of windows, in order
+        starts = np.arange(lo, min(lo + 256, len(xy) - window + 1))
+        idx = starts[:, None] + np.arange(window)[None, :]
+        x, y = xy[idx, 0], xy[idx, 1]
+        side = np.maximum(x.max(axis=1) - x.min(axis=1), y.max(axis=1) - y.min(axis=1))
+        hit = np.flatnonzero(side < extent_m)
+        if hit.size:
+            return int(starts[hit[0]]) + 1
     return 0
 
 
